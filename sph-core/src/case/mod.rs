@@ -1,0 +1,82 @@
+//! Case files: TOML read through serde into each solver's schema, with every error located.
+//!
+//! [`load`] parses a file into a located tree ([`node`]), applies `--set KEY=VALUE` overrides, and
+//! deserialises it with a collecting deserializer ([`de`]) that does not stop at the first problem: an
+//! unknown key (with a did-you-mean hint), a missing key, a wrong type and a bad choice are each recorded
+//! with the file, key and line, and deserialisation carries on with a placeholder. A solver then checks
+//! physical ranges with [`Checker`], which adds to the same list, so a user sees every error at once
+//! before any stepping.
+//!
+//! Schema conventions: structs are `#[serde(deny_unknown_fields)]`; optional keys are `Option<T>` (the
+//! solver fills in documented defaults, and the filled-in struct is written back as `case.toml`); vectors
+//! are `Vec<f64>` whose length the checker compares with the case's dimension.
+
+pub mod de;
+pub mod diag;
+pub mod node;
+pub mod suggest;
+
+use std::path::{Path, PathBuf};
+
+pub use diag::{CaseError, Checker, Diagnostic};
+pub use node::{Node, Origin};
+
+/// A parsed case: the typed schema plus the located tree it came from (for locating later checks).
+#[derive(Debug)]
+pub struct Loaded<T> {
+    /// The deserialised case (may hold placeholders if `checker` has errors).
+    pub case: T,
+    /// Collects errors; already holds the deserialisation errors.
+    pub checker: Checker,
+    /// The case file's directory (relative paths in the case are taken from here).
+    pub dir: PathBuf,
+    /// The case file's text (after overrides are applied the tree differs, the text does not).
+    pub text: String,
+}
+
+/// Reads `path`, applies `overrides` (`KEY=VALUE`, dotted keys, TOML values; a value that is not valid
+/// TOML is taken as a string) and deserialises into `T`, collecting errors.
+///
+/// Fails only when the file cannot be read or is not TOML at all; every other problem is in the returned
+/// checker.
+pub fn load<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    overrides: &[String],
+) -> Result<Loaded<T>, CaseError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CaseError::single(path, Diagnostic::at_file(String::new(), format!("cannot read the case file: {e}")))
+    })?;
+    from_str(&text, path, overrides)
+}
+
+/// As [`load`], from a string that came from `path`.
+pub fn from_str<T: serde::de::DeserializeOwned>(
+    text: &str,
+    path: &Path,
+    overrides: &[String],
+) -> Result<Loaded<T>, CaseError> {
+    let mut root = node::parse_document(text).map_err(|d| CaseError::single(path, d))?;
+    let mut checker = Checker::new(path, root.clone());
+    for ov in overrides {
+        if let Err(d) = node::apply_override(&mut root, ov) {
+            checker.push(d);
+        }
+    }
+    checker.set_tree(root.clone());
+    let Some(case) = de::deserialize::<T>(&root, &mut checker) else {
+        return Err(checker.finish().expect_err("a failed deserialisation records an error"));
+    };
+    let dir = path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    Ok(Loaded {
+        case,
+        checker,
+        dir,
+        text: text.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,249 @@
+//! Uniform cell lists built with a counting sort.
+//!
+//! The domain is cut into cubic cells of edge at least the kernel support; a particle's neighbours lie in
+//! its own cell and the `3^d - 1` around it. Building is `O(N + cells)`: one pass to find each particle's
+//! cell, a prefix sum over cell counts and one stable scatter. Particles outside the domain are clamped
+//! into the edge cells, which keeps every true neighbour pair within one cell of each other (clamping
+//! never increases the distance between two cell indices), so nothing is lost, only slower.
+//!
+//! Cells are numbered with x fastest, so the three cells `x-1..=x+1` of one row are contiguous in the
+//! sorted order and a neighbour query visits `3^(d-1)` contiguous ranges.
+
+use rayon::prelude::*;
+
+use crate::{Real, Vect};
+
+/// A cell list over a fixed box.
+#[derive(Clone, Debug)]
+pub struct CellGrid<const D: usize> {
+    origin: Vect<D>,
+    inv_cell: Real,
+    dims: [usize; D],
+    /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c` in [`CellGrid::sorted`].
+    cell_start: Vec<u32>,
+    /// Particle indices ordered by cell (stable within a cell).
+    sorted: Vec<u32>,
+    /// Cell of each particle, by particle index (scratch kept to avoid reallocating).
+    cell_of: Vec<u32>,
+}
+
+impl<const D: usize> CellGrid<D> {
+    /// A grid covering `[min, max]` with cells of edge `cell_size` (at least the kernel support).
+    pub fn new(min: Vect<D>, max: Vect<D>, cell_size: Real) -> Self {
+        let mut dims = [1usize; D];
+        for (d, n) in dims.iter_mut().enumerate() {
+            *n = (((max[d] - min[d]) / cell_size).ceil() as usize).max(1);
+        }
+        let ncells: usize = dims.iter().product();
+        Self {
+            origin: min,
+            inv_cell: 1.0 / cell_size,
+            dims,
+            cell_start: vec![0; ncells + 1],
+            sorted: Vec::new(),
+            cell_of: Vec::new(),
+        }
+    }
+
+    /// Number of cells along each axis.
+    pub fn dims(&self) -> [usize; D] {
+        self.dims
+    }
+
+    /// Total number of cells.
+    pub fn num_cells(&self) -> usize {
+        self.cell_start.len() - 1
+    }
+
+    /// Integer cell coordinates of a point, clamped into the grid.
+    #[inline(always)]
+    pub fn cell_coords(&self, x: &Vect<D>) -> [usize; D] {
+        let mut c = [0usize; D];
+        for d in 0..D {
+            let f = ((x[d] - self.origin[d]) * self.inv_cell).floor();
+            c[d] = if f <= 0.0 {
+                0
+            } else {
+                (f as usize).min(self.dims[d] - 1)
+            };
+        }
+        c
+    }
+
+    /// Linear cell index of a point (x fastest).
+    #[inline(always)]
+    pub fn cell_index(&self, x: &Vect<D>) -> usize {
+        self.linear(&self.cell_coords(x))
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: &[usize; D]) -> usize {
+        let mut idx = 0;
+        for d in (0..D).rev() {
+            idx = idx * self.dims[d] + c[d];
+        }
+        idx
+    }
+
+    /// Rebuilds the lists for `positions` (counting sort, stable).
+    pub fn build(&mut self, positions: &[Vect<D>]) {
+        let n = positions.len();
+        self.cell_of.resize(n, 0);
+        {
+            let this = &*self;
+            let cells: Vec<u32> = positions
+                .par_iter()
+                .with_min_len(4096)
+                .map(|x| this.cell_index(x) as u32)
+                .collect();
+            self.cell_of = cells;
+        }
+        self.cell_start.iter_mut().for_each(|c| *c = 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..self.num_cells() {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.sorted.resize(n, 0);
+        let mut next: Vec<u32> = self.cell_start[..self.num_cells()].to_vec();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let slot = &mut next[c as usize];
+            self.sorted[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+    }
+
+    /// Particle indices in cell order: applying this permutation to the particle arrays makes every
+    /// cell's particles contiguous in memory (see [`permute`]).
+    pub fn sorted(&self) -> &[u32] {
+        &self.sorted
+    }
+
+    /// Slots `cell_start[c]..cell_start[c+1]` of each cell in [`CellGrid::sorted`].
+    pub fn cell_starts(&self) -> &[u32] {
+        &self.cell_start
+    }
+
+    /// Marks the particle arrays as already in cell order (after [`permute`] was applied to all of
+    /// them): `sorted` becomes the identity, cell ranges are unchanged.
+    pub fn mark_reordered(&mut self) {
+        for (k, s) in self.sorted.iter_mut().enumerate() {
+            *s = k as u32;
+        }
+    }
+
+    /// Calls `f(j)` for every particle `j` in the cells around `x` (a superset of the particles within
+    /// one cell edge of `x`; the caller tests the distance).
+    #[inline(always)]
+    pub fn for_each_candidate(&self, x: &Vect<D>, mut f: impl FnMut(usize)) {
+        let c = self.cell_coords(x);
+        let x0 = c[0].saturating_sub(1);
+        let x1 = (c[0] + 1).min(self.dims[0] - 1);
+        let mut visit_row = |row: &[usize; D]| {
+            let mut lo = *row;
+            lo[0] = x0;
+            let mut hi = *row;
+            hi[0] = x1;
+            let start = self.cell_start[self.linear(&lo)] as usize;
+            let end = self.cell_start[self.linear(&hi) + 1] as usize;
+            for &j in &self.sorted[start..end] {
+                f(j as usize);
+            }
+        };
+        let range = |d: usize| c[d].saturating_sub(1)..=(c[d] + 1).min(self.dims[d] - 1);
+        match D {
+            1 => visit_row(&c),
+            2 => {
+                for y in range(1) {
+                    let mut row = c;
+                    row[1] = y;
+                    visit_row(&row);
+                }
+            }
+            _ => {
+                for z in range(2) {
+                    for y in range(1) {
+                        let mut row = c;
+                        row[1] = y;
+                        row[2] = z;
+                        visit_row(&row);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Reorders `values` so that `values_new[k] = values_old[order[k]]`.
+pub fn permute<T: Copy + Send + Sync>(values: &mut Vec<T>, order: &[u32]) {
+    let out: Vec<T> = order.par_iter().map(|&i| values[i as usize]).collect();
+    *values = out;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_points<const D: usize>(n: usize, seed: u64, lo: f32, hi: f32) -> Vec<Vect<D>> {
+        let mut s = seed;
+        let mut rnd = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (0..n)
+            .map(|_| Vect::<D>::from_fn(|_, _| lo + (hi - lo) * rnd()))
+            .collect()
+    }
+
+    fn check_against_brute_force<const D: usize>(seed: u64) {
+        // Points spill outside the grid box on purpose: clamping must not lose pairs.
+        let pts = random_points::<D>(1500, seed, -0.2, 1.2);
+        let radius = 0.07;
+        let mut grid = CellGrid::<D>::new(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius);
+        grid.build(&pts);
+        for (i, xi) in pts.iter().enumerate() {
+            let mut found = Vec::new();
+            grid.for_each_candidate(xi, |j| {
+                if (xi - pts[j]).norm() < radius {
+                    found.push(j);
+                }
+            });
+            found.sort();
+            let brute: Vec<usize> = (0..pts.len())
+                .filter(|&j| (xi - pts[j]).norm() < radius)
+                .collect();
+            assert_eq!(found, brute, "particle {i}");
+        }
+    }
+
+    /// Cell-list neighbours equal brute force on random particles, 2D and 3D.
+    #[test]
+    fn neighbours_equal_brute_force() {
+        check_against_brute_force::<2>(1);
+        check_against_brute_force::<3>(2);
+    }
+
+    /// After a reorder the sorted order is the identity and queries give the same sets.
+    #[test]
+    fn reorder_keeps_neighbour_sets() {
+        let mut pts = random_points::<2>(800, 7, 0.0, 1.0);
+        let mut grid = CellGrid::<2>::new(Vect::<2>::zeros(), Vect::<2>::repeat(1.0), 0.1);
+        grid.build(&pts);
+        let order = grid.sorted().to_vec();
+        let before: Vec<usize> = {
+            let mut v = Vec::new();
+            grid.for_each_candidate(&pts[0], |j| v.push(order.iter().position(|&o| o as usize == j).unwrap()));
+            v.sort();
+            v
+        };
+        let first = pts[0];
+        permute(&mut pts, &order);
+        grid.build(&pts);
+        assert!(grid.sorted().iter().enumerate().all(|(k, &s)| k == s as usize));
+        let mut after = Vec::new();
+        grid.for_each_candidate(&first, |j| after.push(j));
+        after.sort();
+        assert_eq!(before, after);
+    }
+}

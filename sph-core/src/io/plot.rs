@@ -1,0 +1,81 @@
+//! PNG plots of a probe against its reference data (plotters, bitmap backend).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::reference::ReferenceSeries;
+
+/// Plots the simulated series as a line and each reference as markers; writes `path` (PNG).
+pub fn plot_probe(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    sim_label: &str,
+    sim: (&[f64], &[f64]),
+    refs: &[ReferenceSeries],
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
+    let mut t_max = sim.0.last().copied().unwrap_or(1.0);
+    let (mut y_min, mut y_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in sim.1 {
+        y_min = y_min.min(*v);
+        y_max = y_max.max(*v);
+    }
+    for r in refs {
+        for (t, v) in r.t.iter().zip(&r.v) {
+            t_max = t_max.max(*t);
+            y_min = y_min.min(*v);
+            y_max = y_max.max(*v);
+        }
+    }
+    if !y_min.is_finite() || !y_max.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    let pad = ((y_max - y_min) * 0.05).max(1e-12);
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max * 1.02, (y_min - pad)..(y_max + pad))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| err(&e))?;
+    chart
+        .draw_series(LineSeries::new(
+            sim.0.iter().copied().zip(sim.1.iter().copied()),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|e| err(&e))?
+        .label(sim_label)
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    let colours = [RED, BLACK, GREEN, MAGENTA];
+    for (k, r) in refs.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(
+                r.t.iter()
+                    .zip(&r.v)
+                    .map(move |(t, v)| Circle::new((*t, *v), 4, c.filled())),
+            )
+            .map_err(|e| err(&e))?
+            .label(r.label.as_str())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

@@ -1,0 +1,115 @@
+//! VTK XML UnstructuredGrid (`.vtu`) writer for particle sets: one vertex cell per particle, point data
+//! in appended raw binary (little-endian, `UInt64` block headers), which ParaView and VTK 9 read.
+
+use std::path::Path;
+
+use super::atomic::write_atomic;
+
+/// One per-particle array.
+pub enum Field<'a> {
+    /// A scalar `Float32` array.
+    Scalar(&'a str, &'a [f32]),
+    /// A 3-component `Float32` array (z = 0 in 2D).
+    Vector(&'a str, &'a [[f32; 3]]),
+    /// A `UInt32` array (ids, flags).
+    UInt(&'a str, &'a [u32]),
+}
+
+/// Writes a particle set to `path`.
+pub fn write_vtu(path: &Path, points: &[[f32; 3]], fields: &[Field<'_>]) -> std::io::Result<()> {
+    let n = points.len();
+    let mut xml = String::new();
+    let mut blob: Vec<u8> = Vec::new();
+    let append = |bytes: &[u8], blob: &mut Vec<u8>| -> usize {
+        let offset = blob.len();
+        blob.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+        blob.extend_from_slice(bytes);
+        offset
+    };
+    let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    xml.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n");
+    xml.push_str(&format!("<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"));
+    for field in fields {
+        let (name, ty, comps, bytes) = match field {
+            Field::Scalar(name, v) => (name, "Float32", 1, f32_bytes(v)),
+            Field::Vector(name, v) => (name, "Float32", 3, f32_bytes(v.as_flattened())),
+            Field::UInt(name, v) => (
+                name,
+                "UInt32",
+                1,
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ),
+        };
+        let off = append(&bytes, &mut blob);
+        xml.push_str(&format!(
+            "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{off}\"/>\n"
+        ));
+    }
+    xml.push_str("</PointData>\n<Points>\n");
+    let off = append(&f32_bytes(points.as_flattened()), &mut blob);
+    xml.push_str(&format!(
+        "<DataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{off}\"/>\n</Points>\n<Cells>\n"
+    ));
+    let conn: Vec<u8> = (0..n as u64).flat_map(|i| i.to_le_bytes()).collect();
+    let off_c = append(&conn, &mut blob);
+    let offs: Vec<u8> = (1..=n as u64).flat_map(|i| i.to_le_bytes()).collect();
+    let off_o = append(&offs, &mut blob);
+    let types = vec![1u8; n]; // VTK_VERTEX
+    let off_t = append(&types, &mut blob);
+    xml.push_str(&format!(
+        "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"{off_c}\"/>\n\
+         <DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"{off_o}\"/>\n\
+         <DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"{off_t}\"/>\n\
+         </Cells>\n</Piece>\n</UnstructuredGrid>\n<AppendedData encoding=\"raw\">\n_"
+    ));
+    let mut out = xml.into_bytes();
+    out.extend_from_slice(&blob);
+    out.extend_from_slice(b"\n</AppendedData>\n</VTKFile>\n");
+    write_atomic(path, &out)
+}
+
+/// Reads back one named `Float32` array (or `Points`) of a file written by [`write_vtu`]; for tests and
+/// tools that check outputs.
+pub fn read_f32_array(path: &Path, name: &str) -> std::io::Result<Vec<f32>> {
+    let bytes = std::fs::read(path)?;
+    let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+    let marker = b"<AppendedData encoding=\"raw\">\n_";
+    let start = bytes
+        .windows(marker.len())
+        .position(|w| w == marker)
+        .ok_or_else(|| bad("no appended data"))?
+        + marker.len();
+    let head = String::from_utf8_lossy(&bytes[..start]);
+    let key = format!("Name=\"{name}\"");
+    let pos = head.find(&key).ok_or_else(|| bad("no such array"))?;
+    let rest = &head[pos..];
+    let off_at = rest.find("offset=\"").ok_or_else(|| bad("no offset"))? + 8;
+    let off: usize = rest[off_at..]
+        .split('"')
+        .next()
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| bad("bad offset"))?;
+    let b = &bytes[start + off..];
+    let len = u64::from_le_bytes(b[..8].try_into().unwrap()) as usize;
+    Ok(b[8..8 + len]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.vtu");
+        let pts = [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]];
+        let pr = [7.0f32, 8.0];
+        let ids = [4u32, 9];
+        write_vtu(&p, &pts, &[Field::Scalar("pressure", &pr), Field::UInt("id", &ids)]).unwrap();
+        assert_eq!(read_f32_array(&p, "pressure").unwrap(), vec![7.0, 8.0]);
+        assert_eq!(read_f32_array(&p, "Points").unwrap(), vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+    }
+}
