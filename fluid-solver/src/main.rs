@@ -1,1 +1,185 @@
-fn main(){}
+//! `fluid-solver`: run, check or benchmark a fluid case.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use fluid_solver::bench::bench_case;
+use fluid_solver::run::run_cpu;
+use fluid_solver::setup::{prepare, AnySetup, Setup};
+
+#[derive(Parser)]
+#[command(name = "fluid-solver", version, about = "Spillway's weakly-compressible SPH fluid solver")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case to its end time.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output folder (default `results/<case name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override `end_time`, s.
+        #[arg(long, allow_negative_numbers = true)]
+        end_time: Option<f64>,
+        /// Override any case key by its dotted path, e.g. `--set fluid.dx=0.004`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
+    Check {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Override any case key by its dotted path.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Measure particle-steps per second at several particle counts.
+    Bench {
+        /// 2D case to scale.
+        #[arg(long, default_value = "cases/dam_break_2d.toml")]
+        case_2d: PathBuf,
+        /// 3D case to scale.
+        #[arg(long, default_value = "cases/dam_break_3d.toml")]
+        case_3d: PathBuf,
+        /// Fluid particle counts for the 2D case (comma separated; `--sizes-2d` alone for none).
+        #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "10000,40000,160000")]
+        sizes_2d: Vec<usize>,
+        /// Fluid particle counts for the 3D case (comma separated; `--sizes-3d` alone for none).
+        #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "100000")]
+        sizes_3d: Vec<usize>,
+        /// Timed steps per size.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Untimed steps first.
+        #[arg(long, default_value_t = 20)]
+        warmup: u64,
+        /// Also write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_target(false)
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { case, out, end_time, mut set } => {
+            if let Some(t) = end_time {
+                set.push(format!("end_time={t}"));
+            }
+            let setup = match prepare(&case, &set) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprint!("{e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let result = match setup {
+                AnySetup::D2(s) => {
+                    let dir = out_dir(&out, &s);
+                    run_cpu(s, &case, &dir)
+                }
+                AnySetup::D3(s) => {
+                    let dir = out_dir(&out, &s);
+                    run_cpu(s, &case, &dir)
+                }
+            };
+            match result {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Check { case, set } => match prepare(&case, &set) {
+            Ok(AnySetup::D2(s)) => {
+                print_check(&case, &s);
+                ExitCode::SUCCESS
+            }
+            Ok(AnySetup::D3(s)) => {
+                print_check(&case, &s);
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprint!("{e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Bench {
+            case_2d,
+            case_3d,
+            sizes_2d,
+            sizes_3d,
+            steps,
+            warmup,
+            json,
+        } => {
+            let mut rows = Vec::new();
+            println!("| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | backend |");
+            println!("|---|---|---|---|---|---|---|---|");
+            let jobs = sizes_2d
+                .iter()
+                .map(|n| (&case_2d, *n))
+                .chain(sizes_3d.iter().map(|n| (&case_3d, *n)));
+            for (case, n) in jobs {
+                match bench_case(case, n, warmup, steps) {
+                    Ok(r) => {
+                        println!(
+                            "| {} | {} | {:.3e} | {} | {} | {:.1} | {:.3e} | {} |",
+                            r.case, r.dimension, r.dx, r.fluid, r.walls, r.steps_per_second,
+                            r.particle_steps_per_second, r.backend
+                        );
+                        rows.push(r);
+                    }
+                    Err(e) => {
+                        eprintln!("error: {e:#}");
+                        return ExitCode::FAILURE;
+                    }
+                }
+            }
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&rows).expect("rows serialise");
+                if let Err(e) = std::fs::write(&path, text) {
+                    eprintln!("error: cannot write {}: {e}", path.display());
+                    return ExitCode::FAILURE;
+                }
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| Path::new("results").join(&s.case.name))
+}
+
+fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
+    let p = &s.params;
+    let dt = fluid_solver::physics::timestep::stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.0, p.gravity.norm());
+    println!("{}: case `{}` is valid", path.display(), s.case.name);
+    println!("  dimension          {D}");
+    println!("  fluid particles    {}", s.fluid.len());
+    println!("  wall particles     {}", s.walls.len());
+    println!("  dx                 {} m", p.dx);
+    println!("  h                  {:.6e} m ({} dx)", p.h(), s.case.fluid.h_factor.unwrap_or_default());
+    println!("  c0                 {:.4} m/s", p.c0);
+    println!("  particle mass      {:.6e} kg", p.mass);
+    println!("  first dt           {:.4e} s", dt);
+    println!("  domain             {:?} .. {:?} m", s.domain.min.as_slice(), s.domain.max.as_slice());
+    println!("  density method     {:?}; wall pressure {:?}; wall velocity {:?}", p.density, p.wall_pressure, p.wall_velocity);
+    println!("\n# resolved case\n{}", toml::to_string_pretty(&s.case).unwrap_or_default());
+}

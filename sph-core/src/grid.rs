@@ -18,6 +18,8 @@ use crate::{Real, Vect};
 pub struct CellGrid<const D: usize> {
     origin: Vect<D>,
     inv_cell: Real,
+    /// Cells searched on each side of a particle's own (cell edge = radius / reach).
+    reach: usize,
     dims: [usize; D],
     /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c` in [`CellGrid::sorted`].
     cell_start: Vec<u32>,
@@ -28,8 +30,17 @@ pub struct CellGrid<const D: usize> {
 }
 
 impl<const D: usize> CellGrid<D> {
-    /// A grid covering `[min, max]` with cells of edge `cell_size` (at least the kernel support).
-    pub fn new(min: Vect<D>, max: Vect<D>, cell_size: Real) -> Self {
+    /// A grid covering `[min, max]` for neighbours within `radius`, with cells of edge `radius`.
+    pub fn new(min: Vect<D>, max: Vect<D>, radius: Real) -> Self {
+        Self::with_reach(min, max, radius, 1)
+    }
+
+    /// As [`CellGrid::new`] with cells of edge `radius / reach`, searched `reach` cells to each side:
+    /// `reach = 2` visits `(5/6)^d` of the volume `reach = 1` does, so fewer candidates are rejected,
+    /// for more (shorter) ranges.
+    pub fn with_reach(min: Vect<D>, max: Vect<D>, radius: Real, reach: usize) -> Self {
+        let reach = reach.max(1);
+        let cell_size = radius / reach as Real;
         let mut dims = [1usize; D];
         for (d, n) in dims.iter_mut().enumerate() {
             *n = (((max[d] - min[d]) / cell_size).ceil() as usize).max(1);
@@ -38,6 +49,7 @@ impl<const D: usize> CellGrid<D> {
         Self {
             origin: min,
             inv_cell: 1.0 / cell_size,
+            reach,
             dims,
             cell_start: vec![0; ncells + 1],
             sorted: Vec::new(),
@@ -60,12 +72,10 @@ impl<const D: usize> CellGrid<D> {
     pub fn cell_coords(&self, x: &Vect<D>) -> [usize; D] {
         let mut c = [0usize; D];
         for d in 0..D {
-            let f = ((x[d] - self.origin[d]) * self.inv_cell).floor();
-            c[d] = if f <= 0.0 {
-                0
-            } else {
-                (f as usize).min(self.dims[d] - 1)
-            };
+            // `as` truncates toward zero and saturates (NaN gives 0): every negative offset, which
+            // `floor` would send below 0, lands in cell 0 as clamping wants anyway.
+            let f = ((x[d] - self.origin[d]) * self.inv_cell) as usize;
+            c[d] = f.min(self.dims[d] - 1);
         }
         c
     }
@@ -138,8 +148,9 @@ impl<const D: usize> CellGrid<D> {
     #[inline(always)]
     pub fn for_each_candidate(&self, x: &Vect<D>, mut f: impl FnMut(usize)) {
         let c = self.cell_coords(x);
-        let x0 = c[0].saturating_sub(1);
-        let x1 = (c[0] + 1).min(self.dims[0] - 1);
+        let reach = self.reach;
+        let x0 = c[0].saturating_sub(reach);
+        let x1 = (c[0] + reach).min(self.dims[0] - 1);
         let mut visit_row = |row: &[usize; D]| {
             let mut lo = *row;
             lo[0] = x0;
@@ -151,7 +162,7 @@ impl<const D: usize> CellGrid<D> {
                 f(j as usize);
             }
         };
-        let range = |d: usize| c[d].saturating_sub(1)..=(c[d] + 1).min(self.dims[d] - 1);
+        let range = |d: usize| c[d].saturating_sub(reach)..=(c[d] + reach).min(self.dims[d] - 1);
         match D {
             1 => visit_row(&c),
             2 => {
@@ -196,11 +207,11 @@ mod tests {
             .collect()
     }
 
-    fn check_against_brute_force<const D: usize>(seed: u64) {
+    fn check_against_brute_force<const D: usize>(seed: u64, reach: usize) {
         // Points spill outside the grid box on purpose: clamping must not lose pairs.
         let pts = random_points::<D>(1500, seed, -0.2, 1.2);
         let radius = 0.07;
-        let mut grid = CellGrid::<D>::new(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius);
+        let mut grid = CellGrid::<D>::with_reach(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius, reach);
         grid.build(&pts);
         for (i, xi) in pts.iter().enumerate() {
             let mut found = Vec::new();
@@ -220,8 +231,10 @@ mod tests {
     /// Cell-list neighbours equal brute force on random particles, 2D and 3D.
     #[test]
     fn neighbours_equal_brute_force() {
-        check_against_brute_force::<2>(1);
-        check_against_brute_force::<3>(2);
+        for reach in [1, 2] {
+            check_against_brute_force::<2>(1, reach);
+            check_against_brute_force::<3>(2, reach);
+        }
     }
 
     /// After a reorder the sorted order is the identity and queries give the same sets.

@@ -62,20 +62,22 @@ impl Kernel {
         2.0 * self.h
     }
 
-    /// `W(r)`.
+    /// `W(r)`; zero outside the support. The Wendland branch is branch-free (`max(1 - q/2, 0)`), so
+    /// that loops over neighbour candidates, half of which lie outside, do not stall on mispredicted
+    /// branches.
     #[inline(always)]
     pub fn w(&self, r: Real) -> Real {
         let q = r * self.inv_h;
-        if q >= 2.0 {
-            return 0.0;
-        }
         match self.kind {
             KernelKind::WendlandC2 => {
-                let t = 1.0 - 0.5 * q;
+                let t = (1.0 - 0.5 * q).max(0.0);
                 let t2 = t * t;
                 self.norm * t2 * t2 * (2.0 * q + 1.0)
             }
             KernelKind::CubicSpline => {
+                if q >= 2.0 {
+                    return 0.0;
+                }
                 if q < 1.0 {
                     self.norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
                 } else {
@@ -86,22 +88,22 @@ impl Kernel {
         }
     }
 
-    /// `W'(r) / r` (negative inside the support, zero outside); multiply by `r_ij` for `grad_i W_ij`.
+    /// `W'(r) / r` (negative inside the support, zero outside, branch-free for Wendland); multiply by
+    /// `r_ij` for `grad_i W_ij`.
     #[inline(always)]
     pub fn grad_factor(&self, r: Real) -> Real {
         let q = r * self.inv_h;
-        if q >= 2.0 {
-            return 0.0;
-        }
         let inv_h2 = self.inv_h * self.inv_h;
         match self.kind {
             // dW/dq = -5 q (1 - q/2)^3, so W'(r)/r = -5 a_d (1 - q/2)^3 / h^2.
             KernelKind::WendlandC2 => {
-                let t = 1.0 - 0.5 * q;
+                let t = (1.0 - 0.5 * q).max(0.0);
                 -5.0 * self.norm * t * t * t * inv_h2
             }
             KernelKind::CubicSpline => {
-                if q < 1.0 {
+                if q >= 2.0 {
+                    0.0
+                } else if q < 1.0 {
                     // dW/dq = -3 q + 2.25 q^2
                     self.norm * (-3.0 + 2.25 * q) * inv_h2
                 } else if q > 1e-12 {

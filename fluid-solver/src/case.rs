@@ -1,0 +1,315 @@
+//! The fluid case file: schema, defaults and checks. Every key is documented in `cases/README.md`.
+
+use serde::{Deserialize, Serialize};
+use sph_core::io::reference::ReferenceSpec;
+use sph_core::kernel::KernelKind;
+
+/// A fluid case (`fluid-solver run CASE`); the coupled case adds `[solid]` and `[coupling]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidCase {
+    /// Case name; the default output folder is `results/<name>`.
+    pub name: String,
+    /// 2 (x-y, gravity along -y) or 3 (gravity along -z).
+    pub dimension: u32,
+    /// Simulated end time, s.
+    pub end_time: f64,
+    /// Interval between particle outputs (`.vtu`), s.
+    pub output_interval: f64,
+    /// Interval between probe samples, s (default: `output_interval`).
+    pub probe_interval: Option<f64>,
+    /// Gravity vector, m/s^2 (default `[0, -9.81]` in 2D, `[0, 0, -9.81]` in 3D).
+    pub gravity: Option<Vec<f64>>,
+    /// The fluid.
+    pub fluid: FluidSection,
+}
+
+/// `[fluid]`: material, resolution, geometry, numerics and probes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSection {
+    /// Initial particle spacing, m.
+    pub dx: f64,
+    /// Rest density `rho0`, kg/m^3 (default 1000).
+    pub density: Option<f64>,
+    /// Kinematic viscosity `nu`, m^2/s (default 1e-6, water).
+    pub viscosity: Option<f64>,
+    /// Artificial sound speed `c0`, m/s (default `10 sqrt(2 |g| H)`, `H` the fluid's initial height).
+    pub sound_speed: Option<f64>,
+    /// Tait exponent (default 7).
+    pub gamma: Option<f64>,
+    /// `h = h_factor dx` (default 1.3 in 2D, 1.2 in 3D).
+    pub h_factor: Option<f64>,
+    /// Kernel (default `"wendland-c2"`).
+    pub kernel: Option<KernelKind>,
+    /// Box the neighbour grid covers (default: every particle's initial box grown by 10%); particles
+    /// that leave it still interact, in its edge cells.
+    pub domain: Option<BoxSpec>,
+    /// Numerical options.
+    pub numerics: Option<Numerics>,
+    /// Boxes filled with fluid particles at rest.
+    pub blocks: Vec<BoxSpec>,
+    /// Fixed walls.
+    pub walls: Option<Vec<WallSpec>>,
+    /// Named probes, sampled every `probe_interval` into `probes.csv`.
+    pub probes: Option<Vec<ProbeSpec>>,
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    /// Lower corner, m.
+    pub min: Vec<f64>,
+    /// Upper corner, m.
+    pub max: Vec<f64>,
+}
+
+/// `[fluid.numerics]`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Density method (default `"summation-corrected"`).
+    pub density: Option<DensityMethod>,
+    /// Wall pressure (default `"eos"`).
+    pub wall_pressure: Option<WallPressure>,
+    /// Wall velocity in the viscous terms (default `"free-slip"`).
+    pub wall_velocity: Option<WallVelocity>,
+    /// Monaghan artificial viscosity `alpha` (default 0.02).
+    pub artificial_viscosity: Option<f64>,
+    /// delta-SPH coefficient for `density = "continuity"` (default 0.1).
+    pub delta: Option<f64>,
+    /// Coefficient of the acoustic and force time-step limits (default 0.25).
+    pub cfl: Option<f64>,
+    /// Reorder particles by cell every this many steps (default 20).
+    pub reorder_every: Option<u32>,
+    /// Gravity ramp time, s (default 0: full gravity from the start). Gravity grows as
+    /// `g (1 + sin(pi (t/T - 1/2)))/2` over `[0, T]` (Adami, Hu & Adams 2012, hydrostatic test), so a
+    /// fluid released at rest settles without ringing acoustically.
+    pub gravity_ramp: Option<f64>,
+}
+
+/// How fluid density is obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityMethod {
+    /// Summation, free-surface particles re-initialised to `max(rho, rho0)` (default).
+    SummationCorrected,
+    /// Continuity equation with delta-SPH diffusion.
+    Continuity,
+    /// Plain summation (the SOPHIA-FSI paper).
+    Summation,
+}
+
+/// How wall particles get their pressure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallPressure {
+    /// Density by summation (continuity with `density = "continuity"`), pressure by the EOS (default).
+    Eos,
+    /// Extrapolated from the fluid (Adami et al. 2012).
+    Adami,
+}
+
+/// Which wall velocity the viscous terms see.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallVelocity {
+    /// The wall's own velocity (default).
+    FreeSlip,
+    /// `2 v_w - v~_w` (Adami et al. 2012).
+    NoSlip,
+}
+
+/// A fixed wall block.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// `"container"` (default): layers outside the faces of the inner box `[min, max]`;
+    /// `"solid"`: the box `[min, max]` filled with wall particles.
+    pub kind: Option<WallKind>,
+    /// Lower corner, m.
+    pub min: Vec<f64>,
+    /// Upper corner, m.
+    pub max: Vec<f64>,
+    /// Layers of a container (default `ceil(2 h / dx)`, the kernel support).
+    pub layers: Option<u32>,
+    /// Faces of a container left open (default `["+y"]` in 2D, `["+z"]` in 3D).
+    pub open: Option<Vec<Face>>,
+}
+
+/// Kind of wall block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallKind {
+    /// A box open on some faces, walls outside it.
+    Container,
+    /// A filled box.
+    Solid,
+}
+
+/// A box face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Face {
+    /// Low x.
+    #[serde(rename = "-x")]
+    MinusX,
+    /// High x.
+    #[serde(rename = "+x")]
+    PlusX,
+    /// Low y.
+    #[serde(rename = "-y")]
+    MinusY,
+    /// High y.
+    #[serde(rename = "+y")]
+    PlusY,
+    /// Low z.
+    #[serde(rename = "-z")]
+    MinusZ,
+    /// High z.
+    #[serde(rename = "+z")]
+    PlusZ,
+}
+
+impl Face {
+    /// Axis and side (false = low) of the face.
+    pub fn axis_side(self) -> (usize, bool) {
+        match self {
+            Face::MinusX => (0, false),
+            Face::PlusX => (0, true),
+            Face::MinusY => (1, false),
+            Face::PlusY => (1, true),
+            Face::MinusZ => (2, false),
+            Face::PlusZ => (2, true),
+        }
+    }
+}
+
+/// A named probe.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// Column name in `probes.csv`.
+    pub name: String,
+    /// What it measures.
+    pub kind: ProbeKind,
+    /// `front`: axis along which the front is measured (default `"x"`).
+    pub axis: Option<Axis>,
+    /// `front`: a particle counts if it has at least this many fluid neighbours (default 1), which
+    /// ignores isolated spray.
+    pub min_neighbours: Option<u32>,
+    /// `pressure`: the point, m.
+    pub point: Option<Vec<f64>>,
+    /// Reference data to compare with and plot.
+    pub references: Option<Vec<ReferenceSpec>>,
+}
+
+/// Probe kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProbeKind {
+    /// Surge front: the largest coordinate along `axis` of a fluid particle with fluid neighbours, plus
+    /// `dx/2` (the particle's own extent), m.
+    Front,
+    /// Pressure at `point`, Shepard-interpolated from the fluid particles within the kernel support, Pa.
+    Pressure,
+}
+
+/// A coordinate axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// x
+    X,
+    /// y
+    Y,
+    /// z
+    Z,
+}
+
+impl Axis {
+    /// Component index.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
+/// Defaults, in one place (also quoted by `cases/README.md`).
+pub mod defaults {
+    /// kg/m^3
+    pub const DENSITY: f64 = 1000.0;
+    /// m^2/s
+    pub const VISCOSITY: f64 = 1.0e-6;
+    /// Tait exponent.
+    pub const GAMMA: f64 = 7.0;
+    /// `h / dx` in 2D.
+    pub const H_FACTOR_2D: f64 = 1.3;
+    /// `h / dx` in 3D.
+    pub const H_FACTOR_3D: f64 = 1.2;
+    /// Monaghan alpha.
+    pub const ALPHA: f64 = 0.02;
+    /// delta-SPH.
+    pub const DELTA: f64 = 0.1;
+    /// Time-step coefficient.
+    pub const CFL: f64 = 0.25;
+    /// Steps between reorders.
+    pub const REORDER_EVERY: u32 = 20;
+    /// m/s^2
+    pub const G: f64 = 9.81;
+}
+
+impl FluidCase {
+    /// Fills every optional key that has a fixed default (the sound speed and layer counts, which
+    /// depend on the geometry, are resolved in [`crate::setup`]).
+    pub fn fill_defaults(&mut self) {
+        let dim = self.dimension as usize;
+        self.probe_interval.get_or_insert(self.output_interval);
+        self.gravity.get_or_insert_with(|| {
+            let mut g = vec![0.0; dim.clamp(2, 3)];
+            let last = g.len() - 1;
+            g[last] = -defaults::G;
+            g
+        });
+        let f = &mut self.fluid;
+        f.density.get_or_insert(defaults::DENSITY);
+        f.viscosity.get_or_insert(defaults::VISCOSITY);
+        f.gamma.get_or_insert(defaults::GAMMA);
+        f.h_factor.get_or_insert(if dim == 3 {
+            defaults::H_FACTOR_3D
+        } else {
+            defaults::H_FACTOR_2D
+        });
+        f.kernel.get_or_insert(KernelKind::WendlandC2);
+        let n = f.numerics.get_or_insert_with(Numerics::default);
+        n.density.get_or_insert(DensityMethod::SummationCorrected);
+        n.wall_pressure.get_or_insert(WallPressure::Eos);
+        n.wall_velocity.get_or_insert(WallVelocity::FreeSlip);
+        n.artificial_viscosity.get_or_insert(defaults::ALPHA);
+        n.delta.get_or_insert(defaults::DELTA);
+        n.cfl.get_or_insert(defaults::CFL);
+        n.reorder_every.get_or_insert(defaults::REORDER_EVERY);
+        n.gravity_ramp.get_or_insert(0.0);
+        for w in f.walls.get_or_insert_with(Vec::new) {
+            w.kind.get_or_insert(WallKind::Container);
+            if w.kind == Some(WallKind::Container) {
+                w.open
+                    .get_or_insert_with(|| vec![if dim == 3 { Face::PlusZ } else { Face::PlusY }]);
+            }
+        }
+        for p in f.probes.get_or_insert_with(Vec::new) {
+            if p.kind == ProbeKind::Front {
+                p.axis.get_or_insert(Axis::X);
+                p.min_neighbours.get_or_insert(1);
+            }
+        }
+    }
+
+    /// The numerics, defaults filled.
+    pub fn numerics(&self) -> &Numerics {
+        self.fluid.numerics.as_ref().expect("defaults filled")
+    }
+}

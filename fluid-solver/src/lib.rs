@@ -1,0 +1,18 @@
+//! Spillway's weakly-compressible SPH fluid solver (physics in `shared/docs/physics.md`, "Fluid").
+//!
+//! * [`case`]: the case-file schema; [`setup`]: checking it and building the particles.
+//! * [`physics`]: the formulas shared by the backends (EOS, time step, resolved parameters).
+//! * [`backend`]: the trait the stepping loop drives; [`cpu`]: the rayon backend.
+//! * [`probes`], [`output`], [`run`]: sampling, writing and the standalone loop.
+//! * [`bench`]: the particle-steps/s benchmark.
+
+pub mod backend;
+pub mod bench;
+pub mod case;
+pub mod cpu;
+pub mod output;
+pub mod physics;
+pub mod probes;
+pub mod run;
+pub mod setup;
+pub mod state;

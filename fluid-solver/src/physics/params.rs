@@ -1,0 +1,51 @@
+//! The resolved physical and numerical parameters of a fluid run, in the solver's `f32`.
+
+use sph_core::kernel::Kernel;
+use sph_core::{Real, Vect};
+
+use crate::case::{DensityMethod, WallPressure, WallVelocity};
+
+/// Everything the per-particle sums need.
+#[derive(Clone, Debug)]
+pub struct FluidParams<const D: usize> {
+    /// Initial spacing `dx`, m.
+    pub dx: Real,
+    /// The kernel (with `h`).
+    pub kernel: Kernel,
+    /// Rest density `rho0`, kg/m^3.
+    pub rho0: Real,
+    /// Sound speed `c0`, m/s.
+    pub c0: Real,
+    /// Tait exponent.
+    pub gamma: Real,
+    /// Kinematic viscosity `nu`, m^2/s.
+    pub nu: Real,
+    /// Monaghan `alpha`.
+    pub alpha: Real,
+    /// delta-SPH coefficient.
+    pub delta: Real,
+    /// `eta^2 = (0.1 h)^2`, m^2.
+    pub eta2: Real,
+    /// Particle mass (fluid and wall), kg: `rho0 / sum_j W_ij` over the initial lattice, so that
+    /// summation density is exactly `rho0` there (see `sph_core::kernel::lattice_sum`).
+    pub mass: Real,
+    /// Gravity, m/s^2.
+    pub gravity: Vect<D>,
+    /// Density method.
+    pub density: DensityMethod,
+    /// Wall pressure method.
+    pub wall_pressure: WallPressure,
+    /// Wall velocity in viscous terms.
+    pub wall_velocity: WallVelocity,
+    /// Time-step coefficient.
+    pub cfl: Real,
+    /// Steps between reorders.
+    pub reorder_every: u32,
+}
+
+impl<const D: usize> FluidParams<D> {
+    /// Smoothing length `h`, m.
+    pub fn h(&self) -> Real {
+        self.kernel.h()
+    }
+}

@@ -1,0 +1,206 @@
+//! The stepping loop of a standalone run: adaptive steps that land exactly on probe and output times
+//! (taken from integer counters, never summed), probes, outputs, the summary and plots.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use sph_core::io::atomic::write_atomic;
+use sph_core::io::plot::plot_probe;
+use sph_core::io::progress::Progress;
+use sph_core::Real;
+
+use crate::backend::FluidBackend;
+use crate::cpu::CpuFluid;
+use crate::output::{Outputs, Summary};
+use crate::physics::timestep::stable_dt;
+use crate::probes::Probe;
+use crate::setup::Setup;
+
+/// Runs a checked case on the CPU backend, writing into `out`. Returns the summary (also written);
+/// a run that fails mid-way still writes its summary, with the reason as status, and returns the error.
+pub fn run_cpu<const D: usize>(setup: Setup<D>, source: &Path, out: &Path) -> anyhow::Result<Summary> {
+    let backend = CpuFluid::new(
+        setup.params.clone(),
+        setup.fluid.clone(),
+        setup.walls.clone(),
+        setup.domain,
+    );
+    run_with(backend, &setup, source, out)
+}
+
+/// Runs `backend` (already holding the initial state of `setup`) to the case's end time.
+pub fn run_with<const D: usize, B: FluidBackend<D>>(
+    mut backend: B,
+    setup: &Setup<D>,
+    source: &Path,
+    out: &Path,
+) -> anyhow::Result<Summary> {
+    let case = &setup.case;
+    let params = &setup.params;
+    let specs = case.fluid.probes.clone().unwrap_or_default();
+    let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
+    let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
+    let mut outputs = Outputs::create(out, case, source, &names)?;
+    tracing::info!(
+        "{}: {} fluid + {} wall particles, dx = {} m, h = {:.4e} m, c0 = {:.3} m/s, backend {}",
+        case.name,
+        setup.fluid.len(),
+        setup.walls.len(),
+        params.dx,
+        params.h(),
+        params.c0,
+        backend.describe()
+    );
+
+    let end = case.end_time;
+    let out_every = case.output_interval;
+    let probe_every = case.probe_interval.unwrap_or(out_every);
+    let (mut k_out, mut k_probe) = (0u64, 0u64);
+    let mut t = 0.0f64;
+    let mut steps = 0u64;
+    let mut dt_range = [f64::INFINITY, 0.0f64];
+    let mut history_t: Vec<f64> = Vec::new();
+    let mut history: Vec<Vec<f64>> = vec![Vec::new(); probes.len()];
+    let mut progress = Progress::new(end);
+    let start = Instant::now();
+    let mut step_time = 0.0f64;
+    let mut stats = backend.stats();
+    let tol = 1e-9 * probe_every.min(out_every);
+    let ramp = case.numerics().gravity_ramp.unwrap_or(0.0);
+
+    let result: anyhow::Result<()> = (|| {
+        loop {
+            let next_probe = k_probe as f64 * probe_every;
+            let next_out = k_out as f64 * out_every;
+            if t + tol >= next_probe {
+                let (fluid, _) = backend.state();
+                let values: Vec<f64> = probes.iter().map(|p| p.sample(fluid, params)).collect();
+                outputs.write_probes(t, &values)?;
+                history_t.push(t);
+                for (h, v) in history.iter_mut().zip(&values) {
+                    h.push(*v);
+                }
+                k_probe += 1;
+            }
+            if t + tol >= next_out {
+                let (fluid, walls) = backend.state();
+                outputs.write_particles(t, fluid, walls)?;
+                k_out += 1;
+            }
+            if t + tol >= end {
+                break;
+            }
+            let next_event = (k_probe as f64 * probe_every)
+                .min(k_out as f64 * out_every)
+                .min(end);
+            let dt_stable = stable_dt(params.h(), params.c0, params.nu, params.cfl, stats.u_max, stats.a_max) as f64;
+            let dt = dt_stable.min(next_event - t);
+            if ramp > 0.0 && t < ramp + dt {
+                let s = ((t + 0.5 * dt) / ramp).min(1.0);
+                let factor = 0.5 * (1.0 + (std::f64::consts::PI * (s - 0.5)).sin());
+                backend.set_gravity(params.gravity * factor as Real);
+            }
+            let t0 = Instant::now();
+            stats = backend.step(dt as Real);
+            step_time += t0.elapsed().as_secs_f64();
+            steps += 1;
+            t = if (next_event - t - dt).abs() <= tol { next_event } else { t + dt };
+            dt_range = [dt_range[0].min(dt), dt_range[1].max(dt)];
+            if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
+                bail!("the fluid state became non-finite at step {steps}, t = {t:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", stats.u_max, stats.a_max);
+            }
+            progress.update(t, steps);
+        }
+        Ok(())
+    })();
+    progress.finish();
+
+    // Summary, whatever happened.
+    let wall = start.elapsed().as_secs_f64();
+    let backend_name = backend.describe();
+    let (fluid, walls) = backend.state();
+    let inside = fluid
+        .pos
+        .iter()
+        .filter(|x| setup.domain.contains(x, 0.0))
+        .count();
+    let max_dev = fluid
+        .rho
+        .iter()
+        .map(|r| (*r / params.rho0 - 1.0).abs() as f64)
+        .fold(0.0, f64::max);
+    let mut probe_errors = std::collections::BTreeMap::new();
+    for (k, spec) in specs.iter().enumerate() {
+        let refs = &setup.references[k];
+        let compare: Vec<_> = spec
+            .references
+            .as_deref()
+            .unwrap_or_default()
+            .iter()
+            .zip(refs)
+            .filter(|(s, _)| s.errors.unwrap_or(true))
+            .map(|(_, r)| r.errors(&history_t, &history[k]))
+            .collect();
+        if !compare.is_empty() {
+            probe_errors.insert(spec.name.clone(), compare);
+        }
+        if !refs.is_empty() && !history_t.is_empty() {
+            let unit = match spec.kind {
+                crate::case::ProbeKind::Front => "m",
+                crate::case::ProbeKind::Pressure => "Pa",
+            };
+            if let Err(e) = plot_probe(
+                &outputs.dir().join(format!("{}.png", spec.name)),
+                &format!("{}: {}", case.name, spec.name),
+                &format!("{} [{unit}]", spec.name),
+                "Spillway",
+                (&history_t, &history[k]),
+                refs,
+            ) {
+                tracing::warn!("{e}");
+            }
+        }
+    }
+    let total = (fluid.len() + walls.len()) as f64;
+    let summary = Summary {
+        case: case.name.clone(),
+        status: match &result {
+            Ok(()) => "completed".into(),
+            Err(e) => format!("failed: {e}"),
+        },
+        solver: format!("fluid-solver {}", env!("CARGO_PKG_VERSION")),
+        backend: backend_name,
+        dimension: D,
+        dx: params.dx as f64,
+        h: params.h() as f64,
+        c0: params.c0 as f64,
+        particle_mass: params.mass as f64,
+        fluid_particles: fluid.len(),
+        wall_particles: walls.len(),
+        steps,
+        simulated_time: t,
+        wall_time_s: wall,
+        step_time_s: step_time,
+        particle_steps_per_second: total * steps as f64 / step_time.max(1e-12),
+        fluid_particle_steps_per_second: fluid.len() as f64 * steps as f64 / step_time.max(1e-12),
+        dt_range,
+        mass_error: (inside as f64 - fluid.len() as f64) / fluid.len().max(1) as f64,
+        particles_outside_domain: fluid.len() - inside,
+        max_density_deviation: max_dev,
+        probe_errors,
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomic(&outputs.dir().join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    tracing::info!(
+        "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
+        case.name,
+        steps,
+        t,
+        wall,
+        summary.particle_steps_per_second,
+        outputs.particle_outputs(),
+        outputs.dir().display()
+    );
+    result.map(|_| summary)
+}

@@ -1,0 +1,374 @@
+//! From a case file to a ready run: load, fill defaults, check every key, generate the particles and
+//! resolve the parameters. A case with any error is refused here, before a single step.
+
+use std::path::{Path, PathBuf};
+
+use sph_core::case::{self, CaseError, Checker};
+use sph_core::io::reference::ReferenceSeries;
+use sph_core::kernel::{lattice_sum, Kernel};
+use sph_core::lattice::{container_walls, fill_box, sites_across, Aabb};
+use sph_core::{vect_from, Real, Vect};
+
+use crate::case::{FluidCase, ProbeKind, WallKind};
+use crate::physics::params::FluidParams;
+
+/// A checked case with its particles, for dimension `D`.
+#[derive(Debug)]
+pub struct Setup<const D: usize> {
+    /// The case with every default filled in (written out as `case.toml`).
+    pub case: FluidCase,
+    /// Folder of the case file.
+    pub case_dir: PathBuf,
+    /// Resolved parameters.
+    pub params: FluidParams<D>,
+    /// Initial fluid positions.
+    pub fluid: Vec<Vect<D>>,
+    /// Wall positions.
+    pub walls: Vec<Vect<D>>,
+    /// Box of the neighbour grid.
+    pub domain: Aabb<D>,
+    /// Reference series of each probe (same order as the probes).
+    pub references: Vec<Vec<ReferenceSeries>>,
+}
+
+/// A setup of either dimension.
+#[derive(Debug)]
+pub enum AnySetup {
+    /// 2D
+    D2(Setup<2>),
+    /// 3D
+    D3(Setup<3>),
+}
+
+/// Loads and checks `path` with `overrides`, and builds the particles.
+pub fn prepare(path: &Path, overrides: &[String]) -> Result<AnySetup, CaseError> {
+    let loaded = case::load::<FluidCase>(path, overrides)?;
+    let mut checker = loaded.checker;
+    let mut c = loaded.case;
+    check_scalars(&c, &mut checker);
+    let dim = c.dimension;
+    if !checker.is_empty() || !(dim == 2 || dim == 3) {
+        // Geometry cannot be checked without a valid dimension and spacing.
+        checker.finish()?;
+        unreachable!("a bad dimension is recorded by check_scalars");
+    }
+    c.fill_defaults();
+    let dir = loaded.dir;
+    if dim == 2 {
+        build::<2>(c, dir, checker).map(AnySetup::D2)
+    } else {
+        build::<3>(c, dir, checker).map(AnySetup::D3)
+    }
+}
+
+fn check_scalars(c: &FluidCase, ck: &mut Checker) {
+    if c.name.trim().is_empty() {
+        ck.error("name", "must not be empty");
+    }
+    if !(c.dimension == 2 || c.dimension == 3) {
+        ck.error("dimension", format!("must be 2 or 3, got {}", c.dimension));
+    }
+    ck.positive("end_time", c.end_time, "s");
+    ck.positive("output_interval", c.output_interval, "s");
+    if let Some(p) = c.probe_interval {
+        ck.positive("probe_interval", p, "s");
+    }
+    let dim = c.dimension as usize;
+    if let Some(g) = &c.gravity {
+        if dim == 2 || dim == 3 {
+            ck.vector("gravity", g, dim);
+        }
+    }
+    let f = &c.fluid;
+    ck.positive("fluid.dx", f.dx, "m");
+    if let Some(v) = f.density {
+        ck.positive("fluid.density", v, "kg/m^3");
+    }
+    if let Some(v) = f.viscosity {
+        ck.non_negative("fluid.viscosity", v, "m^2/s");
+    }
+    if let Some(v) = f.sound_speed {
+        ck.positive("fluid.sound_speed", v, "m/s");
+    }
+    if let Some(v) = f.gamma {
+        ck.in_range("fluid.gamma", v, 1.0, 20.0, false);
+    }
+    if let Some(v) = f.h_factor {
+        ck.in_range("fluid.h_factor", v, 0.5, 3.0, false);
+    }
+    if let Some(n) = &f.numerics {
+        if let Some(v) = n.artificial_viscosity {
+            ck.in_range("fluid.numerics.artificial_viscosity", v, 0.0, 1.0, false);
+        }
+        if let Some(v) = n.delta {
+            ck.in_range("fluid.numerics.delta", v, 0.0, 1.0, false);
+        }
+        if let Some(v) = n.cfl {
+            if !(v > 0.0 && v <= 1.0) {
+                ck.error("fluid.numerics.cfl", format!("must lie in (0, 1], got {v}"));
+            }
+        }
+        if let Some(v) = n.gravity_ramp {
+            ck.non_negative("fluid.numerics.gravity_ramp", v, "s");
+        }
+        if n.reorder_every == Some(0) {
+            ck.error("fluid.numerics.reorder_every", "must be at least 1");
+        }
+    }
+    if f.blocks.is_empty() && !ck.has_error("fluid.blocks") {
+        ck.error("fluid.blocks", "at least one fluid block is needed");
+    }
+}
+
+/// Checks a box: `dim` components each, `min < max`; returns it as an `Aabb` if good.
+fn check_box<const D: usize>(ck: &mut Checker, key: &str, min: &[f64], max: &[f64]) -> Option<Aabb<D>> {
+    let a = ck.vector(&format!("{key}.min"), min, D);
+    let b = ck.vector(&format!("{key}.max"), max, D);
+    if !(a && b) {
+        return None;
+    }
+    if let Some(d) = (0..D).find(|&d| min[d] >= max[d]) {
+        ck.error(
+            &format!("{key}.max"),
+            format!(
+                "must exceed `min` in every component; component {d}: min {} >= max {}",
+                min[d], max[d]
+            ),
+        );
+        return None;
+    }
+    Some(Aabb::new(vect_from(min), vect_from(max)))
+}
+
+fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Result<Setup<D>, CaseError> {
+    let f = &c.fluid;
+    let dx = f.dx as Real;
+    let h = (f.h_factor.unwrap() * f.dx) as Real;
+    let kernel = Kernel::new(f.kernel.unwrap(), h, D);
+    let default_layers = (kernel.support() / dx - 1e-4).ceil() as usize;
+    let gravity: Vect<D> = vect_from(c.gravity.as_ref().unwrap());
+
+    // Fluid blocks.
+    let mut blocks: Vec<(usize, Aabb<D>)> = Vec::new();
+    for (i, b) in f.blocks.iter().enumerate() {
+        let key = format!("fluid.blocks[{i}]");
+        if let Some(bx) = check_box::<D>(&mut ck, &key, &b.min, &b.max) {
+            let n: usize = (0..D).map(|d| sites_across(bx.max[d] - bx.min[d], dx)).product();
+            if n == 0 {
+                ck.error(&key, format!("holds no particle at dx = {}: every side must be at least dx", f.dx));
+            }
+            for (j, other) in &blocks {
+                if bx.overlaps(other, 1e-6 * dx) {
+                    ck.error(&key, format!("overlaps fluid.blocks[{j}]"));
+                }
+            }
+            blocks.push((i, bx));
+        }
+    }
+
+    // Walls: the particles and the regions they fill (for the overlap check).
+    let mut walls: Vec<Vect<D>> = Vec::new();
+    let mut wall_regions: Vec<(usize, Aabb<D>, Option<Aabb<D>>)> = Vec::new();
+    for (i, w) in f.walls.as_deref().unwrap_or_default().iter().enumerate() {
+        let key = format!("fluid.walls[{i}]");
+        let Some(bx) = check_box::<D>(&mut ck, &key, &w.min, &w.max) else {
+            continue;
+        };
+        match w.kind.unwrap() {
+            WallKind::Solid => {
+                if w.layers.is_some() || w.open.is_some() {
+                    ck.error(&key, "`layers` and `open` apply to kind = \"container\" only");
+                }
+                let pts = fill_box(&bx, dx);
+                if pts.is_empty() {
+                    ck.error(&key, "holds no particle: every side must be at least dx");
+                }
+                walls.extend(pts);
+                wall_regions.push((i, bx, None));
+            }
+            WallKind::Container => {
+                let layers = w.layers.map(|l| l as usize).unwrap_or(default_layers);
+                if layers == 0 {
+                    ck.error(&format!("{key}.layers"), "must be at least 1");
+                    continue;
+                }
+                if layers < default_layers {
+                    tracing::warn!("{key}: {layers} layers is thinner than the kernel support ({default_layers})");
+                }
+                let mut open = [(false, false); D];
+                for (k, face) in w.open.as_deref().unwrap_or_default().iter().enumerate() {
+                    let (axis, high) = face.axis_side();
+                    if axis >= D {
+                        ck.error(&format!("{key}.open[{k}]"), format!("a {D}D case has no z faces"));
+                        continue;
+                    }
+                    if high {
+                        open[axis].1 = true;
+                    } else {
+                        open[axis].0 = true;
+                    }
+                }
+                let thick = layers as Real * dx;
+                let mut outer = bx;
+                for d in 0..D {
+                    if !open[d].0 {
+                        outer.min[d] -= thick;
+                    }
+                    if !open[d].1 {
+                        outer.max[d] += thick;
+                    }
+                }
+                walls.extend(container_walls(&bx, dx, layers, open));
+                wall_regions.push((i, outer, Some(bx)));
+            }
+        }
+    }
+    for (bi, b) in &blocks {
+        for (wi, outer, inner) in &wall_regions {
+            let tol = 1e-6 * dx;
+            let hits = b.overlaps(outer, tol)
+                && match inner {
+                    None => true,
+                    Some(inner) => {
+                        let room = inner.grown(tol);
+                        !(room.contains(&b.min, 0.0) && room.contains(&b.max, 0.0))
+                    }
+                };
+            if hits {
+                ck.error(&format!("fluid.blocks[{bi}]"), format!("overlaps the wall particles of fluid.walls[{wi}]"));
+            }
+        }
+    }
+
+    let fluid: Vec<Vect<D>> = blocks.iter().flat_map(|(_, b)| fill_box(b, dx)).collect();
+    if fluid.is_empty() && !ck.has_error("fluid.blocks") {
+        ck.error("fluid.blocks", "the blocks hold no fluid particle");
+    }
+
+    // Domain.
+    let mut all = blocks.iter().map(|(_, b)| *b).chain(wall_regions.iter().map(|(_, o, _)| *o));
+    let bbox = all.next().map(|first| all.fold(first, |a, b| a.union(&b)));
+    let domain = match &f.domain {
+        Some(d) => {
+            let dom = check_box::<D>(&mut ck, "fluid.domain", &d.min, &d.max);
+            if let Some(dom) = dom {
+                for (i, b) in &blocks {
+                    if !dom.contains(&b.min, 1e-6 * dx) || !dom.contains(&b.max, 1e-6 * dx) {
+                        ck.error(&format!("fluid.blocks[{i}]"), "lies (partly) outside fluid.domain");
+                    }
+                }
+            }
+            dom
+        }
+        None => bbox.map(|b| {
+            let size = (b.max - b.min).max();
+            b.grown(0.1 * size)
+        }),
+    };
+
+    // Sound speed: c0 = 10 sqrt(2 |g| H), H the fluid's initial extent along gravity.
+    let c0 = match f.sound_speed {
+        Some(c) => c,
+        None => {
+            let g = gravity.norm() as f64;
+            let height = if g > 0.0 && !fluid.is_empty() {
+                let dir = gravity / gravity.norm();
+                let heights = fluid.iter().map(|x| -(x.dot(&dir)) as f64);
+                let (lo, hi) = heights.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+                hi - lo + f.dx
+            } else {
+                0.0
+            };
+            if g * height <= 0.0 {
+                if !ck.has_error("fluid") {
+                    ck.error("fluid.sound_speed", "is required when gravity is zero (no hydrostatic scale to derive it from)");
+                }
+                0.0
+            } else {
+                10.0 * (2.0 * g * height).sqrt()
+            }
+        }
+    };
+
+    // References of probes.
+    let mut references = Vec::new();
+    let mut names: Vec<&str> = Vec::new();
+    for (i, p) in f.probes.as_deref().unwrap_or_default().iter().enumerate() {
+        let key = format!("fluid.probes[{i}]");
+        if p.name.is_empty() || p.name.contains([',', '"', '\n', ' ']) || p.name == "t" {
+            ck.error(&format!("{key}.name"), format!("`{}` is not a usable column name (no spaces, commas or quotes; not `t`)", p.name));
+        }
+        if names.contains(&p.name.as_str()) {
+            ck.error(&format!("{key}.name"), format!("a probe named `{}` already exists", p.name));
+        }
+        names.push(&p.name);
+        match p.kind {
+            ProbeKind::Pressure => match &p.point {
+                Some(pt) => {
+                    ck.vector(&format!("{key}.point"), pt, D);
+                }
+                None => ck.error(&format!("{key}.point"), "missing key (a pressure probe needs its point)"),
+            },
+            ProbeKind::Front => {
+                if p.axis.map(|a| a.index() >= D).unwrap_or(false) {
+                    ck.error(&format!("{key}.axis"), format!("a {D}D case has no such axis"));
+                }
+                if p.point.is_some() {
+                    ck.error(&format!("{key}.point"), "a front probe takes no point");
+                }
+            }
+        }
+        let mut series = Vec::new();
+        for (k, r) in p.references.as_deref().unwrap_or_default().iter().enumerate() {
+            match ReferenceSeries::load(r, &case_dir) {
+                Ok(s) => series.push(s),
+                Err(e) => ck.error(&format!("{key}.references[{k}].file"), e),
+            }
+            if let Some(range) = &r.compare_range {
+                if range.len() != 2 || range[0] > range[1] {
+                    ck.error(&format!("{key}.references[{k}].compare_range"), "must be [start, end] with start <= end");
+                }
+            }
+        }
+        references.push(series);
+    }
+
+    ck.finish()?;
+    let numerics = c.numerics();
+    let rho0 = f.density.unwrap() as Real;
+    let mass = (rho0 as f64 / lattice_sum(&kernel, dx, D)) as Real;
+    let params = FluidParams {
+        dx,
+        kernel,
+        rho0,
+        c0: c0 as Real,
+        gamma: f.gamma.unwrap() as Real,
+        nu: f.viscosity.unwrap() as Real,
+        alpha: numerics.artificial_viscosity.unwrap() as Real,
+        delta: numerics.delta.unwrap() as Real,
+        eta2: (0.1 * h) * (0.1 * h),
+        mass,
+        gravity,
+        density: numerics.density.unwrap(),
+        wall_pressure: numerics.wall_pressure.unwrap(),
+        wall_velocity: numerics.wall_velocity.unwrap(),
+        cfl: numerics.cfl.unwrap() as Real,
+        reorder_every: numerics.reorder_every.unwrap(),
+    };
+    let mut case = c;
+    case.fluid.sound_speed = Some(c0);
+    for w in case.fluid.walls.iter_mut().flatten() {
+        if w.kind == Some(WallKind::Container) {
+            w.layers.get_or_insert(default_layers as u32);
+        }
+    }
+    Ok(Setup {
+        case,
+        case_dir,
+        params,
+        fluid,
+        walls,
+        domain: domain.expect("checked"),
+        references,
+    })
+}

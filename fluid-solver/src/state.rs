@@ -1,0 +1,101 @@
+//! Particle state, structure of arrays, `f32` (the layout both backends share).
+
+use sph_core::{Real, Vect};
+
+/// Fluid particles. Their storage order changes when the backend reorders them by cell; `id` is each
+/// particle's stable identity (its index at creation).
+#[derive(Clone, Debug, Default)]
+pub struct FluidState<const D: usize> {
+    /// Positions, m.
+    pub pos: Vec<Vect<D>>,
+    /// Velocities, m/s.
+    pub vel: Vec<Vect<D>>,
+    /// Accelerations, m/s^2.
+    pub acc: Vec<Vect<D>>,
+    /// Densities, kg/m^3.
+    pub rho: Vec<Real>,
+    /// Density rates (continuity only), kg/m^3/s.
+    pub drho: Vec<Real>,
+    /// Pressures, Pa.
+    pub p: Vec<Real>,
+    /// Stable ids.
+    pub id: Vec<u32>,
+    /// Fluid neighbours within the support (self excluded), from the last force evaluation.
+    pub neighbours: Vec<u32>,
+}
+
+impl<const D: usize> FluidState<D> {
+    /// Particles at rest at `pos`, density `rho0`.
+    pub fn at_rest(pos: Vec<Vect<D>>, rho0: Real) -> Self {
+        let n = pos.len();
+        Self {
+            pos,
+            vel: vec![Vect::<D>::zeros(); n],
+            acc: vec![Vect::<D>::zeros(); n],
+            rho: vec![rho0; n],
+            drho: vec![0.0; n],
+            p: vec![0.0; n],
+            id: (0..n as u32).collect(),
+            neighbours: vec![0; n],
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// Wall (dummy) particles: fixed boundary particles with a density and pressure of their own.
+#[derive(Clone, Debug, Default)]
+pub struct WallState<const D: usize> {
+    /// Positions, m.
+    pub pos: Vec<Vect<D>>,
+    /// Velocities, m/s (zero for fixed walls).
+    pub vel: Vec<Vect<D>>,
+    /// Accelerations, m/s^2 (zero for fixed walls; `a_w` of the Adami pressure).
+    pub acc: Vec<Vect<D>>,
+    /// Densities, kg/m^3.
+    pub rho: Vec<Real>,
+    /// Density rates (continuity walls), kg/m^3/s.
+    pub drho: Vec<Real>,
+    /// Pressures, Pa.
+    pub p: Vec<Real>,
+    /// `sum_k W(x_w - x_k)` over wall particles `k` (self included): the constant wall part of a wall
+    /// particle's summation density.
+    pub wall_sum: Vec<Real>,
+    /// The velocity the viscous terms see (`v_w`, or `2 v_w - v~_w` for no-slip).
+    pub vel_visc: Vec<Vect<D>>,
+}
+
+impl<const D: usize> WallState<D> {
+    /// Fixed walls at `pos`, density `rho0`.
+    pub fn fixed(pos: Vec<Vect<D>>, rho0: Real) -> Self {
+        let n = pos.len();
+        Self {
+            pos,
+            vel: vec![Vect::<D>::zeros(); n],
+            acc: vec![Vect::<D>::zeros(); n],
+            rho: vec![rho0; n],
+            drho: vec![0.0; n],
+            p: vec![0.0; n],
+            wall_sum: vec![0.0; n],
+            vel_visc: vec![Vect::<D>::zeros(); n],
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}

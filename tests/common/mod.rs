@@ -1,0 +1,70 @@
+//! Helpers of the end-to-end tests: find the workspace's binaries and cases, run them, read outputs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// A case file of `cases/`.
+pub fn case(name: &str) -> PathBuf {
+    root().join("cases").join(name)
+}
+
+/// A binary of the workspace, from the target folder this test was built into (cargo builds the
+/// binaries of every package with integration tests before running any test).
+pub fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let bin = dir.join(name);
+    assert!(
+        bin.exists(),
+        "{} not built: run the tests with `cargo test --release --workspace`",
+        bin.display()
+    );
+    bin
+}
+
+/// Runs `bin args...`, asserting success, returning the output.
+pub fn run_ok(bin: &str, args: &[&str]) -> Output {
+    let out = Command::new(binary(bin)).args(args).output().expect("spawn");
+    assert!(
+        out.status.success(),
+        "{bin} {args:?} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// `probes.csv` as (header, rows).
+pub fn read_probes(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(dir.join("probes.csv")).expect("probes.csv");
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// `summary.json`.
+pub fn read_summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json")).unwrap()
+}
+
+/// The `.vtu` files a `.pvd` lists, in order, checking each exists.
+pub fn pvd_files(pvd: &Path) -> Vec<PathBuf> {
+    let text = std::fs::read_to_string(pvd).expect("pvd");
+    assert!(text.trim_end().ends_with("</VTKFile>"), "pvd is complete");
+    text.split("file=\"")
+        .skip(1)
+        .map(|s| {
+            let f = pvd.parent().unwrap().join(s.split('"').next().unwrap());
+            assert!(f.exists(), "{} listed but missing", f.display());
+            f
+        })
+        .collect()
+}

@@ -1,0 +1,46 @@
+//! A tank of water at rest: after the gravity ramp and settling, the pressure near the bottom is
+//! `rho g depth` (Pascal's law) within 3%, and no particle leaves the tank.
+
+use spillway_tests::*;
+use sph_core::io::vtu::read_f32_array;
+
+#[test]
+fn hydrostatic_pressure_and_containment() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("hs");
+    run_ok(
+        "fluid-solver",
+        &[
+            "run",
+            case("hydrostatic_2d.toml").to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "fluid.dx=0.004",
+        ],
+    );
+    let (header, rows) = read_probes(&dir);
+    assert_eq!(header, ["t", "p_bottom"]);
+    // Mean over the last 0.5 s, well after the 0.5 s ramp.
+    let tail: Vec<f64> = rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[1]).collect();
+    assert!(tail.len() > 50);
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    // rho0 g depth with the probe at y = 0.01 m under a 0.1 m column.
+    let analytic = 1000.0 * 9.81 * (0.1 - 0.01);
+    let err = (mean - analytic) / analytic;
+    eprintln!("hydrostatic p_bottom: {mean:.1} Pa against {analytic:.1} Pa ({:+.2}%)", 100.0 * err);
+    assert!(err.abs() < 0.03, "pressure {mean} Pa vs {analytic} Pa: {:.2}%", 100.0 * err);
+
+    // Containment: every fluid particle of the last output is inside the tank's inner box.
+    let files = pvd_files(&dir.join("fluid.pvd"));
+    let last = files.last().unwrap();
+    let pts = read_f32_array(last, "Points").unwrap();
+    let summary = read_summary(&dir);
+    let nf = summary["fluid_particles"].as_u64().unwrap() as usize;
+    // Fluid particles come first in each output.
+    for p in pts.chunks(3).take(nf) {
+        assert!(p[0] > 0.0 && p[0] < 0.2 && p[1] > 0.0 && p[1] < 0.15, "particle left the tank: {p:?}");
+    }
+    assert_eq!(summary["particles_outside_domain"], 0);
+    assert_eq!(summary["status"], "completed");
+}
