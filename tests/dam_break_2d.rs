@@ -23,14 +23,23 @@ fn surge_front_matches_koshizuka_oka() {
     let s = read_summary(&dir);
     let e = &s["probe_errors"]["front_x"][0];
     assert_eq!(e["reference"], "Koshizuka & Oka 1996 (experiment)");
-    let (max, rms) = (e["max_rel_error"].as_f64().unwrap(), e["rms_rel_error"].as_f64().unwrap());
-    eprintln!("dam break dx = 4 mm: front error max {:.1}%, RMS {:.1}%", 100.0 * max, 100.0 * rms);
+    let (max, rms) = (
+        e["max_rel_error"].as_f64().unwrap(),
+        e["rms_rel_error"].as_f64().unwrap(),
+    );
+    eprintln!(
+        "dam break dx = 4 mm: front error max {:.1}%, RMS {:.1}%",
+        100.0 * max,
+        100.0 * rms
+    );
     assert_eq!(e["points"], 7, "the seven points with T in [0.38, 2.72]");
     assert!(max < 0.25, "max error {max}");
     assert!(rms < 0.15, "rms error {rms}");
 
     // Output contract.
-    assert!(std::fs::read_to_string(dir.join("case.toml")).unwrap().contains("sound_speed"));
+    assert!(std::fs::read_to_string(dir.join("case.toml"))
+        .unwrap()
+        .contains("sound_speed"));
     let files = pvd_files(&dir.join("fluid.pvd"));
     assert_eq!(files.len(), 31, "outputs at t = 0, 0.01, ..., 0.3");
     let (header, rows) = read_probes(&dir);

@@ -1,8 +1,8 @@
 //! A tank of water at rest: after the gravity ramp and settling, the pressure near the bottom is
 //! `rho g depth` (Pascal's law) within 3%, and no particle leaves the tank.
 
-use spillway_tests::*;
 use sph_core::io::vtu::read_f32_array;
+use spillway_tests::*;
 
 #[test]
 fn hydrostatic_pressure_and_containment() {
@@ -28,8 +28,15 @@ fn hydrostatic_pressure_and_containment() {
     // rho0 g depth with the probe at y = 0.01 m under a 0.1 m column.
     let analytic = 1000.0 * 9.81 * (0.1 - 0.01);
     let err = (mean - analytic) / analytic;
-    eprintln!("hydrostatic p_bottom: {mean:.1} Pa against {analytic:.1} Pa ({:+.2}%)", 100.0 * err);
-    assert!(err.abs() < 0.03, "pressure {mean} Pa vs {analytic} Pa: {:.2}%", 100.0 * err);
+    eprintln!(
+        "hydrostatic p_bottom: {mean:.1} Pa against {analytic:.1} Pa ({:+.2}%)",
+        100.0 * err
+    );
+    assert!(
+        err.abs() < 0.03,
+        "pressure {mean} Pa vs {analytic} Pa: {:.2}%",
+        100.0 * err
+    );
 
     // Containment: every fluid particle of the last output is inside the tank's inner box.
     let files = pvd_files(&dir.join("fluid.pvd"));
@@ -39,7 +46,10 @@ fn hydrostatic_pressure_and_containment() {
     let nf = summary["fluid_particles"].as_u64().unwrap() as usize;
     // Fluid particles come first in each output.
     for p in pts.chunks(3).take(nf) {
-        assert!(p[0] > 0.0 && p[0] < 0.2 && p[1] > 0.0 && p[1] < 0.15, "particle left the tank: {p:?}");
+        assert!(
+            p[0] > 0.0 && p[0] < 0.2 && p[1] > 0.0 && p[1] < 0.15,
+            "particle left the tank: {p:?}"
+        );
     }
     assert_eq!(summary["particles_outside_domain"], 0);
     assert_eq!(summary["status"], "completed");

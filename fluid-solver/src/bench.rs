@@ -42,7 +42,12 @@ pub struct BenchRow {
 }
 
 /// Measures `case` scaled to about `target_fluid` fluid particles.
-pub fn bench_case(case: &Path, target_fluid: usize, warmup: u64, steps: u64) -> anyhow::Result<BenchRow> {
+pub fn bench_case(
+    case: &Path,
+    target_fluid: usize,
+    warmup: u64,
+    steps: u64,
+) -> anyhow::Result<BenchRow> {
     let nominal = prepare(case, &[]).map_err(|e| anyhow!("{e}"))?;
     let (n0, dx0, dim) = match &nominal {
         AnySetup::D2(s) => (s.fluid.len(), s.params.dx as f64, 2),

@@ -9,7 +9,11 @@ use fluid_solver::run::run_cpu;
 use fluid_solver::setup::{prepare, AnySetup, Setup};
 
 #[derive(Parser)]
-#[command(name = "fluid-solver", version, about = "Spillway's weakly-compressible SPH fluid solver")]
+#[command(
+    name = "fluid-solver",
+    version,
+    about = "Spillway's weakly-compressible SPH fluid solver"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -75,7 +79,12 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { case, out, end_time, mut set } => {
+        Command::Run {
+            case,
+            out,
+            end_time,
+            mut set,
+        } => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
             }
@@ -128,7 +137,9 @@ fn main() -> ExitCode {
             json,
         } => {
             let mut rows = Vec::new();
-            println!("| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | backend |");
+            println!(
+                "| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | backend |"
+            );
             println!("|---|---|---|---|---|---|---|---|");
             let jobs = sizes_2d
                 .iter()
@@ -139,8 +150,14 @@ fn main() -> ExitCode {
                     Ok(r) => {
                         println!(
                             "| {} | {} | {:.3e} | {} | {} | {:.1} | {:.3e} | {} |",
-                            r.case, r.dimension, r.dx, r.fluid, r.walls, r.steps_per_second,
-                            r.particle_steps_per_second, r.backend
+                            r.case,
+                            r.dimension,
+                            r.dx,
+                            r.fluid,
+                            r.walls,
+                            r.steps_per_second,
+                            r.particle_steps_per_second,
+                            r.backend
                         );
                         rows.push(r);
                     }
@@ -169,17 +186,32 @@ fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
 
 fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
     let p = &s.params;
-    let dt = fluid_solver::physics::timestep::stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.0, p.gravity.norm());
+    let dt =
+        fluid_solver::physics::timestep::stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.0, p.gravity.norm());
     println!("{}: case `{}` is valid", path.display(), s.case.name);
     println!("  dimension          {D}");
     println!("  fluid particles    {}", s.fluid.len());
     println!("  wall particles     {}", s.walls.len());
     println!("  dx                 {} m", p.dx);
-    println!("  h                  {:.6e} m ({} dx)", p.h(), s.case.fluid.h_factor.unwrap_or_default());
+    println!(
+        "  h                  {:.6e} m ({} dx)",
+        p.h(),
+        s.case.fluid.h_factor.unwrap_or_default()
+    );
     println!("  c0                 {:.4} m/s", p.c0);
     println!("  particle mass      {:.6e} kg", p.mass);
     println!("  first dt           {:.4e} s", dt);
-    println!("  domain             {:?} .. {:?} m", s.domain.min.as_slice(), s.domain.max.as_slice());
-    println!("  density method     {:?}; wall pressure {:?}; wall velocity {:?}", p.density, p.wall_pressure, p.wall_velocity);
-    println!("\n# resolved case\n{}", toml::to_string_pretty(&s.case).unwrap_or_default());
+    println!(
+        "  domain             {:?} .. {:?} m",
+        s.domain.min.as_slice(),
+        s.domain.max.as_slice()
+    );
+    println!(
+        "  density method     {:?}; wall pressure {:?}; wall velocity {:?}",
+        p.density, p.wall_pressure, p.wall_velocity
+    );
+    println!(
+        "\n# resolved case\n{}",
+        toml::to_string_pretty(&s.case).unwrap_or_default()
+    );
 }

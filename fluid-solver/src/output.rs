@@ -24,7 +24,12 @@ pub struct Outputs {
 
 impl Outputs {
     /// Creates `dir` (and `dir/fluid`), writes `case.toml` and the header of `probes.csv`.
-    pub fn create(dir: &Path, case: &FluidCase, source: &Path, probe_names: &[String]) -> anyhow::Result<Self> {
+    pub fn create(
+        dir: &Path,
+        case: &FluidCase,
+        source: &Path,
+        probe_names: &[String],
+    ) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir.join("fluid"))
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
         let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;

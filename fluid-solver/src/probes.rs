@@ -41,7 +41,10 @@ impl<const D: usize> Probe<D> {
     /// The probe's value for `state`; NaN where it is undefined (no fluid there).
     pub fn sample(&self, state: &FluidState<D>, params: &FluidParams<D>) -> f64 {
         match self {
-            Probe::Front { axis, min_neighbours } => {
+            Probe::Front {
+                axis,
+                min_neighbours,
+            } => {
                 let mut best = Real::NEG_INFINITY;
                 for (x, n) in state.pos.iter().zip(&state.neighbours) {
                     if *n >= *min_neighbours {

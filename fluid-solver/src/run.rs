@@ -19,7 +19,11 @@ use crate::setup::Setup;
 
 /// Runs a checked case on the CPU backend, writing into `out`. Returns the summary (also written);
 /// a run that fails mid-way still writes its summary, with the reason as status, and returns the error.
-pub fn run_cpu<const D: usize>(setup: Setup<D>, source: &Path, out: &Path) -> anyhow::Result<Summary> {
+pub fn run_cpu<const D: usize>(
+    setup: Setup<D>,
+    source: &Path,
+    out: &Path,
+) -> anyhow::Result<Summary> {
     let backend = CpuFluid::new(
         setup.params.clone(),
         setup.fluid.clone(),
@@ -94,7 +98,14 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             let next_event = (k_probe as f64 * probe_every)
                 .min(k_out as f64 * out_every)
                 .min(end);
-            let dt_stable = stable_dt(params.h(), params.c0, params.nu, params.cfl, stats.u_max, stats.a_max) as f64;
+            let dt_stable = stable_dt(
+                params.h(),
+                params.c0,
+                params.nu,
+                params.cfl,
+                stats.u_max,
+                stats.a_max,
+            ) as f64;
             let dt = dt_stable.min(next_event - t);
             if ramp > 0.0 && t < ramp + dt {
                 let s = ((t + 0.5 * dt) / ramp).min(1.0);
@@ -105,7 +116,11 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             stats = backend.step(dt as Real);
             step_time += t0.elapsed().as_secs_f64();
             steps += 1;
-            t = if (next_event - t - dt).abs() <= tol { next_event } else { t + dt };
+            t = if (next_event - t - dt).abs() <= tol {
+                next_event
+            } else {
+                t + dt
+            };
             dt_range = [dt_range[0].min(dt), dt_range[1].max(dt)];
             if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
                 bail!("the fluid state became non-finite at step {steps}, t = {t:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", stats.u_max, stats.a_max);
@@ -191,7 +206,8 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         probe_errors,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&outputs.dir().join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    write_atomic(&outputs.dir().join("summary.json"), json.as_bytes())
+        .context("writing summary.json")?;
     tracing::info!(
         "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
         case.name,

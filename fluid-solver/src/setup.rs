@@ -121,7 +121,12 @@ fn check_scalars(c: &FluidCase, ck: &mut Checker) {
 }
 
 /// Checks a box: `dim` components each, `min < max`; returns it as an `Aabb` if good.
-fn check_box<const D: usize>(ck: &mut Checker, key: &str, min: &[f64], max: &[f64]) -> Option<Aabb<D>> {
+fn check_box<const D: usize>(
+    ck: &mut Checker,
+    key: &str,
+    min: &[f64],
+    max: &[f64],
+) -> Option<Aabb<D>> {
     let a = ck.vector(&format!("{key}.min"), min, D);
     let b = ck.vector(&format!("{key}.max"), max, D);
     if !(a && b) {
@@ -140,7 +145,11 @@ fn check_box<const D: usize>(ck: &mut Checker, key: &str, min: &[f64], max: &[f6
     Some(Aabb::new(vect_from(min), vect_from(max)))
 }
 
-fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Result<Setup<D>, CaseError> {
+fn build<const D: usize>(
+    c: FluidCase,
+    case_dir: PathBuf,
+    mut ck: Checker,
+) -> Result<Setup<D>, CaseError> {
     let f = &c.fluid;
     let dx = f.dx as Real;
     let h = (f.h_factor.unwrap() * f.dx) as Real;
@@ -153,9 +162,17 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
     for (i, b) in f.blocks.iter().enumerate() {
         let key = format!("fluid.blocks[{i}]");
         if let Some(bx) = check_box::<D>(&mut ck, &key, &b.min, &b.max) {
-            let n: usize = (0..D).map(|d| sites_across(bx.max[d] - bx.min[d], dx)).product();
+            let n: usize = (0..D)
+                .map(|d| sites_across(bx.max[d] - bx.min[d], dx))
+                .product();
             if n == 0 {
-                ck.error(&key, format!("holds no particle at dx = {}: every side must be at least dx", f.dx));
+                ck.error(
+                    &key,
+                    format!(
+                        "holds no particle at dx = {}: every side must be at least dx",
+                        f.dx
+                    ),
+                );
             }
             for (j, other) in &blocks {
                 if bx.overlaps(other, 1e-6 * dx) {
@@ -177,7 +194,10 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
         match w.kind.unwrap() {
             WallKind::Solid => {
                 if w.layers.is_some() || w.open.is_some() {
-                    ck.error(&key, "`layers` and `open` apply to kind = \"container\" only");
+                    ck.error(
+                        &key,
+                        "`layers` and `open` apply to kind = \"container\" only",
+                    );
                 }
                 let pts = fill_box(&bx, dx);
                 if pts.is_empty() {
@@ -199,7 +219,10 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
                 for (k, face) in w.open.as_deref().unwrap_or_default().iter().enumerate() {
                     let (axis, high) = face.axis_side();
                     if axis >= D {
-                        ck.error(&format!("{key}.open[{k}]"), format!("a {D}D case has no z faces"));
+                        ck.error(
+                            &format!("{key}.open[{k}]"),
+                            format!("a {D}D case has no z faces"),
+                        );
                         continue;
                     }
                     if high {
@@ -235,7 +258,10 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
                     }
                 };
             if hits {
-                ck.error(&format!("fluid.blocks[{bi}]"), format!("overlaps the wall particles of fluid.walls[{wi}]"));
+                ck.error(
+                    &format!("fluid.blocks[{bi}]"),
+                    format!("overlaps the wall particles of fluid.walls[{wi}]"),
+                );
             }
         }
     }
@@ -246,7 +272,10 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
     }
 
     // Domain.
-    let mut all = blocks.iter().map(|(_, b)| *b).chain(wall_regions.iter().map(|(_, o, _)| *o));
+    let mut all = blocks
+        .iter()
+        .map(|(_, b)| *b)
+        .chain(wall_regions.iter().map(|(_, o, _)| *o));
     let bbox = all.next().map(|first| all.fold(first, |a, b| a.union(&b)));
     let domain = match &f.domain {
         Some(d) => {
@@ -254,7 +283,10 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
             if let Some(dom) = dom {
                 for (i, b) in &blocks {
                     if !dom.contains(&b.min, 1e-6 * dx) || !dom.contains(&b.max, 1e-6 * dx) {
-                        ck.error(&format!("fluid.blocks[{i}]"), "lies (partly) outside fluid.domain");
+                        ck.error(
+                            &format!("fluid.blocks[{i}]"),
+                            "lies (partly) outside fluid.domain",
+                        );
                     }
                 }
             }
@@ -274,14 +306,19 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
             let height = if g > 0.0 && !fluid.is_empty() {
                 let dir = gravity / gravity.norm();
                 let heights = fluid.iter().map(|x| -(x.dot(&dir)) as f64);
-                let (lo, hi) = heights.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+                let (lo, hi) = heights.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    (l.min(v), h.max(v))
+                });
                 hi - lo + f.dx
             } else {
                 0.0
             };
             if g * height <= 0.0 {
                 if !ck.has_error("fluid") {
-                    ck.error("fluid.sound_speed", "is required when gravity is zero (no hydrostatic scale to derive it from)");
+                    ck.error(
+                        "fluid.sound_speed",
+                        "is required when gravity is zero (no hydrostatic scale to derive it from)",
+                    );
                 }
                 0.0
             } else {
@@ -296,10 +333,19 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
     for (i, p) in f.probes.as_deref().unwrap_or_default().iter().enumerate() {
         let key = format!("fluid.probes[{i}]");
         if p.name.is_empty() || p.name.contains([',', '"', '\n', ' ']) || p.name == "t" {
-            ck.error(&format!("{key}.name"), format!("`{}` is not a usable column name (no spaces, commas or quotes; not `t`)", p.name));
+            ck.error(
+                &format!("{key}.name"),
+                format!(
+                    "`{}` is not a usable column name (no spaces, commas or quotes; not `t`)",
+                    p.name
+                ),
+            );
         }
         if names.contains(&p.name.as_str()) {
-            ck.error(&format!("{key}.name"), format!("a probe named `{}` already exists", p.name));
+            ck.error(
+                &format!("{key}.name"),
+                format!("a probe named `{}` already exists", p.name),
+            );
         }
         names.push(&p.name);
         match p.kind {
@@ -307,11 +353,17 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
                 Some(pt) => {
                     ck.vector(&format!("{key}.point"), pt, D);
                 }
-                None => ck.error(&format!("{key}.point"), "missing key (a pressure probe needs its point)"),
+                None => ck.error(
+                    &format!("{key}.point"),
+                    "missing key (a pressure probe needs its point)",
+                ),
             },
             ProbeKind::Front => {
                 if p.axis.map(|a| a.index() >= D).unwrap_or(false) {
-                    ck.error(&format!("{key}.axis"), format!("a {D}D case has no such axis"));
+                    ck.error(
+                        &format!("{key}.axis"),
+                        format!("a {D}D case has no such axis"),
+                    );
                 }
                 if p.point.is_some() {
                     ck.error(&format!("{key}.point"), "a front probe takes no point");
@@ -319,14 +371,23 @@ fn build<const D: usize>(c: FluidCase, case_dir: PathBuf, mut ck: Checker) -> Re
             }
         }
         let mut series = Vec::new();
-        for (k, r) in p.references.as_deref().unwrap_or_default().iter().enumerate() {
+        for (k, r) in p
+            .references
+            .as_deref()
+            .unwrap_or_default()
+            .iter()
+            .enumerate()
+        {
             match ReferenceSeries::load(r, &case_dir) {
                 Ok(s) => series.push(s),
                 Err(e) => ck.error(&format!("{key}.references[{k}].file"), e),
             }
             if let Some(range) = &r.compare_range {
                 if range.len() != 2 || range[0] > range[1] {
-                    ck.error(&format!("{key}.references[{k}].compare_range"), "must be [start, end] with start <= end");
+                    ck.error(
+                        &format!("{key}.references[{k}].compare_range"),
+                        "must be [start, end] with start <= end",
+                    );
                 }
             }
         }

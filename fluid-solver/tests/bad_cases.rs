@@ -40,7 +40,10 @@ fn refuse(text: &str, extra: &[&str]) -> (i32, String) {
     let stderr = String::from_utf8_lossy(&result.stderr).to_string();
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(!out.exists(), "a refused case must not create outputs");
-    assert!(stderr.contains(&case.display().to_string()), "names the file: {stderr}");
+    assert!(
+        stderr.contains(&case.display().to_string()),
+        "names the file: {stderr}"
+    );
     (result.status.code().unwrap_or(-1), stderr)
 }
 
@@ -59,7 +62,11 @@ fn the_good_case_is_accepted() {
         .arg(&case)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("fluid particles    100"), "{text}");
 }
@@ -68,7 +75,10 @@ fn the_good_case_is_accepted() {
 fn unknown_key_gets_a_hint_and_line() {
     let (code, err) = refuse(&with("density = 1000.0", "desnity = 1000.0"), &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("case.toml:8:1: key `fluid.desnity`: unknown key; did you mean `density`?"), "{err}");
+    assert!(
+        err.contains("case.toml:8:1: key `fluid.desnity`: unknown key; did you mean `density`?"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -82,50 +92,80 @@ fn missing_key_is_named() {
 fn wrong_type_is_named() {
     let (code, err) = refuse(&with("dx = 0.01", "dx = \"fine\""), &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("case.toml:7:6: key `fluid.dx`: expected a number, found a string"), "{err}");
+    assert!(
+        err.contains("case.toml:7:6: key `fluid.dx`: expected a number, found a string"),
+        "{err}"
+    );
 }
 
 #[test]
 fn non_positive_dx_is_refused() {
     let (code, err) = refuse(&with("dx = 0.01", "dx = -0.01"), &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("key `fluid.dx`: must be a positive number (in m), got -0.01"), "{err}");
+    assert!(
+        err.contains("key `fluid.dx`: must be a positive number (in m), got -0.01"),
+        "{err}"
+    );
 }
 
 #[test]
 fn non_positive_density_is_refused() {
     let (code, err) = refuse(&with("density = 1000.0", "density = 0.0"), &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("key `fluid.density`: must be a positive number"), "{err}");
+    assert!(
+        err.contains("key `fluid.density`: must be a positive number"),
+        "{err}"
+    );
 }
 
 #[test]
 fn non_positive_end_time_is_refused() {
     let (code, err) = refuse(GOOD, &["--end-time", "-1"]);
     assert_eq!(code, 2);
-    assert!(err.contains("--set end_time=-1: key `end_time`: must be a positive number (in s)"), "{err}");
+    assert!(
+        err.contains("--set end_time=-1: key `end_time`: must be a positive number (in s)"),
+        "{err}"
+    );
 }
 
 #[test]
 fn block_outside_the_domain_is_refused() {
-    let text = with("[[fluid.blocks]]", "[fluid.domain]\nmin = [0.0, 0.0]\nmax = [0.05, 0.3]\n\n[[fluid.blocks]]");
+    let text = with(
+        "[[fluid.blocks]]",
+        "[fluid.domain]\nmin = [0.0, 0.0]\nmax = [0.05, 0.3]\n\n[[fluid.blocks]]",
+    );
     let (code, err) = refuse(&text, &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("key `fluid.blocks[0]`: lies (partly) outside fluid.domain"), "{err}");
+    assert!(
+        err.contains("key `fluid.blocks[0]`: lies (partly) outside fluid.domain"),
+        "{err}"
+    );
 }
 
 #[test]
 fn block_overlapping_a_wall_is_refused() {
-    let (code, err) = refuse(&with("min = [0.0, 0.0]\nmax = [0.1, 0.1]", "min = [-0.02, 0.0]\nmax = [0.1, 0.1]"), &[]);
+    let (code, err) = refuse(
+        &with(
+            "min = [0.0, 0.0]\nmax = [0.1, 0.1]",
+            "min = [-0.02, 0.0]\nmax = [0.1, 0.1]",
+        ),
+        &[],
+    );
     assert_eq!(code, 2);
-    assert!(err.contains("key `fluid.blocks[0]`: overlaps the wall particles of fluid.walls[0]"), "{err}");
+    assert!(
+        err.contains("key `fluid.blocks[0]`: overlaps the wall particles of fluid.walls[0]"),
+        "{err}"
+    );
 }
 
 #[test]
 fn zero_fluid_particles_is_refused() {
     let (code, err) = refuse(&with("max = [0.1, 0.1]", "max = [0.1, 0.005]"), &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("key `fluid.blocks[0]`: holds no particle at dx = 0.01"), "{err}");
+    assert!(
+        err.contains("key `fluid.blocks[0]`: holds no particle at dx = 0.01"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -135,7 +175,13 @@ fn every_error_is_reported_at_once() {
         .replace("name = \"bad\"", "name = \"bad\"\ncolour = \"blue\"");
     let (code, err) = refuse(&text, &["--set", "fluid.numerics.density=sumation"]);
     assert_eq!(code, 2);
-    for key in ["`colour`", "`end_time`", "`fluid.dx`", "`fluid.viscosty`", "`fluid.numerics.density`"] {
+    for key in [
+        "`colour`",
+        "`end_time`",
+        "`fluid.dx`",
+        "`fluid.viscosty`",
+        "`fluid.numerics.density`",
+    ] {
         assert!(err.contains(key), "{key} missing from: {err}");
     }
     assert!(err.contains("5 errors"), "{err}");
@@ -149,6 +195,9 @@ fn a_missing_file_is_a_clear_error() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no/such/case.toml") && err.contains("cannot read the case file"), "{err}");
+    assert!(
+        err.contains("no/such/case.toml") && err.contains("cannot read the case file"),
+        "{err}"
+    );
     assert!(!Path::new("results/bad").exists());
 }

@@ -199,7 +199,9 @@ mod tests {
     fn random_points<const D: usize>(n: usize, seed: u64, lo: f32, hi: f32) -> Vec<Vect<D>> {
         let mut s = seed;
         let mut rnd = move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 40) as f32 / (1u64 << 24) as f32
         };
         (0..n)
@@ -211,7 +213,8 @@ mod tests {
         // Points spill outside the grid box on purpose: clamping must not lose pairs.
         let pts = random_points::<D>(1500, seed, -0.2, 1.2);
         let radius = 0.07;
-        let mut grid = CellGrid::<D>::with_reach(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius, reach);
+        let mut grid =
+            CellGrid::<D>::with_reach(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius, reach);
         grid.build(&pts);
         for (i, xi) in pts.iter().enumerate() {
             let mut found = Vec::new();
@@ -246,14 +249,20 @@ mod tests {
         let order = grid.sorted().to_vec();
         let before: Vec<usize> = {
             let mut v = Vec::new();
-            grid.for_each_candidate(&pts[0], |j| v.push(order.iter().position(|&o| o as usize == j).unwrap()));
+            grid.for_each_candidate(&pts[0], |j| {
+                v.push(order.iter().position(|&o| o as usize == j).unwrap())
+            });
             v.sort();
             v
         };
         let first = pts[0];
         permute(&mut pts, &order);
         grid.build(&pts);
-        assert!(grid.sorted().iter().enumerate().all(|(k, &s)| k == s as usize));
+        assert!(grid
+            .sorted()
+            .iter()
+            .enumerate()
+            .all(|(k, &s)| k == s as usize));
         let mut after = Vec::new();
         grid.for_each_candidate(&first, |j| after.push(j));
         after.sort();

@@ -183,7 +183,11 @@ mod tests {
                     let num = (k.w((r + e) as f32) as f64 - k.w((r - e) as f32) as f64) / (2.0 * e);
                     let ana = k.grad_factor(r as f32) as f64 * r;
                     let scale = k.w(0.0) as f64 / h as f64;
-                    assert!((num - ana).abs() < 2e-3 * scale, "{kind:?} {dim}D r/h={}: {num} vs {ana}", r / h as f64);
+                    assert!(
+                        (num - ana).abs() < 2e-3 * scale,
+                        "{kind:?} {dim}D r/h={}: {num} vs {ana}",
+                        r / h as f64
+                    );
                 }
             }
         }
@@ -195,7 +199,9 @@ mod tests {
         let k = Kernel::new(KernelKind::WendlandC2, 0.013, 3);
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 33) as f32 / (1u64 << 31) as f32) * 0.03 - 0.015
         };
         for _ in 0..1000 {
@@ -205,7 +211,10 @@ mod tests {
             let rji = xj - xi;
             let gi = rij * k.grad_factor(rij.norm());
             let gj = rji * k.grad_factor(rji.norm());
-            assert!((gi + gj).norm() <= 1e-6 * gi.norm().max(1e-30), "{gi} vs {gj}");
+            assert!(
+                (gi + gj).norm() <= 1e-6 * gi.norm().max(1e-30),
+                "{gi} vs {gj}"
+            );
         }
     }
 

@@ -5,7 +5,10 @@ use std::process::{Command, Output};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// A case file of `cases/`.
@@ -17,7 +20,10 @@ pub fn case(name: &str) -> PathBuf {
 /// binaries of every package with integration tests before running any test).
 pub fn binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
     let bin = dir.join(name);
     assert!(
         bin.exists(),
@@ -29,7 +35,10 @@ pub fn binary(name: &str) -> PathBuf {
 
 /// Runs `bin args...`, asserting success, returning the output.
 pub fn run_ok(bin: &str, args: &[&str]) -> Output {
-    let out = Command::new(binary(bin)).args(args).output().expect("spawn");
+    let out = Command::new(binary(bin))
+        .args(args)
+        .output()
+        .expect("spawn");
     assert!(
         out.status.success(),
         "{bin} {args:?} failed ({}):\n{}",
@@ -52,7 +61,8 @@ pub fn read_probes(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 /// `summary.json`.
 pub fn read_summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json")).unwrap()
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json"))
+        .unwrap()
 }
 
 /// The `.vtu` files a `.pvd` lists, in order, checking each exists.

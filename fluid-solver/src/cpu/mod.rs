@@ -41,7 +41,12 @@ pub struct CpuFluid<const D: usize> {
 impl<const D: usize> CpuFluid<D> {
     /// A solver for fluid particles at rest at `fluid` and fixed walls at `walls`, the neighbour grid
     /// covering `domain`; the first evaluation (accelerations at t = 0) is done here.
-    pub fn new(params: FluidParams<D>, fluid: Vec<Vect<D>>, walls: Vec<Vect<D>>, domain: Aabb<D>) -> Self {
+    pub fn new(
+        params: FluidParams<D>,
+        fluid: Vec<Vect<D>>,
+        walls: Vec<Vect<D>>,
+        domain: Aabb<D>,
+    ) -> Self {
         let eos = Tait::new(params.rho0, params.c0, params.gamma);
         let cell = params.kernel.support();
         let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
@@ -67,7 +72,12 @@ impl<const D: usize> CpuFluid<D> {
     }
 
     /// From a full state (restart, or the same state as another backend).
-    pub fn from_state(params: FluidParams<D>, fluid: FluidState<D>, walls: WallState<D>, domain: Aabb<D>) -> Self {
+    pub fn from_state(
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        domain: Aabb<D>,
+    ) -> Self {
         let eos = Tait::new(params.rho0, params.c0, params.gamma);
         let cell = params.kernel.support();
         let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
@@ -183,5 +193,95 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
 
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
         (&self.fluid, &self.walls)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::{WallPressure, WallVelocity};
+    use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+    use sph_core::lattice::fill_box;
+
+    fn params(density: DensityMethod) -> FluidParams<2> {
+        let dx = 0.01;
+        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
+        FluidParams {
+            dx,
+            kernel,
+            rho0: 1000.0,
+            c0: 10.0,
+            gamma: 7.0,
+            nu: 1e-3,
+            alpha: 0.1,
+            delta: 0.1,
+            eta2: (0.1 * kernel.h()).powi(2),
+            mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
+            gravity: Vect::<2>::zeros(),
+            density,
+            wall_pressure: WallPressure::Eos,
+            wall_velocity: WallVelocity::FreeSlip,
+            cfl: 0.25,
+            reorder_every: 20,
+        }
+    }
+
+    /// With the lattice-sum mass, summation density is `rho0` at every interior particle of the
+    /// initial lattice (conservation of the rest state; f32 round-off).
+    #[test]
+    fn summation_density_is_rest_density_on_the_lattice() {
+        let p = params(DensityMethod::Summation);
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
+        let pts = fill_box(&bx, p.dx);
+        let s = CpuFluid::new(p.clone(), pts, Vec::new(), bx.grown(0.05));
+        let inner = bx.grown(-3.0 * p.kernel.support());
+        let mut n = 0;
+        for (x, rho) in s.fluid.pos.iter().zip(&s.fluid.rho) {
+            if inner.contains(x, 0.0) {
+                assert!((rho / 1000.0 - 1.0).abs() < 2e-5, "rho = {rho}");
+                n += 1;
+            }
+        }
+        assert!(n > 50);
+    }
+
+    /// Pair forces are antisymmetric, so with no walls and no gravity the total momentum rate
+    /// `sum_i m a_i` vanishes to round-off, on a disordered cloud with random velocities and densities
+    /// (both density methods).
+    #[test]
+    fn internal_forces_conserve_momentum() {
+        for method in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
+            let p = params(method);
+            let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
+            let mut seed = 99u64;
+            let mut rnd = move || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+            };
+            let pts: Vec<Vect<2>> = fill_box(&bx, p.dx)
+                .into_iter()
+                .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.3 * p.dx))
+                .collect();
+            let n = pts.len();
+            let mut state = FluidState::at_rest(pts, p.rho0);
+            for i in 0..n {
+                state.vel[i] = Vect::<2>::new(rnd(), rnd());
+                state.rho[i] = 1000.0 * (1.0 + 0.01 * rnd());
+            }
+            let s = CpuFluid::from_state(
+                p.clone(),
+                state,
+                WallState::fixed(Vec::new(), 1000.0),
+                bx.grown(0.05),
+            );
+            let total: Vect<2> = s.fluid.acc.iter().map(|a| a * p.mass).sum();
+            let scale: f32 = s.fluid.acc.iter().map(|a| a.norm() * p.mass).sum();
+            assert!(
+                total.norm() < 1e-5 * scale,
+                "{method:?}: {total} vs {scale}"
+            );
+        }
     }
 }

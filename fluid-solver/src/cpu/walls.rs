@@ -77,7 +77,11 @@ impl<const D: usize> CpuFluid<D> {
                     }
                     *p = eos.pressure(*rho);
                 }
-                *vvisc = if no_slip && sw > 0.0 { vw * 2.0 - svw / sw } else { vw };
+                *vvisc = if no_slip && sw > 0.0 {
+                    vw * 2.0 - svw / sw
+                } else {
+                    vw
+                };
             });
     }
 }

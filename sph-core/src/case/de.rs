@@ -119,7 +119,10 @@ impl<'a> NodeDe<'a> {
     /// Records a missing key (if absent) or a type mismatch; returns whether it was fine.
     fn mismatch(&self, expected: &str) {
         match self.node {
-            None => self.record(self.table_origin.clone(), "missing key (it is required)".to_string()),
+            None => self.record(
+                self.table_origin.clone(),
+                "missing key (it is required)".to_string(),
+            ),
             Some(n) => self.record(
                 n.origin.clone(),
                 format!("expected {expected}, found {}", n.value.type_name()),
@@ -185,8 +188,18 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
         }
     }
 
-    ints!(deserialize_i8, deserialize_i16, deserialize_i32, deserialize_i64);
-    uints!(deserialize_u8, deserialize_u16, deserialize_u32, deserialize_u64);
+    ints!(
+        deserialize_i8,
+        deserialize_i16,
+        deserialize_i32,
+        deserialize_i64
+    );
+    uints!(
+        deserialize_u8,
+        deserialize_u16,
+        deserialize_u32,
+        deserialize_u64
+    );
 
     fn deserialize_f32<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {
         self.deserialize_f64(visitor)
@@ -205,7 +218,9 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
 
     fn deserialize_char<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {
         match self.value() {
-            Some(Value::Str(s)) if s.chars().count() == 1 => visitor.visit_char(s.chars().next().unwrap()),
+            Some(Value::Str(s)) if s.chars().count() == 1 => {
+                visitor.visit_char(s.chars().next().unwrap())
+            }
             _ => {
                 self.mismatch("a single character");
                 visitor.visit_char(' ')
@@ -278,7 +293,11 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
         }
     }
 
-    fn deserialize_tuple<V: Visitor<'de>>(self, _len: usize, visitor: V) -> Result<V::Value, DeError> {
+    fn deserialize_tuple<V: Visitor<'de>>(
+        self,
+        _len: usize,
+        visitor: V,
+    ) -> Result<V::Value, DeError> {
         self.deserialize_seq(visitor)
     }
 
@@ -292,7 +311,7 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
     }
 
     fn deserialize_map<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {
-        let entries: Vec<(&str, Option<&Node>, &Origin)> = match self.value() {
+        let entries: Vec<KeyEntry<'_>> = match self.value() {
             Some(Value::Table(entries)) => entries
                 .iter()
                 .map(|e| (e.key.as_str(), Some(&e.node), &e.node.origin))
@@ -311,7 +330,7 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
         fields: &'static [&'static str],
         visitor: V,
     ) -> Result<V::Value, DeError> {
-        let (entries, silent): (Vec<(&str, Option<&Node>, &Origin)>, bool) = match self.node {
+        let (entries, silent): (Vec<KeyEntry<'_>>, bool) = match self.node {
             Some(Node {
                 value: Value::Table(entries),
                 origin,
@@ -331,7 +350,10 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
                             self.ctx.diags.borrow_mut().push(Diagnostic {
                                 key: join(self.path, &e.key),
                                 origin: e.key_origin.clone(),
-                                message: format!("unknown key; {hint}valid keys here: {}", valid.join(", ")),
+                                message: format!(
+                                    "unknown key; {hint}valid keys here: {}",
+                                    valid.join(", ")
+                                ),
                             });
                         }
                     }
@@ -345,7 +367,13 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
             }
             _ => {
                 self.mismatch("a table");
-                (fields.iter().map(|f| (*f, None, self.table_origin)).collect(), true)
+                (
+                    fields
+                        .iter()
+                        .map(|f| (*f, None, self.table_origin))
+                        .collect(),
+                    true,
+                )
             }
         };
         visitor.visit_map(MapDe::new(self, entries, silent))
@@ -400,7 +428,10 @@ struct SeqDe<'a, I> {
 impl<'de, 'a, I: Iterator<Item = (usize, &'a Node)>> de::SeqAccess<'de> for SeqDe<'a, I> {
     type Error = DeError;
 
-    fn next_element_seed<T: DeserializeSeed<'de>>(&mut self, seed: T) -> Result<Option<T::Value>, DeError> {
+    fn next_element_seed<T: DeserializeSeed<'de>>(
+        &mut self,
+        seed: T,
+    ) -> Result<Option<T::Value>, DeError> {
         match self.items.next() {
             None => Ok(None),
             Some((i, node)) => {
@@ -417,15 +448,22 @@ impl<'de, 'a, I: Iterator<Item = (usize, &'a Node)>> de::SeqAccess<'de> for SeqD
     }
 }
 
+/// One key of a table being read: its name, its node (absent if missing) and the table's origin.
+type KeyEntry<'a> = (&'a str, Option<&'a Node>, &'a Origin);
+
 struct MapDe<'a> {
     parent: NodeDe<'a>,
-    entries: std::vec::IntoIter<(&'a str, Option<&'a Node>, &'a Origin)>,
-    pending: Option<(&'a str, Option<&'a Node>, &'a Origin)>,
+    entries: std::vec::IntoIter<KeyEntry<'a>>,
+    pending: Option<KeyEntry<'a>>,
     silent: bool,
 }
 
 impl<'a> MapDe<'a> {
-    fn new(parent: NodeDe<'a>, entries: Vec<(&'a str, Option<&'a Node>, &'a Origin)>, silent: bool) -> Self {
+    fn new(
+        parent: NodeDe<'a>,
+        entries: Vec<(&'a str, Option<&'a Node>, &'a Origin)>,
+        silent: bool,
+    ) -> Self {
         Self {
             parent,
             entries: entries.into_iter(),
@@ -438,7 +476,10 @@ impl<'a> MapDe<'a> {
 impl<'de, 'a> de::MapAccess<'de> for MapDe<'a> {
     type Error = DeError;
 
-    fn next_key_seed<K: DeserializeSeed<'de>>(&mut self, seed: K) -> Result<Option<K::Value>, DeError> {
+    fn next_key_seed<K: DeserializeSeed<'de>>(
+        &mut self,
+        seed: K,
+    ) -> Result<Option<K::Value>, DeError> {
         match self.entries.next() {
             None => Ok(None),
             Some(entry) => {

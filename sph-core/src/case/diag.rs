@@ -63,9 +63,12 @@ impl fmt::Display for CaseError {
                 format!("key `{}`: ", d.key)
             };
             match &d.origin {
-                Origin::File { line, col } => {
-                    writeln!(f, "  {}:{line}:{col}: {key}{}", self.file.display(), d.message)?
-                }
+                Origin::File { line, col } => writeln!(
+                    f,
+                    "  {}:{line}:{col}: {key}{}",
+                    self.file.display(),
+                    d.message
+                )?,
                 Origin::Override(arg) => writeln!(f, "  --set {arg}: {key}{}", d.message)?,
             }
         }
@@ -146,7 +149,10 @@ impl Checker {
     /// `value > 0` and finite.
     pub fn positive(&mut self, key: &str, value: f64, unit: &str) -> bool {
         if !(value.is_finite() && value > 0.0) {
-            self.error(key, format!("must be a positive number (in {unit}), got {value}"));
+            self.error(
+                key,
+                format!("must be a positive number (in {unit}), got {value}"),
+            );
             return false;
         }
         true
@@ -155,7 +161,10 @@ impl Checker {
     /// `value >= 0` and finite.
     pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) -> bool {
         if !(value.is_finite() && value >= 0.0) {
-            self.error(key, format!("must be zero or positive (in {unit}), got {value}"));
+            self.error(
+                key,
+                format!("must be zero or positive (in {unit}), got {value}"),
+            );
             return false;
         }
         true
@@ -181,7 +190,10 @@ impl Checker {
         if v.len() != dim {
             self.error(
                 key,
-                format!("must have {dim} components (the case's dimension), got {}", v.len()),
+                format!(
+                    "must have {dim} components (the case's dimension), got {}",
+                    v.len()
+                ),
             );
             return false;
         }

@@ -44,7 +44,10 @@ pub fn load<T: serde::de::DeserializeOwned>(
     overrides: &[String],
 ) -> Result<Loaded<T>, CaseError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        CaseError::single(path, Diagnostic::at_file(String::new(), format!("cannot read the case file: {e}")))
+        CaseError::single(
+            path,
+            Diagnostic::at_file(String::new(), format!("cannot read the case file: {e}")),
+        )
     })?;
     from_str(&text, path, overrides)
 }
@@ -64,7 +67,9 @@ pub fn from_str<T: serde::de::DeserializeOwned>(
     }
     checker.set_tree(root.clone());
     let Some(case) = de::deserialize::<T>(&root, &mut checker) else {
-        return Err(checker.finish().expect_err("a failed deserialisation records an error"));
+        return Err(checker
+            .finish()
+            .expect_err("a failed deserialisation records an error"));
     };
     let dir = path
         .parent()

@@ -83,7 +83,10 @@ fn line_col(text: &str, offset: usize) -> Origin {
 /// Parses a TOML document into a located tree; a syntax error becomes one located diagnostic.
 pub fn parse_document(text: &str) -> Result<Node, Diagnostic> {
     let doc = DeTable::parse(text).map_err(|e| {
-        let origin = e.span().map(|s| line_col(text, s.start)).unwrap_or(Origin::File { line: 1, col: 1 });
+        let origin = e
+            .span()
+            .map(|s| line_col(text, s.start))
+            .unwrap_or(Origin::File { line: 1, col: 1 });
         Diagnostic {
             key: String::new(),
             origin,
@@ -91,7 +94,11 @@ pub fn parse_document(text: &str) -> Result<Node, Diagnostic> {
         }
     })?;
     let span = doc.span();
-    Ok(convert_table(doc.get_ref(), &|off| line_col(text, off), span.start))
+    Ok(convert_table(
+        doc.get_ref(),
+        &|off| line_col(text, off),
+        span.start,
+    ))
 }
 
 fn convert_table(table: &DeTable<'_>, loc: &dyn Fn(usize) -> Origin, start: usize) -> Node {
@@ -119,7 +126,10 @@ fn convert_value(v: &DeValue<'_>, loc: &dyn Fn(usize) -> Origin, start: usize) -
         DeValue::String(s) => Value::Str(s.to_string()),
         DeValue::Integer(i) => {
             let digits = i.as_str().replace('_', "");
-            let digits = digits.trim_start_matches("0x").trim_start_matches("0o").trim_start_matches("0b");
+            let digits = digits
+                .trim_start_matches("0x")
+                .trim_start_matches("0o")
+                .trim_start_matches("0b");
             match i64::from_str_radix(digits, i.radix()) {
                 Ok(n) => Value::Int(n),
                 Err(_) => Value::Str(i.as_str().to_string()),
@@ -203,11 +213,15 @@ impl Node {
         let mut origin = self.origin.clone();
         for step in split_path(path) {
             let next = match (&node.value, step) {
-                (Value::Table(entries), Step::Key(k)) => entries.iter().find(|e| e.key == k).map(|e| {
-                    origin = e.key_origin.clone();
-                    &e.node
-                }),
-                (Value::Array(items), Step::Index(i)) => items.get(i).inspect(|n| origin = n.origin.clone()),
+                (Value::Table(entries), Step::Key(k)) => {
+                    entries.iter().find(|e| e.key == k).map(|e| {
+                        origin = e.key_origin.clone();
+                        &e.node
+                    })
+                }
+                (Value::Array(items), Step::Index(i)) => {
+                    items.get(i).inspect(|n| origin = n.origin.clone())
+                }
                 _ => None,
             };
             match next {
@@ -276,7 +290,10 @@ pub fn apply_override(root: &mut Node, arg: &str) -> Result<(), Diagnostic> {
             (Value::Array(items), Step::Index(i)) => {
                 let len = items.len();
                 let Some(item) = items.get_mut(*i) else {
-                    return Err(fail(key, format!("index {i} is past the end of an array of {len}")));
+                    return Err(fail(
+                        key,
+                        format!("index {i} is past the end of an array of {len}"),
+                    ));
                 };
                 if last {
                     *item = value;
@@ -285,7 +302,10 @@ pub fn apply_override(root: &mut Node, arg: &str) -> Result<(), Diagnostic> {
                 node = item;
             }
             (other, _) => {
-                return Err(fail(key, format!("cannot set a key inside {}", other.type_name())));
+                return Err(fail(
+                    key,
+                    format!("cannot set a key inside {}", other.type_name()),
+                ));
             }
         }
     }

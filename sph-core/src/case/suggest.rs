@@ -38,7 +38,10 @@ mod tests {
 
     #[test]
     fn suggests_typos() {
-        assert_eq!(nearest("desnity", &["density", "dx", "viscosity"]), Some("density"));
+        assert_eq!(
+            nearest("desnity", &["density", "dx", "viscosity"]),
+            Some("density")
+        );
         assert_eq!(nearest("end_tme", &["end_time", "name"]), Some("end_time"));
         assert_eq!(nearest("zzz", &["density", "dx"]), None);
     }

@@ -45,7 +45,11 @@ fn load_str(text: &str, ov: &[&str]) -> Result<Loaded<Top>, CaseError> {
 
 #[test]
 fn good_case_reads() {
-    let l = load_str("name = 'a'\nend_time = 1\n[fluid]\ndensity = 1000.0\nmethod = 'continuity'\n", &[]).unwrap();
+    let l = load_str(
+        "name = 'a'\nend_time = 1\n[fluid]\ndensity = 1000.0\nmethod = 'continuity'\n",
+        &[],
+    )
+    .unwrap();
     assert!(l.checker.is_empty());
     assert_eq!(l.case.end_time, 1.0);
     assert_eq!(l.case.fluid.method, Some(Method::Continuity));
@@ -59,26 +63,55 @@ fn all_errors_at_once_with_lines() {
     let err = l.checker.finish().unwrap_err();
     let msg = err.to_string();
     // unknown key with hint, at its line
-    assert!(msg.contains("case.toml:2:1: key `end_tme`: unknown key; did you mean `end_time`?"), "{msg}");
+    assert!(
+        msg.contains("case.toml:2:1: key `end_tme`: unknown key; did you mean `end_time`?"),
+        "{msg}"
+    );
     // the missing required key, reported at its table (the root)
     assert!(msg.contains("key `end_time`: missing key"), "{msg}");
-    assert!(msg.contains("case.toml:3:9: key `steps`: must be zero or positive"), "{msg}");
-    assert!(msg.contains("case.toml:5:11: key `fluid.density`: expected a number, found a string"), "{msg}");
-    assert!(msg.contains("key `fluid.method`: unknown choice \"sumation\""), "{msg}");
+    assert!(
+        msg.contains("case.toml:3:9: key `steps`: must be zero or positive"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("case.toml:5:11: key `fluid.density`: expected a number, found a string"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("key `fluid.method`: unknown choice \"sumation\""),
+        "{msg}"
+    );
     assert!(msg.contains("did you mean \"summation\""), "{msg}");
-    assert!(msg.contains("key `fluid.blocks[0].maxx`: unknown key; did you mean `max`?"), "{msg}");
-    assert!(msg.contains("key `fluid.blocks[0].max`: missing key"), "{msg}");
+    assert!(
+        msg.contains("key `fluid.blocks[0].maxx`: unknown key; did you mean `max`?"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("key `fluid.blocks[0].max`: missing key"),
+        "{msg}"
+    );
     assert_eq!(err.diagnostics.len(), 7, "{msg}");
 }
 
 #[test]
 fn overrides_replace_and_are_located() {
     let text = "name = 'a'\nend_time = 1.0\n[fluid]\ndensity = 1000.0\n[[fluid.blocks]]\nmin = [0, 0]\nmax = [1, 1]\n";
-    let l = load_str(text, &["fluid.density=998.2", "fluid.blocks[0].max=[2.0, 3.0]", "end_time=\"x\""]).unwrap();
+    let l = load_str(
+        text,
+        &[
+            "fluid.density=998.2",
+            "fluid.blocks[0].max=[2.0, 3.0]",
+            "end_time=\"x\"",
+        ],
+    )
+    .unwrap();
     assert_eq!(l.case.fluid.density, 998.2);
     assert_eq!(l.case.fluid.blocks.as_ref().unwrap()[0].max, vec![2.0, 3.0]);
     let msg = l.checker.finish().unwrap_err().to_string();
-    assert!(msg.contains("--set end_time=\"x\": key `end_time`: expected a number"), "{msg}");
+    assert!(
+        msg.contains("--set end_time=\"x\": key `end_time`: expected a number"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -94,8 +127,15 @@ fn checker_locates_physical_errors() {
     let text = "name = 'a'\nend_time = -1.0\n[fluid]\ndensity = 0.0\n";
     let mut l = load_str(text, &[]).unwrap();
     l.checker.positive("end_time", l.case.end_time, "s");
-    l.checker.positive("fluid.density", l.case.fluid.density, "kg/m^3");
+    l.checker
+        .positive("fluid.density", l.case.fluid.density, "kg/m^3");
     let msg = l.checker.finish().unwrap_err().to_string();
-    assert!(msg.contains("case.toml:2:1: key `end_time`: must be a positive number (in s), got -1"), "{msg}");
-    assert!(msg.contains("case.toml:4:1: key `fluid.density`: must be a positive number"), "{msg}");
+    assert!(
+        msg.contains("case.toml:2:1: key `end_time`: must be a positive number (in s), got -1"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("case.toml:4:1: key `fluid.density`: must be a positive number"),
+        "{msg}"
+    );
 }

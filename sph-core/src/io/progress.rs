@@ -21,8 +21,10 @@ impl Progress {
         let bar = std::io::stderr().is_terminal().then(|| {
             let b = ProgressBar::new(1_000_000);
             b.set_style(
-                ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]")
-                    .expect("valid template"),
+                ProgressStyle::with_template(
+                    "{bar:40} {percent:>3}% {msg} [{elapsed_precise} < {eta_precise}]",
+                )
+                .expect("valid template"),
             );
             b
         });
@@ -45,7 +47,11 @@ impl Progress {
         } else if self.last_line.elapsed() >= self.every {
             self.last_line = Instant::now();
             let el = self.start.elapsed().as_secs_f64();
-            let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { 0.0 };
+            let eta = if frac > 0.0 {
+                el * (1.0 - frac) / frac
+            } else {
+                0.0
+            };
             tracing::info!(
                 "t = {t:.4} / {:.4} s ({:.1}%), {steps} steps, {rate:.0} steps/s, ETA {eta:.0} s",
                 self.end_time,

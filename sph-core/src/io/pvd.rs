@@ -28,7 +28,9 @@ impl PvdSeries {
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">\n<Collection>\n",
         );
         for (t, f) in &self.entries {
-            s.push_str(&format!("<DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"));
+            s.push_str(&format!(
+                "<DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"
+            ));
         }
         s.push_str("</Collection>\n</VTKFile>\n");
         write_atomic(&self.path, s.as_bytes())

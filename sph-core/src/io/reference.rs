@@ -91,14 +91,20 @@ impl ReferenceSeries {
                 continue;
             }
             let row: Result<Vec<f64>, _> = cells.iter().map(|c| c.parse::<f64>()).collect();
-            rows.push(row.map_err(|_| format!("{}:{}: not a row of numbers", path.display(), n + 1))?);
+            rows.push(
+                row.map_err(|_| format!("{}:{}: not a row of numbers", path.display(), n + 1))?,
+            );
         }
         let header = header.ok_or_else(|| format!("{}: no header line", path.display()))?;
         let col = |name: &Option<String>, default: usize| -> Result<usize, String> {
             match name {
                 None => Ok(default),
                 Some(n) => header.iter().position(|h| h == n).ok_or_else(|| {
-                    format!("{}: no column `{n}` (columns: {})", path.display(), header.join(", "))
+                    format!(
+                        "{}: no column `{n}` (columns: {})",
+                        path.display(),
+                        header.join(", ")
+                    )
                 }),
             }
         };

@@ -28,7 +28,9 @@ pub fn write_vtu(path: &Path, points: &[[f32; 3]], fields: &[Field<'_>]) -> std:
     };
     let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
     xml.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n");
-    xml.push_str(&format!("<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"));
+    xml.push_str(&format!(
+        "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"
+    ));
     for field in fields {
         let (name, ty, comps, bytes) = match field {
             Field::Scalar(name, v) => (name, "Float32", 1, f32_bytes(v)),
@@ -108,8 +110,16 @@ mod tests {
         let pts = [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]];
         let pr = [7.0f32, 8.0];
         let ids = [4u32, 9];
-        write_vtu(&p, &pts, &[Field::Scalar("pressure", &pr), Field::UInt("id", &ids)]).unwrap();
+        write_vtu(
+            &p,
+            &pts,
+            &[Field::Scalar("pressure", &pr), Field::UInt("id", &ids)],
+        )
+        .unwrap();
         assert_eq!(read_f32_array(&p, "pressure").unwrap(), vec![7.0, 8.0]);
-        assert_eq!(read_f32_array(&p, "Points").unwrap(), vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(
+            read_f32_array(&p, "Points").unwrap(),
+            vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+        );
     }
 }
