@@ -1,44 +1,128 @@
-//! Summation density (K-2): `rho_i = sum_j m_j W_ij` over fluid and wall neighbours, self included;
-//! with `summation-corrected`, `rho_i = max(rho_i, rho0)` (free-surface particles, whose kernel is
-//! truncated, are not left in tension; SPHinXsys's free-surface re-initialisation).
+//! Neighbour lists and summation density (K-2).
+//!
+//! One pass over the cell-list candidates of each fluid particle finds its neighbours within the
+//! support, stores them with their `W'(r)/r` for the force pass (which then touches only true
+//! neighbours and takes no square root), and sums `rho_i = sum_j m_j W_ij` over fluid and wall
+//! neighbours, self included. With `summation-corrected`, `rho_i = max(rho_i, rho0)` (free-surface
+//! particles, whose kernel is truncated, are not left in tension; SPHinXsys's free-surface
+//! re-initialisation). With `continuity` the lists are built and the density left alone.
+//!
+//! Candidates are filtered without branches (a stack buffer written at every candidate, its length
+//! advanced by the test), since about half of them lie outside the support and a mispredicted branch
+//! per candidate costs more than the arithmetic.
 
 use rayon::prelude::*;
+use sph_core::grid::CellGrid;
+use sph_core::kernel::Kernel;
+use sph_core::{Real, Vect};
 
 use super::CpuFluid;
 use crate::case::DensityMethod;
 
+/// Particles per list chunk (the unit of parallel work of the density and force passes).
+pub(crate) const CHUNK: usize = 256;
+
+/// Neighbours of the particles of one chunk: particle `k`'s fluid neighbours are
+/// `j[offs[2k]..offs[2k+1]]`, its wall neighbours `j[offs[2k+1]..offs[2k+2]]`, each with `W'(r)/r` in
+/// `gf` at the same index.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ChunkLists {
+    pub j: Vec<u32>,
+    pub gf: Vec<Real>,
+    pub offs: Vec<u32>,
+}
+
+/// Candidates one particle can take without the slow path.
+const BUF: usize = 512;
+
+/// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`; returns `sum W`.
+#[inline(always)]
+fn gather<const D: usize>(
+    grid: &CellGrid<D>,
+    pos: &[Vect<D>],
+    xi: &Vect<D>,
+    skip: usize,
+    k: &Kernel,
+    s2: Real,
+    list: &mut ChunkLists,
+) -> Real {
+    let mut bj = [0u32; BUF];
+    let mut br = [0.0 as Real; BUF];
+    let mut n = 0usize;
+    let mut overflow = false;
+    grid.for_each_candidate(xi, |j| {
+        let r2 = (xi - pos[j]).norm_squared();
+        let slot = n.min(BUF - 1);
+        bj[slot] = j as u32;
+        br[slot] = r2;
+        n += usize::from(r2 < s2 && j != skip);
+        overflow |= n >= BUF;
+    });
+    let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
+    if overflow {
+        // Rare (heavily clumped particles): the plain loop.
+        grid.for_each_candidate(xi, |j| {
+            let r2 = (xi - pos[j]).norm_squared();
+            if r2 < s2 && j != skip {
+                let r = r2.sqrt();
+                sum += k.w(r);
+                list.j.push(j as u32);
+                list.gf.push(k.grad_factor(r));
+            }
+        });
+        return sum;
+    }
+    for m in 0..n {
+        let r = br[m].sqrt();
+        sum += k.w(r);
+        list.j.push(bj[m]);
+        list.gf.push(k.grad_factor(r));
+    }
+    sum
+}
+
 impl<const D: usize> CpuFluid<D> {
-    pub(crate) fn summation_density(&mut self) {
+    /// Builds the neighbour lists; with a summation method, also the densities.
+    pub(crate) fn neighbours_and_density(&mut self) {
         let k = self.params.kernel;
+        let s2 = k.support() * k.support();
         let m = self.params.mass;
         let rho0 = self.params.rho0;
-        let corrected = self.params.density == DensityMethod::SummationCorrected;
+        let method = self.params.density;
+        let n = self.fluid.len();
         let (pos, wpos) = (&self.fluid.pos, &self.walls.pos);
         let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
+        self.lists.resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.fluid
             .rho
-            .par_iter_mut()
+            .par_chunks_mut(CHUNK)
+            .zip(self.lists.par_iter_mut())
             .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, rho)| {
-                let xi = pos[i];
-                let mut sum = 0.0;
-                // Branch-free over candidates: W is zero outside the support.
-                fg.for_each_candidate(&xi, |j| {
-                    sum += k.w((xi - pos[j]).norm());
-                });
-                wg.for_each_candidate(&xi, |j| {
-                    sum += k.w((xi - wpos[j]).norm());
-                });
-                let r = m * sum;
-                *rho = if corrected { r.max(rho0) } else { r };
+            .for_each(|(c, (rho_c, list))| {
+                list.j.clear();
+                list.gf.clear();
+                list.offs.clear();
+                list.offs.push(0);
+                for (kk, rho) in rho_c.iter_mut().enumerate() {
+                    let i = c * CHUNK + kk;
+                    let xi = pos[i];
+                    let sum_f = gather(fg, pos, &xi, i, &k, s2, list);
+                    list.offs.push(list.j.len() as u32);
+                    let sum_w = gather(wg, wpos, &xi, usize::MAX, &k, s2, list);
+                    list.offs.push(list.j.len() as u32);
+                    let r = m * (sum_f + sum_w);
+                    match method {
+                        DensityMethod::SummationCorrected => *rho = r.max(rho0),
+                        DensityMethod::Summation => *rho = r,
+                        DensityMethod::Continuity => {}
+                    }
+                }
             });
     }
 
     /// The wall-wall part of each wall particle's summation density (walls are fixed: computed once).
     pub(crate) fn init_wall_sums(&mut self) {
         let k = self.params.kernel;
-        let s2 = k.support() * k.support();
         let wpos = &self.walls.pos;
         let wg = &self.wall_grid;
         self.walls
@@ -48,12 +132,7 @@ impl<const D: usize> CpuFluid<D> {
             .for_each(|(i, out)| {
                 let xi = wpos[i];
                 let mut sum = 0.0;
-                wg.for_each_candidate(&xi, |j| {
-                    let r2 = (xi - wpos[j]).norm_squared();
-                    if r2 < s2 {
-                        sum += k.w(r2.sqrt());
-                    }
-                });
+                wg.for_each_candidate(&xi, |j| sum += k.w((xi - wpos[j]).norm()));
                 *out = sum;
             });
     }

@@ -7,19 +7,20 @@
 //! `drho_i/dt = sum_j m v_ij . gradW_ij + delta h c0 sum_j 2 (rho_j - rho_i) (r_ji . gradW_ij)/r_ij^2 m/rho_j`
 //! (the delta term between fluid particles only).
 //!
+//! The pairs are those of the neighbour lists of [`super::density`] (true neighbours, with `W'(r)/r`).
 //! Wall neighbours enter the same sums with their own pressure and density; the viscous term sees their
 //! `vel_visc`, the artificial viscosity and continuity their real velocity.
 
 use rayon::prelude::*;
 use sph_core::{Real, Vect};
 
+use super::density::CHUNK;
 use super::CpuFluid;
 use crate::case::DensityMethod;
 
 /// Per-pair constants hoisted out of the loops.
 #[derive(Clone, Copy)]
 struct PairConsts {
-    s2: Real,
     m: Real,
     nu4m: Real,
     eta2: Real,
@@ -31,9 +32,7 @@ struct PairConsts {
 impl<const D: usize> CpuFluid<D> {
     pub(crate) fn compute_forces(&mut self) {
         let prm = &self.params;
-        let k = prm.kernel;
         let c = PairConsts {
-            s2: k.support() * k.support(),
             m: prm.mass,
             nu4m: 4.0 * prm.mass * prm.nu,
             eta2: prm.eta2,
@@ -46,70 +45,71 @@ impl<const D: usize> CpuFluid<D> {
         let (pos, vel, rho, p) = (&f.pos, &f.vel, &f.rho, &f.p);
         let inv_rho = &self.inv_rho;
         let w = &self.walls;
-        let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
         f.acc
-            .par_iter_mut()
-            .zip(f.drho.par_iter_mut())
-            .zip(f.neighbours.par_iter_mut())
+            .par_chunks_mut(CHUNK)
+            .zip(f.drho.par_chunks_mut(CHUNK))
+            .zip(f.neighbours.par_chunks_mut(CHUNK))
+            .zip(self.lists.par_iter())
             .enumerate()
-            .with_min_len(128)
-            .for_each(|(i, ((acc, drho), nbrs))| {
-                let xi = pos[i];
-                let vi = vel[i];
-                let rhoi = rho[i];
-                let pi = p[i];
-                let inv_rhoi = inv_rho[i];
-                let mut a = Vect::<D>::zeros();
-                let mut dr: Real = 0.0;
-                let mut count = 0u32;
-                fg.for_each_candidate(&xi, |j| {
-                    // Branch-free: outside the support grad_factor is 0, and for j = i r = 0, so every
-                    // term below vanishes without a test (a mispredicted test costs more than the terms).
-                    let r = xi - pos[j];
-                    let r2 = r.norm_squared();
-                    count += u32::from(r2 < c.s2 && j != i);
-                    let gf = k.grad_factor(r2.sqrt());
-                    let grad = r * gf;
-                    let rhoj = rho[j];
-                    let inv_rhoj = inv_rho[j];
-                    let vij = vi - vel[j];
-                    let vr = vij.dot(&r);
-                    let inv_sum = 1.0 / (rhoi + rhoj);
-                    let inv_r2e = 1.0 / (r2 + c.eta2);
-                    // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
-                    // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
-                    // (branch-free: approaching pairs are a coin toss for the branch predictor).
-                    let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj
-                        + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-                    a += grad * scal;
-                    a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
-                    if continuity {
-                        dr +=
-                            c.m * vij.dot(&grad) + c.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
+            .for_each(|(ci, (((acc_c, drho_c), nbrs_c), list))| {
+                for kk in 0..acc_c.len() {
+                    let i = ci * CHUNK + kk;
+                    let xi = pos[i];
+                    let vi = vel[i];
+                    let rhoi = rho[i];
+                    let pi = p[i];
+                    let inv_rhoi = inv_rho[i];
+                    let mut a = Vect::<D>::zeros();
+                    let mut dr: Real = 0.0;
+                    let (f0, f1, w1) = (
+                        list.offs[2 * kk] as usize,
+                        list.offs[2 * kk + 1] as usize,
+                        list.offs[2 * kk + 2] as usize,
+                    );
+                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                        let j = j as usize;
+                        let r = xi - pos[j];
+                        let r2 = r.norm_squared();
+                        let grad = r * gf;
+                        let rhoj = rho[j];
+                        let inv_rhoj = inv_rho[j];
+                        let vij = vi - vel[j];
+                        let vr = vij.dot(&r);
+                        let inv_sum = 1.0 / (rhoi + rhoj);
+                        let inv_r2e = 1.0 / (r2 + c.eta2);
+                        // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
+                        // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
+                        let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj
+                            + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+                        a += grad * scal;
+                        a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+                        if continuity {
+                            dr += c.m * vij.dot(&grad) + c.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
+                        }
                     }
-                });
-                wg.for_each_candidate(&xi, |j| {
-                    let r = xi - w.pos[j];
-                    let r2 = r.norm_squared();
-                    let gf = k.grad_factor(r2.sqrt());
-                    let grad = r * gf;
-                    let rhoj = w.rho[j];
-                    let vij = vi - w.vel[j];
-                    let vr = vij.dot(&r);
-                    let inv_sum = 1.0 / (rhoi + rhoj);
-                    let inv_r2e = 1.0 / (r2 + c.eta2);
-                    let scal = -c.m * (pi + w.p[j]) * inv_rhoi / rhoj
-                        + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-                    a += grad * scal;
-                    let vij_visc = vi - w.vel_visc[j];
-                    a += vij_visc * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
-                    if continuity {
-                        dr += c.m * vij.dot(&grad);
+                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                        let j = j as usize;
+                        let r = xi - w.pos[j];
+                        let r2 = r.norm_squared();
+                        let grad = r * gf;
+                        let rhoj = w.rho[j];
+                        let vij = vi - w.vel[j];
+                        let vr = vij.dot(&r);
+                        let inv_sum = 1.0 / (rhoi + rhoj);
+                        let inv_r2e = 1.0 / (r2 + c.eta2);
+                        let scal = -c.m * (pi + w.p[j]) * inv_rhoi / rhoj
+                            + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+                        a += grad * scal;
+                        let vij_visc = vi - w.vel_visc[j];
+                        a += vij_visc * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+                        if continuity {
+                            dr += c.m * vij.dot(&grad);
+                        }
                     }
-                });
-                *acc = a + g;
-                *drho = dr;
-                *nbrs = count;
+                    acc_c[kk] = a + g;
+                    drho_c[kk] = dr;
+                    nbrs_c[kk] = (f1 - f0) as u32;
+                }
             });
     }
 }

@@ -16,7 +16,6 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::backend::{FluidBackend, StepStats};
-use crate::case::DensityMethod;
 use crate::physics::eos::Tait;
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
@@ -35,6 +34,8 @@ pub struct CpuFluid<const D: usize> {
     pub(crate) wall_grid: CellGrid<D>,
     /// `1 / rho` of each fluid particle (scratch of the force pass, saves divisions per pair).
     pub(crate) inv_rho: Vec<Real>,
+    /// Neighbour lists of the current evaluation, by chunk of particles.
+    pub(crate) lists: Vec<density::ChunkLists>,
     steps_since_reorder: u32,
 }
 
@@ -64,6 +65,7 @@ impl<const D: usize> CpuFluid<D> {
             eos,
             params,
             inv_rho: Vec::new(),
+            lists: Vec::new(),
             steps_since_reorder: u32::MAX,
         };
         s.init_wall_sums();
@@ -90,6 +92,7 @@ impl<const D: usize> CpuFluid<D> {
             eos,
             params,
             inv_rho: Vec::new(),
+            lists: Vec::new(),
             steps_since_reorder: u32::MAX,
         };
         s.init_wall_sums();
@@ -111,9 +114,7 @@ impl<const D: usize> CpuFluid<D> {
             self.steps_since_reorder = 0;
         }
         self.steps_since_reorder = self.steps_since_reorder.saturating_add(1);
-        if self.params.density != DensityMethod::Continuity {
-            self.summation_density();
-        }
+        self.neighbours_and_density();
         let eos = self.eos;
         self.inv_rho.resize(self.fluid.len(), 0.0);
         self.fluid
@@ -199,7 +200,7 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::{WallPressure, WallVelocity};
+    use crate::case::{DensityMethod, WallPressure, WallVelocity};
     use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
     use sph_core::lattice::fill_box;
 
