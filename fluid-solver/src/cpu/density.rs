@@ -35,6 +35,21 @@ pub(crate) struct ChunkLists {
 /// Candidates one particle can take without the slow path.
 const BUF: usize = 512;
 
+/// Scratch of [`gather`], allocated once per chunk (zeroing it per particle cost 15% of a step).
+struct Scratch {
+    j: Box<[u32; BUF]>,
+    r2: Box<[Real; BUF]>,
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Self {
+            j: Box::new([0; BUF]),
+            r2: Box::new([0.0; BUF]),
+        }
+    }
+}
+
 /// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`; returns `sum W`.
 #[inline(always)]
 fn gather<const D: usize>(
@@ -45,9 +60,10 @@ fn gather<const D: usize>(
     k: &Kernel,
     s2: Real,
     list: &mut ChunkLists,
+    scratch: &mut Scratch,
 ) -> Real {
-    let mut bj = [0u32; BUF];
-    let mut br = [0.0 as Real; BUF];
+    let bj = &mut *scratch.j;
+    let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
     grid.for_each_candidate(xi, |j| {
@@ -92,7 +108,8 @@ impl<const D: usize> CpuFluid<D> {
         let n = self.fluid.len();
         let (pos, wpos) = (&self.fluid.pos, &self.walls.pos);
         let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
-        self.lists.resize_with(n.div_ceil(CHUNK), ChunkLists::default);
+        self.lists
+            .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.fluid
             .rho
             .par_chunks_mut(CHUNK)
@@ -103,12 +120,13 @@ impl<const D: usize> CpuFluid<D> {
                 list.gf.clear();
                 list.offs.clear();
                 list.offs.push(0);
+                let mut scratch = Scratch::new();
                 for (kk, rho) in rho_c.iter_mut().enumerate() {
                     let i = c * CHUNK + kk;
                     let xi = pos[i];
-                    let sum_f = gather(fg, pos, &xi, i, &k, s2, list);
+                    let sum_f = gather(fg, pos, &xi, i, &k, s2, list, &mut scratch);
                     list.offs.push(list.j.len() as u32);
-                    let sum_w = gather(wg, wpos, &xi, usize::MAX, &k, s2, list);
+                    let sum_w = gather(wg, wpos, &xi, usize::MAX, &k, s2, list, &mut scratch);
                     list.offs.push(list.j.len() as u32);
                     let r = m * (sum_f + sum_w);
                     match method {

@@ -48,29 +48,19 @@ impl<const D: usize> CpuFluid<D> {
         walls: Vec<Vect<D>>,
         domain: Aabb<D>,
     ) -> Self {
-        let eos = Tait::new(params.rho0, params.c0, params.gamma);
-        let cell = params.kernel.support();
-        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
+        // Walls are put in cell order once, so their neighbour loops read memory in order.
+        let mut wall_grid =
+            CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), GRID_REACH);
         wall_grid.build(&walls);
-        let mut walls = WallState::fixed(walls, params.rho0);
-        // Walls are in cell order from here on, so their neighbour loops read memory in order.
-        let order = wall_grid.sorted().to_vec();
-        permute(&mut walls.pos, &order);
-        wall_grid.build(&walls.pos);
-        let mut s = Self {
-            fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
-            wall_grid,
-            fluid: FluidState::at_rest(fluid, params.rho0),
-            walls,
-            eos,
+        let mut walls = walls;
+        permute(&mut walls, wall_grid.sorted());
+        let rho0 = params.rho0;
+        Self::from_state(
             params,
-            inv_rho: Vec::new(),
-            lists: Vec::new(),
-            steps_since_reorder: u32::MAX,
-        };
-        s.init_wall_sums();
-        s.evaluate();
-        s
+            FluidState::at_rest(fluid, rho0),
+            WallState::fixed(walls, rho0),
+            domain,
+        )
     }
 
     /// From a full state (restart, or the same state as another backend).
