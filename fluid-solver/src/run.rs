@@ -72,9 +72,23 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let mut stats = backend.stats();
     let tol = 1e-9 * probe_every.min(out_every);
     let ramp = case.numerics().gravity_ramp.unwrap_or(0.0);
+    let mut last_output: Option<f64> = None;
 
+    // SIGINT / SIGTERM end the run cleanly at the next step: a last output, the summary (status
+    // "interrupted ...") and a non-zero exit, so nothing written so far is lost.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
+    }
     let result: anyhow::Result<()> = (|| {
         loop {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                if last_output != Some(t) {
+                    let (fluid, walls) = backend.state();
+                    outputs.write_particles(t, fluid, walls)?;
+                }
+                bail!("interrupted by a signal at step {steps}, t = {t:.6} s; outputs up to here are intact");
+            }
             let next_probe = k_probe as f64 * probe_every;
             let next_out = k_out as f64 * out_every;
             if t + tol >= next_probe {
@@ -90,6 +104,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             if t + tol >= next_out {
                 let (fluid, walls) = backend.state();
                 outputs.write_particles(t, fluid, walls)?;
+                last_output = Some(t);
                 k_out += 1;
             }
             if t + tol >= end {
@@ -182,6 +197,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         case: case.name.clone(),
         status: match &result {
             Ok(()) => "completed".into(),
+            Err(e) if stop.load(std::sync::atomic::Ordering::Relaxed) => format!("interrupted: {e}"),
             Err(e) => format!("failed: {e}"),
         },
         solver: format!("fluid-solver {}", env!("CARGO_PKG_VERSION")),
