@@ -197,7 +197,9 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         case: case.name.clone(),
         status: match &result {
             Ok(()) => "completed".into(),
-            Err(e) if stop.load(std::sync::atomic::Ordering::Relaxed) => format!("interrupted: {e}"),
+            Err(e) if stop.load(std::sync::atomic::Ordering::Relaxed) => {
+                format!("interrupted: {e}")
+            }
             Err(e) => format!("failed: {e}"),
         },
         solver: format!("fluid-solver {}", env!("CARGO_PKG_VERSION")),
