@@ -1,0 +1,262 @@
+//! The solid case file: schema and defaults. The top level is shared with the fluid (`name`,
+//! `dimension`, `end_time`, `output_interval`, `probe_interval`, `gravity`); the solid's own keys live in
+//! `[solid]`, which the coupled case reuses as is ([`SolidSection`]).
+
+use serde::{Deserialize, Serialize};
+use sph_core::io::reference::ReferenceSpec;
+use sph_core::kernel::KernelKind;
+
+/// A solid case (`solid-solver run CASE`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidCase {
+    /// Case name; the default output folder is `results/<name>`.
+    pub name: String,
+    /// 2 (x-y plane strain, gravity along -y) or 3 (gravity along -z).
+    pub dimension: u32,
+    /// Simulated end time, s.
+    pub end_time: f64,
+    /// Interval between particle outputs (`.vtu`), s.
+    pub output_interval: f64,
+    /// Interval between probe samples, s (default: `output_interval`).
+    pub probe_interval: Option<f64>,
+    /// Gravity vector, m/s^2 (default `[0, -9.81]` in 2D, `[0, 0, -9.81]` in 3D).
+    pub gravity: Option<Vec<f64>>,
+    /// The solid.
+    pub solid: SolidSection,
+}
+
+/// `[solid]`: material, resolution, geometry, numerics and probes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidSection {
+    /// Initial particle spacing, m.
+    pub dx: f64,
+    /// Density `rho_s`, kg/m^3.
+    pub density: f64,
+    /// Young's modulus `E`, Pa (with `poisson_ratio`; or give `bulk_modulus` and `shear_modulus`).
+    pub youngs_modulus: Option<f64>,
+    /// Poisson's ratio `nu`, in (-1, 0.5).
+    pub poisson_ratio: Option<f64>,
+    /// Bulk modulus `K`, Pa (with `shear_modulus`).
+    pub bulk_modulus: Option<f64>,
+    /// Shear modulus `G`, Pa (with `bulk_modulus`).
+    pub shear_modulus: Option<f64>,
+    /// `h = h_factor dx` (default 1.3 in 2D, 1.2 in 3D).
+    pub h_factor: Option<f64>,
+    /// Kernel (default `"wendland-c2"`).
+    pub kernel: Option<KernelKind>,
+    /// Boxes filled with solid particles (must not overlap).
+    pub blocks: Vec<BoxSpec>,
+    /// Boxes whose particles are clamped (held fixed; they still act as neighbours).
+    pub clamps: Option<Vec<BoxSpec>>,
+    /// Initial velocity (default: at rest).
+    pub initial_velocity: Option<InitialVelocity>,
+    /// Numerical options.
+    pub numerics: Option<SolidNumerics>,
+    /// Named probes, sampled every `probe_interval` into `probes.csv`.
+    pub probes: Option<Vec<SolidProbe>>,
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    /// Lower corner, m.
+    pub min: Vec<f64>,
+    /// Upper corner, m.
+    pub max: Vec<f64>,
+}
+
+/// `[solid.numerics]`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidNumerics {
+    /// Kernel gradient correction `L_i` (Peer et al. 2018), default true; the SOPHIA-FSI paper ran without.
+    pub kernel_correction: Option<bool>,
+    /// Monaghan artificial viscosity `alpha_s` (default 0.1), with the solid's sound speed.
+    pub artificial_viscosity: Option<f64>,
+    /// Time-step coefficient: `dt = cfl h / (c_s + u_max)` (default 0.3).
+    pub cfl: Option<f64>,
+    /// Most rotation-extraction iterations per particle and step (default 20).
+    pub max_iter: Option<u32>,
+    /// Mass-proportional damping coefficient `c`, 1/s: `dv/dt -= c v` (default 0). For quasi-static cases
+    /// (dynamic relaxation); it does not change the static solution.
+    pub damping: Option<f64>,
+}
+
+/// `[solid.initial_velocity]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialVelocity {
+    /// The velocity field.
+    pub kind: InitialVelocityKind,
+    /// `uniform`: the velocity, m/s.
+    pub value: Option<Vec<f64>>,
+    /// `cantilever-mode`: x of the clamp (where the mode shape starts), m.
+    pub clamp_x: Option<f64>,
+    /// `cantilever-mode`: free length `L` beyond the clamp, m.
+    pub length: Option<f64>,
+    /// `cantilever-mode`: `V_f` in `v_y = V_f c0 f(x)/f(L)`, `c0 = sqrt(K/rho)`.
+    pub v_f: Option<f64>,
+    /// `cantilever-mode`: `k L` of the mode (default 1.875, the first).
+    pub k_l: Option<f64>,
+}
+
+/// Initial velocity fields.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialVelocityKind {
+    /// The same velocity everywhere (clamped particles stay at rest).
+    Uniform,
+    /// Transverse velocity (along y) with the cantilever mode shape of Gray, Monaghan & Swift 2001:
+    /// `v_y(x) = V_f c0 f(x - clamp_x)/f(L)`, zero for `x <= clamp_x`.
+    CantileverMode,
+}
+
+/// A named probe.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidProbe {
+    /// Column name in `probes.csv`.
+    pub name: String,
+    /// What it measures.
+    pub kind: SolidProbeKind,
+    /// The particle nearest to this reference point (ties: the lowest index), m.
+    pub point: Vec<f64>,
+    /// Component (`"x"`, `"y"`, `"z"`).
+    pub component: Component,
+    /// Analytic reference to compare with (also plotted).
+    pub analytic: Option<Analytic>,
+    /// Reference data files to compare with and plot.
+    pub references: Option<Vec<ReferenceSpec>>,
+}
+
+/// Probe kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolidProbeKind {
+    /// Displacement `x - X` of one particle, m.
+    Displacement,
+    /// Velocity of one particle, m/s.
+    Velocity,
+}
+
+/// A coordinate axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Component {
+    /// x
+    X,
+    /// y
+    Y,
+    /// z
+    Z,
+}
+
+impl Component {
+    /// Component index.
+    pub fn index(self) -> usize {
+        match self {
+            Component::X => 0,
+            Component::Y => 1,
+            Component::Z => 2,
+        }
+    }
+}
+
+/// `[solid.probes.analytic]`: an Euler-Bernoulli cantilever of free length `length` and thickness
+/// `thickness` (plane strain, `E' = E/(1 - nu^2)`), material from `[solid]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Analytic {
+    /// Which solution.
+    pub kind: AnalyticKind,
+    /// Free length `L`, m.
+    pub length: f64,
+    /// Thickness `H`, m.
+    pub thickness: f64,
+    /// x of the clamp, m (default 0).
+    pub clamp_x: Option<f64>,
+}
+
+/// Analytic solutions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AnalyticKind {
+    /// First-mode free vibration from the initial velocity: `u(t) = (v0/omega) sin(omega t)`, `v0` the
+    /// probe particle's initial velocity, `omega^2 = E' H^2 k^4 / (12 rho)`, `k = 1.875/L`. The summary
+    /// reports the measured period and first amplitude against it.
+    FreeVibration,
+    /// Static deflection under the case's gravity, `w(x) = q x^2 (6 L^2 - 4 L x + x^2) / (24 E' I)`
+    /// (`q = rho |g| H`, `I = H^3/12`, x from the clamp; `q L^4/(8 E' I)` at the tip), taken at the probe
+    /// particle's reference x, with the sign of gravity. The summary compares the final value.
+    CantileverGravity,
+}
+
+/// Defaults, in one place.
+pub mod defaults {
+    /// `h / dx` in 2D.
+    pub const H_FACTOR_2D: f64 = 1.3;
+    /// `h / dx` in 3D.
+    pub const H_FACTOR_3D: f64 = 1.2;
+    /// Monaghan `alpha_s`.
+    pub const ALPHA: f64 = 0.1;
+    /// Time-step coefficient (physics.md: `dt_s = 0.3 h/(c_s + u_max)`).
+    pub const CFL: f64 = 0.3;
+    /// Rotation-extraction iterations.
+    pub const MAX_ITER: u32 = 20;
+    /// `k L` of the first cantilever mode.
+    pub const K_L: f64 = 1.875;
+    /// m/s^2
+    pub const G: f64 = 9.81;
+}
+
+impl SolidCase {
+    /// Fills every optional key that has a fixed default.
+    pub fn fill_defaults(&mut self) {
+        let dim = self.dimension as usize;
+        self.probe_interval.get_or_insert(self.output_interval);
+        self.gravity.get_or_insert_with(|| {
+            let mut g = vec![0.0; dim.clamp(2, 3)];
+            let last = g.len() - 1;
+            g[last] = -defaults::G;
+            g
+        });
+        self.solid.fill_defaults(dim);
+    }
+}
+
+impl SolidSection {
+    /// Fills every optional key of `[solid]` that has a fixed default (`dim` = 2 or 3).
+    pub fn fill_defaults(&mut self, dim: usize) {
+        self.h_factor.get_or_insert(if dim == 3 {
+            defaults::H_FACTOR_3D
+        } else {
+            defaults::H_FACTOR_2D
+        });
+        self.kernel.get_or_insert(KernelKind::WendlandC2);
+        self.clamps.get_or_insert_with(Vec::new);
+        let n = self.numerics.get_or_insert_with(SolidNumerics::default);
+        n.kernel_correction.get_or_insert(true);
+        n.artificial_viscosity.get_or_insert(defaults::ALPHA);
+        n.cfl.get_or_insert(defaults::CFL);
+        n.max_iter.get_or_insert(defaults::MAX_ITER);
+        n.damping.get_or_insert(0.0);
+        if let Some(iv) = &mut self.initial_velocity {
+            if iv.kind == InitialVelocityKind::CantileverMode {
+                iv.k_l.get_or_insert(defaults::K_L);
+            }
+        }
+        for p in self.probes.get_or_insert_with(Vec::new) {
+            if let Some(a) = &mut p.analytic {
+                a.clamp_x.get_or_insert(0.0);
+            }
+        }
+    }
+
+    /// The numerics, defaults filled.
+    pub fn numerics(&self) -> &SolidNumerics {
+        self.numerics.as_ref().expect("defaults filled")
+    }
+}

@@ -1,0 +1,22 @@
+//! Spillway's elastic solid solver: total-Lagrangian SPH with corotated linear elasticity (physics in
+//! `shared/docs/physics.md`, "Solid").
+//!
+//! * [`case`]: the `[solid]` case schema and defaults; [`material`]: the elastic moduli, checked.
+//! * [`setup`]: from a case file to checked particles; [`rotation`]: Mueller et al. 2016 rotation
+//!   extraction.
+//! * [`solver`]: the particles, reference neighbour lists and the kick-drift-kick step ([`solver::Solid`],
+//!   whose external force array the coupler fills).
+//! * [`analytic`]: Euler-Bernoulli references; [`run`]: the standalone loop, outputs and summary;
+//!   [`bench`]: particle-steps/s.
+//!
+//! State is kept in `f64` and in 3-vectors (z = 0 in 2D) so that 2D (plane strain) and 3D share one code
+//! path; `D` selects the neighbour search, the plane-strain padding and the outputs.
+
+pub mod analytic;
+pub mod bench;
+pub mod case;
+pub mod material;
+pub mod rotation;
+pub mod run;
+pub mod setup;
+pub mod solver;

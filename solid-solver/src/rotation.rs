@@ -1,0 +1,181 @@
+//! Rotation extraction (K-8): Mueller, Bender, Chentanez & Macklin 2016, "A robust method to extract the
+//! rotational part of deformations". A unit quaternion per particle is warm-started from its previous
+//! value and updated by `omega = (sum_c R_c x F_c) / (|sum_c R_c . F_c| + 1e-9)` over the columns `c` until
+//! `|omega| < 1e-10` or `max_iter` updates were made.
+
+use nalgebra::{Matrix3, Quaternion, Unit, UnitQuaternion, Vector3};
+
+/// Convergence threshold on `|omega|`, rad.
+pub const TOLERANCE: f64 = 1e-10;
+
+/// Updates `q` towards the rotational part of `f`; returns the number of updates made (0: `q` was
+/// already converged).
+pub fn extract_rotation(f: &Matrix3<f64>, q: &mut UnitQuaternion<f64>, max_iter: u32) -> u32 {
+    for iter in 0..max_iter {
+        let r = q.to_rotation_matrix();
+        let r = r.matrix();
+        let mut num = Vector3::zeros();
+        let mut den = 0.0;
+        for c in 0..3 {
+            let rc = r.column(c);
+            let fc = f.column(c);
+            num += rc.cross(&fc);
+            den += rc.dot(&fc);
+        }
+        let omega = num / (den.abs() + 1e-9);
+        let w = omega.norm();
+        if w < TOLERANCE {
+            return iter;
+        }
+        *q = axis_angle(&omega, w) * *q;
+        q.renormalize();
+    }
+    max_iter
+}
+
+/// `quat(axis = omega/w, angle = w)`, `w = |omega| > 0`. For `w < 1e-3` the half-angle sine and cosine
+/// come from their Taylor series to the `w^6` term, whose truncation error (below 1e-25) is far under
+/// `f64` round-off; this avoids two transcendental calls in the common, warm-started case.
+#[inline]
+fn axis_angle(omega: &Vector3<f64>, w: f64) -> UnitQuaternion<f64> {
+    if w < 1e-3 {
+        let h2 = 0.25 * w * w; // (w/2)^2
+        let sinc = 0.5 * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0)); // sin(w/2) / w
+        let cos = 1.0 - 0.5 * h2 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0));
+        let v = omega * sinc;
+        UnitQuaternion::new_unchecked(Quaternion::new(cos, v.x, v.y, v.z))
+    } else {
+        UnitQuaternion::from_axis_angle(&Unit::new_unchecked(omega / w), w)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn unit(&mut self) -> Vector3<f64> {
+            loop {
+                let v = Vector3::new(
+                    2.0 * self.next() - 1.0,
+                    2.0 * self.next() - 1.0,
+                    2.0 * self.next() - 1.0,
+                );
+                let n = v.norm();
+                if n > 0.1 && n <= 1.0 {
+                    return v / n;
+                }
+            }
+        }
+        fn rotation(&mut self, max_angle: f64) -> UnitQuaternion<f64> {
+            let axis = Unit::new_normalize(self.unit());
+            UnitQuaternion::from_axis_angle(&axis, max_angle * self.next())
+        }
+        /// A symmetric positive-definite stretch `Q diag(s) Q^T`, `s` in [0.7, 1.3].
+        fn stretch(&mut self) -> Matrix3<f64> {
+            self.stretch_by(0.3)
+        }
+        /// As [`Rng::stretch`] with `s` in `[1 - a, 1 + a]`.
+        fn stretch_by(&mut self, a: f64) -> Matrix3<f64> {
+            let q = self.rotation(std::f64::consts::PI);
+            let m = q.to_rotation_matrix().into_inner();
+            let s =
+                Matrix3::from_diagonal(&Vector3::from_fn(|_, _| 1.0 - a + 2.0 * a * self.next()));
+            m * s * m.transpose()
+        }
+    }
+
+    /// The series branch of `axis_angle` equals nalgebra's `from_axis_angle` to round-off.
+    #[test]
+    fn small_angle_quaternion_matches() {
+        for w in [1e-12, 1e-8, 1e-5, 3e-4, 9.99e-4] {
+            let omega = Vector3::new(0.3, -0.5, 0.8).normalize() * w;
+            let a = axis_angle(&omega, w);
+            let b = UnitQuaternion::from_axis_angle(&Unit::new_normalize(omega), w);
+            assert!((a.coords - b.coords).norm() < 1e-15, "{w}: {a:?} vs {b:?}");
+        }
+    }
+
+    fn angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+        a.angle_to(b)
+    }
+
+    /// Random rotations (up to 170 degrees) times random symmetric stretches (principal stretches in
+    /// [0.7, 1.3]): extraction from a cold start (identity) recovers `R` to 1e-5 (as rotation angle and
+    /// as max matrix entry). Source: the polar decomposition `F = R S` is unique for `det F > 0`, and
+    /// Mueller et al. 2016 converge to it.
+    #[test]
+    fn recovers_rotation_of_stretched_rotations() {
+        let mut rng = Rng(42);
+        let mut worst = 0.0f64;
+        for _ in 0..2000 {
+            let r = rng.rotation(170f64.to_radians());
+            let f = r.to_rotation_matrix().into_inner() * rng.stretch();
+            let mut q = UnitQuaternion::identity();
+            extract_rotation(&f, &mut q, 200);
+            let err = (q.to_rotation_matrix().into_inner() - r.to_rotation_matrix().into_inner())
+                .abs()
+                .max();
+            worst = worst.max(err).max(angle_between(&q, &r));
+        }
+        eprintln!("worst rotation error {worst:.3e}");
+        assert!(worst < 1e-5, "worst rotation error {worst:.3e}");
+    }
+
+    /// Warm start. The update converges linearly: near the answer, with `F` close to a rotation, one
+    /// update removes 2/3 of the angle error (`omega ~ 2 theta / tr(R^T F) = 2 theta / 3`), so reaching
+    /// `|omega| < 1e-10` from an error `e0` takes about `log3(e0 / 1e-10)` updates (more under strong
+    /// anisotropic stretch, which slows the rate; here the stretches are those of linear elasticity,
+    /// principal stretches within 3% of 1). After one step's
+    /// worth of change (rotation by 1e-4 rad, a stretch change of 1e-4: the oscillating plate's tip turns
+    /// at about 5 rad/s with steps of 2e-5 s) the previous quaternion therefore converges in at most 14
+    /// updates (`log3(1e6) = 12.6`, plus one for the stretch), within the default `max_iter` of 20,
+    /// where a cold start from the identity for rotations of 0.5 rad or more needs `log3(0.5 / 1e-4)
+    /// = 7.8` more (asserted: at least 5 more on average); and a converged quaternion needs 0.
+    #[test]
+    fn warm_start_converges_in_a_few_iterations() {
+        let mut rng = Rng(7);
+        let (mut most, mut total, mut cold_total) = (0, 0, 0);
+        let trials = 500;
+        for _ in 0..trials {
+            let r0 = rng.rotation(std::f64::consts::PI);
+            let s0 = rng.stretch_by(0.03);
+            let f0 = r0.to_rotation_matrix().into_inner() * s0;
+            let mut q = UnitQuaternion::identity();
+            extract_rotation(&f0, &mut q, 200);
+            assert_eq!(extract_rotation(&f0, &mut q, 20), 0);
+            let r1 = UnitQuaternion::from_axis_angle(&Unit::new_normalize(rng.unit()), 1e-4) * r0;
+            let ds = Matrix3::identity() + 1e-2 * (rng.stretch_by(0.01) - Matrix3::identity());
+            let f1 = r1.to_rotation_matrix().into_inner() * (ds * s0 * ds.transpose());
+            let n = extract_rotation(&f1, &mut q, 20);
+            most = most.max(n);
+            total += n;
+            let r_big = UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(rng.unit()),
+                0.5 + 2.5 * rng.next(),
+            );
+            let mut cold = UnitQuaternion::identity();
+            cold_total += extract_rotation(
+                &(r_big.to_rotation_matrix().into_inner() * s0),
+                &mut cold,
+                200,
+            );
+        }
+        let (mean, cold_mean) = (
+            total as f64 / trials as f64,
+            cold_total as f64 / trials as f64,
+        );
+        eprintln!("warm start: most {most}, mean {mean:.2}; cold start mean {cold_mean:.2}");
+        assert!(most <= 14, "warm start took {most} iterations");
+        assert!(cold_mean > mean + 5.0, "cold {cold_mean} vs warm {mean}");
+    }
+}

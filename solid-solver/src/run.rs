@@ -1,0 +1,407 @@
+//! The standalone loop: steps that land exactly on probe and output times (taken from integer counters,
+//! never summed), probes, particle outputs, the summary with errors against the references, and plots.
+//!
+//! Output folder: `case.toml` (defaults filled in), `solid/*.vtu` + `solid.pvd`, `probes.csv` (`t`
+//! first), `summary.json`, and `<probe>.png` for every probe with a reference.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use serde::Serialize;
+use sph_core::io::atomic::write_atomic;
+use sph_core::io::plot::plot_probe;
+use sph_core::io::probes_csv::ProbeCsv;
+use sph_core::io::progress::Progress;
+use sph_core::io::pvd::PvdSeries;
+use sph_core::io::reference::{ErrorStats, ReferenceSeries};
+use sph_core::io::vtu::{write_vtu, Field};
+
+use crate::analytic::{measure_oscillation, Oscillation};
+use crate::material::Material;
+use crate::setup::{ResolvedAnalytic, Setup};
+use crate::solver::{von_mises, RotationStats, Solid};
+
+/// Writes one particle output of `solid` to `path`: displacement, velocity, von Mises stress, the stress
+/// components, the rotation angle (signed about z in 2D; the angle about the rotation's own axis in 3D),
+/// the clamped flag and the particle index.
+pub fn write_particles<const D: usize>(path: &Path, solid: &Solid<D>) -> std::io::Result<()> {
+    let n = solid.len();
+    let f = |v: &nalgebra::Vector3<f64>| [v[0] as f32, v[1] as f32, v[2] as f32];
+    let pts: Vec<[f32; 3]> = solid.positions().iter().map(f).collect();
+    let disp: Vec<[f32; 3]> = solid
+        .positions()
+        .iter()
+        .zip(solid.reference_positions())
+        .map(|(x, x0)| f(&(x - x0)))
+        .collect();
+    let vel: Vec<[f32; 3]> = solid.velocities().iter().map(f).collect();
+    let c = solid.corotated();
+    let vm: Vec<f32> = c.iter().map(|c| von_mises(&c.stress) as f32).collect();
+    let comp =
+        |a: usize, b: usize| -> Vec<f32> { c.iter().map(|c| c.stress[(a, b)] as f32).collect() };
+    let angle: Vec<f32> = c
+        .iter()
+        .map(|c| {
+            if D == 2 {
+                (2.0 * c.q.k.atan2(c.q.w)) as f32
+            } else {
+                c.q.angle() as f32
+            }
+        })
+        .collect();
+    let clamped: Vec<u32> = solid.clamped().iter().map(|c| *c as u32).collect();
+    let id: Vec<u32> = (0..n as u32).collect();
+    let (sxx, syy, szz, sxy, syz, sxz) = (
+        comp(0, 0),
+        comp(1, 1),
+        comp(2, 2),
+        comp(0, 1),
+        comp(1, 2),
+        comp(0, 2),
+    );
+    let mut fields = vec![
+        Field::Vector("displacement", &disp),
+        Field::Vector("velocity", &vel),
+        Field::Scalar("von_mises", &vm),
+        Field::Scalar("stress_xx", &sxx),
+        Field::Scalar("stress_yy", &syy),
+        Field::Scalar("stress_zz", &szz),
+        Field::Scalar("stress_xy", &sxy),
+    ];
+    if D == 3 {
+        fields.push(Field::Scalar("stress_yz", &syz));
+        fields.push(Field::Scalar("stress_xz", &sxz));
+    }
+    fields.push(Field::Scalar("rotation_angle", &angle));
+    fields.push(Field::UInt("clamped", &clamped));
+    fields.push(Field::UInt("id", &id));
+    write_vtu(path, &pts, &fields)
+}
+
+/// The comparison of one probe with its analytic reference.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum AnalyticComparison {
+    /// Free vibration: measured period and first amplitude against Euler-Bernoulli.
+    FreeVibration {
+        /// Measured.
+        measured: Oscillation,
+        /// `2 pi / omega`, s.
+        analytic_period: f64,
+        /// `|v0| / omega`, m.
+        analytic_amplitude: f64,
+        /// `measured / analytic - 1`.
+        period_rel_error: f64,
+        /// `measured / analytic - 1`.
+        amplitude_rel_error: f64,
+    },
+    /// Static: the value at the end against the analytic one.
+    Static {
+        /// The probe's mean over the last 10% of the samples (at least one sample), SI.
+        measured: f64,
+        /// The analytic value, SI.
+        analytic: f64,
+        /// `measured / analytic - 1`.
+        rel_error: f64,
+        /// Largest `|value - measured|` over the last 10% of the samples: how far from rest, SI.
+        residual_motion: f64,
+    },
+}
+
+/// `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// Case name.
+    pub case: String,
+    /// `"completed"` or the reason the run stopped.
+    pub status: String,
+    /// Solver and version.
+    pub solver: String,
+    /// Backend.
+    pub backend: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Spacing, m.
+    pub dx: f64,
+    /// Smoothing length, m.
+    pub h: f64,
+    /// The material, every modulus resolved.
+    pub material: Material,
+    /// `c_s = sqrt((K + 4G/3)/rho)`, m/s.
+    pub sound_speed: f64,
+    /// Particle mass, kg.
+    pub particle_mass: f64,
+    /// All particles.
+    pub particles: usize,
+    /// Clamped particles.
+    pub clamped_particles: usize,
+    /// Reference neighbour pairs (each counted from both sides).
+    pub neighbour_pairs: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub simulated_time: f64,
+    /// Wall-clock time of the loop (outputs included), s.
+    pub wall_time_s: f64,
+    /// Wall-clock time in steps only, s.
+    pub step_time_s: f64,
+    /// `particles * steps / step_time_s`.
+    pub particle_steps_per_second: f64,
+    /// Smallest and largest step, s.
+    pub dt_range: [f64; 2],
+    /// Rotation-extraction iterations.
+    pub rotation: RotationStats,
+    /// Comparison of each probe with its analytic reference.
+    pub analytic: BTreeMap<String, AnalyticComparison>,
+    /// Errors of each probe against its references (analytic series included), at their points.
+    pub probe_errors: BTreeMap<String, Vec<ErrorStats>>,
+}
+
+/// The output folder `results/<name>` unless `out` is given.
+pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
+    out.clone()
+        .unwrap_or_else(|| Path::new("results").join(&s.case.name))
+}
+
+/// Runs a checked case to its end time, writing into `out`. A run that fails mid-way still writes its
+/// summary, with the reason as status, and returns the error.
+pub fn run<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> anyhow::Result<Summary> {
+    let case = &setup.case;
+    std::fs::create_dir_all(out.join("solid"))
+        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;
+    let header = format!(
+        "# The case as run by solid-solver {}, defaults filled in.\n# Source: {}\n\n",
+        env!("CARGO_PKG_VERSION"),
+        source.display()
+    );
+    std::fs::write(out.join("case.toml"), header + &toml)?;
+    let names: Vec<String> = setup.probes.iter().map(|p| p.name.clone()).collect();
+    let mut csv = ProbeCsv::create(&out.join("probes.csv"), &names)?;
+    let mut pvd = PvdSeries::new(&out.join("solid.pvd"));
+
+    let t_build = Instant::now();
+    let mut solid = setup.solid();
+    let p = solid.params().clone();
+    let backend = format!("cpu (rayon, {} threads)", rayon::current_num_threads());
+    tracing::info!(
+        "{}: {} particles ({} clamped), {} pairs, dx = {} m, h = {:.4e} m, c_s = {:.3} m/s, built in {:.2} s",
+        case.name,
+        solid.len(),
+        solid.clamped_count(),
+        solid.neighbour_pairs(),
+        p.dx,
+        p.h(),
+        p.material.sound_speed(),
+        t_build.elapsed().as_secs_f64()
+    );
+
+    let end = case.end_time;
+    let out_every = case.output_interval;
+    let probe_every = case.probe_interval.unwrap_or(out_every);
+    let (mut k_out, mut k_probe) = (0u64, 0u64);
+    let mut t = 0.0f64;
+    let mut steps = 0u64;
+    let mut dt_range = [f64::INFINITY, 0.0f64];
+    let mut history_t: Vec<f64> = Vec::new();
+    let mut history: Vec<Vec<f64>> = vec![Vec::new(); setup.probes.len()];
+    let mut progress = Progress::new(end);
+    let start = Instant::now();
+    let mut step_time = 0.0f64;
+    let tol = 1e-9 * probe_every.min(out_every);
+    let mut u_max = solid.u_max();
+
+    let result: anyhow::Result<()> = (|| {
+        loop {
+            if t + tol >= k_probe as f64 * probe_every {
+                let values: Vec<f64> = setup.probes.iter().map(|p| p.sample(&solid)).collect();
+                csv.row(t, &values)?;
+                history_t.push(t);
+                for (h, v) in history.iter_mut().zip(&values) {
+                    h.push(*v);
+                }
+                k_probe += 1;
+            }
+            if t + tol >= k_out as f64 * out_every {
+                let name = format!("solid_{:05}.vtu", k_out);
+                write_particles(&out.join("solid").join(&name), &solid)?;
+                pvd.push(t, &format!("solid/{name}"))?;
+                k_out += 1;
+            }
+            if t + tol >= end {
+                break;
+            }
+            let next_event = (k_probe as f64 * probe_every)
+                .min(k_out as f64 * out_every)
+                .min(end);
+            let dt = p.stable_dt(u_max).min(next_event - t);
+            let t0 = Instant::now();
+            u_max = solid.step(dt).u_max;
+            step_time += t0.elapsed().as_secs_f64();
+            steps += 1;
+            t = if (next_event - t - dt).abs() <= tol {
+                next_event
+            } else {
+                t + dt
+            };
+            dt_range = [dt_range[0].min(dt), dt_range[1].max(dt)];
+            if !u_max.is_finite() {
+                bail!("the solid state became non-finite at step {steps}, t = {t:.6} s; outputs up to the last one are intact");
+            }
+            progress.update(t, steps);
+        }
+        Ok(())
+    })();
+    progress.finish();
+    let wall = start.elapsed().as_secs_f64();
+
+    let mut analytic = BTreeMap::new();
+    let mut probe_errors = BTreeMap::new();
+    let specs = case.solid.probes.as_deref().unwrap_or_default();
+    for (k, probe) in setup.probes.iter().enumerate() {
+        let mut refs: Vec<ReferenceSeries> = setup.references[k].clone();
+        let mut compare: Vec<ErrorStats> = specs[k]
+            .references
+            .as_deref()
+            .unwrap_or_default()
+            .iter()
+            .zip(&refs)
+            .filter(|(s, _)| s.errors.unwrap_or(true))
+            .map(|(_, r)| r.errors(&history_t, &history[k]))
+            .collect();
+        if let Some(a) = probe.analytic {
+            let (series, cmp) = compare_analytic(a, &history_t, &history[k]);
+            compare.push(series.errors(&history_t, &history[k]));
+            // Plotted as markers: about 120 of them are enough to show the curve.
+            let every = (series.t.len() / 120).max(1);
+            let pick = |v: &[f64]| v.iter().step_by(every).copied().collect::<Vec<f64>>();
+            refs.push(ReferenceSeries {
+                t: pick(&series.t),
+                v: pick(&series.v),
+                compared: series.compared.iter().step_by(every).copied().collect(),
+                ..series
+            });
+            analytic.insert(probe.name.clone(), cmp);
+        }
+        if !compare.is_empty() {
+            probe_errors.insert(probe.name.clone(), compare);
+        }
+        if !refs.is_empty() && !history_t.is_empty() {
+            let unit = match probe.kind {
+                crate::case::SolidProbeKind::Displacement => "m",
+                crate::case::SolidProbeKind::Velocity => "m/s",
+            };
+            if let Err(e) = plot_probe(
+                &out.join(format!("{}.png", probe.name)),
+                &format!("{}: {}", case.name, probe.name),
+                &format!("{} [{unit}]", probe.name),
+                "Spillway",
+                (&history_t, &history[k]),
+                &refs,
+            ) {
+                tracing::warn!("{e}");
+            }
+        }
+    }
+    let summary = Summary {
+        case: case.name.clone(),
+        status: match &result {
+            Ok(()) => "completed".into(),
+            Err(e) => format!("failed: {e}"),
+        },
+        solver: format!("solid-solver {}", env!("CARGO_PKG_VERSION")),
+        backend,
+        dimension: D,
+        dx: p.dx,
+        h: p.h(),
+        material: p.material,
+        sound_speed: p.material.sound_speed(),
+        particle_mass: solid.mass(),
+        particles: solid.len(),
+        clamped_particles: solid.clamped_count(),
+        neighbour_pairs: solid.neighbour_pairs(),
+        steps,
+        simulated_time: t,
+        wall_time_s: wall,
+        step_time_s: step_time,
+        particle_steps_per_second: solid.len() as f64 * steps as f64 / step_time.max(1e-12),
+        dt_range,
+        rotation: solid.rotation_stats(),
+        analytic,
+        probe_errors,
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomic(&out.join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    tracing::info!(
+        "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
+        case.name,
+        steps,
+        t,
+        wall,
+        summary.particle_steps_per_second,
+        pvd.len(),
+        out.display()
+    );
+    result.map(|_| summary)
+}
+
+/// The analytic series at the probe's sample times (for the plot and the error) and the comparison.
+fn compare_analytic(
+    a: ResolvedAnalytic,
+    t: &[f64],
+    v: &[f64],
+) -> (ReferenceSeries, AnalyticComparison) {
+    match a {
+        ResolvedAnalytic::FreeVibration { omega, amplitude } => {
+            let series = ReferenceSeries {
+                label: "Euler-Bernoulli (v0/omega) sin(omega t)".into(),
+                source: vec!["analytic".into()],
+                t: t.to_vec(),
+                v: t.iter().map(|t| amplitude * (omega * t).sin()).collect(),
+                compared: vec![true; t.len()],
+            };
+            let measured = measure_oscillation(t, v);
+            let period = 2.0 * std::f64::consts::PI / omega;
+            let cmp = AnalyticComparison::FreeVibration {
+                measured,
+                analytic_period: period,
+                analytic_amplitude: amplitude.abs(),
+                period_rel_error: measured.period / period - 1.0,
+                amplitude_rel_error: measured.first_amplitude / amplitude.abs() - 1.0,
+            };
+            (series, cmp)
+        }
+        ResolvedAnalytic::Static { value } => {
+            let series = ReferenceSeries {
+                label: "Euler-Bernoulli static deflection".into(),
+                source: vec!["analytic".into()],
+                t: t.to_vec(),
+                v: vec![value; t.len()],
+                compared: Vec::new(),
+            };
+            let n = v.len();
+            let first_tail = n - (n / 10).max(1).min(n);
+            let mut series = series;
+            series.compared = (0..n).map(|k| k >= first_tail).collect();
+            let tail = &v[first_tail..];
+            let measured = if tail.is_empty() {
+                f64::NAN
+            } else {
+                tail.iter().sum::<f64>() / tail.len() as f64
+            };
+            let residual = tail
+                .iter()
+                .map(|x| (x - measured).abs())
+                .fold(0.0, f64::max);
+            let cmp = AnalyticComparison::Static {
+                measured,
+                analytic: value,
+                rel_error: measured / value - 1.0,
+                residual_motion: residual,
+            };
+            (series, cmp)
+        }
+    }
+}

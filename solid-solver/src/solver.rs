@@ -1,0 +1,689 @@
+//! The solid's particles and its step (physics.md, "Solid"; K-7..K-12).
+//!
+//! Total Lagrangian: the neighbour list of every particle is built once, from the reference positions
+//! `X`, with [`CellGrid`], and kept; the corrected kernel gradients `gW_ij = L_i grad_i W(X_ij)` and
+//! `gW_ji = L_j grad_j W(X_ji)` depend on `X` only and are stored with each pair. A step then needs per
+//! particle: `F_i`, the rotation `R_i` (warm-started quaternion), `F*_i`, `eps_i`, `P_i`, and per pair the
+//! force `V_i V_j (P_i R_i gW_ij - P_j R_j gW_ji)`. Everything is `f64` in 3-vectors and 3x3 matrices;
+//! in 2D the z components of positions and gradients are zero and the z row and column of `F` are those
+//! of the identity (plane strain), so one code path serves both dimensions.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use serde::Serialize;
+use sph_core::grid::CellGrid;
+use sph_core::kernel::Kernel;
+use sph_core::{Real, Vect};
+
+use crate::material::Material;
+use crate::rotation::extract_rotation;
+
+/// Resolved parameters of a solid.
+#[derive(Clone, Debug)]
+pub struct SolidParams {
+    /// Particle spacing, m.
+    pub dx: f64,
+    /// The kernel (its `h` is the smoothing length).
+    pub kernel: Kernel,
+    /// The material.
+    pub material: Material,
+    /// Monaghan `alpha_s`.
+    pub alpha: f64,
+    /// Time-step coefficient.
+    pub cfl: f64,
+    /// Most rotation-extraction iterations per particle and step.
+    pub max_iter: u32,
+    /// Mass-proportional damping, 1/s.
+    pub damping: f64,
+    /// Kernel gradient correction on.
+    pub kernel_correction: bool,
+    /// Gravity, m/s^2 (z = 0 in 2D).
+    pub gravity: Vector3<f64>,
+}
+
+impl SolidParams {
+    /// Smoothing length `h`, m.
+    pub fn h(&self) -> f64 {
+        self.kernel.h() as f64
+    }
+
+    /// Particle volume `V = dx^D`, m^D.
+    pub fn volume(&self, dim: usize) -> f64 {
+        self.dx.powi(dim as i32)
+    }
+
+    /// Stable step `dt_s = cfl h / (c_s + u_max)`, s.
+    pub fn stable_dt(&self, u_max: f64) -> f64 {
+        self.cfl * self.h() / (self.material.sound_speed() + u_max)
+    }
+}
+
+/// One reference-configuration neighbour `j` of a particle `i`.
+#[derive(Clone, Copy, Debug)]
+pub struct Neighbour {
+    /// Index of `j`.
+    pub j: u32,
+    /// `gW_ij = L_i grad_i W(X_ij)`.
+    pub g_ij: Vector3<f64>,
+    /// `gW_ji = L_j grad_j W(X_ji)`.
+    pub g_ji: Vector3<f64>,
+}
+
+/// Per-particle corotational state.
+#[derive(Clone, Copy, Debug)]
+pub struct Corotated {
+    /// Rotation `R_i` as a unit quaternion (warm start of the next extraction).
+    pub q: UnitQuaternion<f64>,
+    /// Stress `P_i`, Pa (world frame).
+    pub stress: Matrix3<f64>,
+    /// `P_i R_i`.
+    pub pr: Matrix3<f64>,
+    /// Rotation-extraction updates made at the last evaluation.
+    pub iterations: u32,
+}
+
+/// Rotation-extraction iteration counts over a run.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct RotationStats {
+    /// Most updates any particle needed in one evaluation.
+    pub max_iterations: u32,
+    /// Mean updates per particle and evaluation.
+    pub mean_iterations: f64,
+    /// Evaluations in which some particle hit `max_iter` without converging.
+    pub evaluations_at_limit: u64,
+    /// Evaluations counted.
+    pub evaluations: u64,
+}
+
+/// What one step tells the loop.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepStats {
+    /// Largest speed of a free particle, m/s.
+    pub u_max: f64,
+}
+
+/// A solid body of `D` dimensions (2 or 3).
+pub struct Solid<const D: usize> {
+    params: SolidParams,
+    /// Reference positions `X`, m.
+    x0: Vec<Vector3<f64>>,
+    /// Positions `x`, m.
+    pos: Vec<Vector3<f64>>,
+    /// Velocities, m/s.
+    vel: Vec<Vector3<f64>>,
+    /// Accelerations, m/s^2.
+    acc: Vec<Vector3<f64>>,
+    /// Clamped (held fixed) particles.
+    clamped: Vec<bool>,
+    /// External force per particle, N (the coupler's fluid force; zero standalone).
+    external: Vec<Vector3<f64>>,
+    corot: Vec<Corotated>,
+    /// `start[i]..start[i+1]` are the neighbours of `i` in `nbrs`.
+    start: Vec<u32>,
+    nbrs: Vec<Neighbour>,
+    /// `B_i = sum_j V_j X_ji (x) gW_ij` (z entry padded with 1 in 2D): `F_i` at rest.
+    b_ref: Vec<Matrix3<f64>>,
+    volume: f64,
+    mass: f64,
+    rot_max: u32,
+    rot_sum: u64,
+    rot_count: u64,
+    rot_at_limit: u64,
+}
+
+/// `v` as a 3-vector (z = 0 in 2D).
+pub fn pad<const D: usize>(v: &Vect<D>) -> Vector3<f64> {
+    Vector3::from_fn(|d, _| if d < D { v[d] as f64 } else { 0.0 })
+}
+
+impl<const D: usize> Solid<D> {
+    /// A solid at reference positions `x0` (z = 0 in 2D), initial velocities `vel`, with the particles
+    /// flagged in `clamped` held fixed. Builds the neighbour lists and the corrected gradients, and
+    /// evaluates the initial acceleration.
+    pub fn new(
+        params: SolidParams,
+        x0: Vec<Vector3<f64>>,
+        mut vel: Vec<Vector3<f64>>,
+        clamped: Vec<bool>,
+    ) -> Self {
+        assert!(D == 2 || D == 3, "dimension must be 2 or 3");
+        let n = x0.len();
+        assert_eq!(vel.len(), n);
+        assert_eq!(clamped.len(), n);
+        for (v, c) in vel.iter_mut().zip(&clamped) {
+            if *c {
+                *v = Vector3::zeros();
+            }
+        }
+        let volume = params.volume(D);
+        let mass = params.material.density * volume;
+        let (start, nbrs) = build_neighbours::<D>(&params, &x0, volume);
+        // B_i = sum_j V_j X_ji (x) gW_ij.
+        let b_ref = (0..n)
+            .map(|i| {
+                let mut b = Matrix3::zeros();
+                for nb in &nbrs[start[i] as usize..start[i + 1] as usize] {
+                    b += (x0[nb.j as usize] - x0[i]) * nb.g_ij.transpose();
+                }
+                b *= volume;
+                if D == 2 {
+                    b[(2, 2)] = 1.0;
+                }
+                b
+            })
+            .collect();
+        let corot = vec![
+            Corotated {
+                q: UnitQuaternion::identity(),
+                stress: Matrix3::zeros(),
+                pr: Matrix3::zeros(),
+                iterations: 0,
+            };
+            n
+        ];
+        let mut s = Self {
+            params,
+            pos: x0.clone(),
+            x0,
+            vel,
+            acc: vec![Vector3::zeros(); n],
+            clamped,
+            external: vec![Vector3::zeros(); n],
+            corot,
+            start,
+            nbrs,
+            b_ref,
+            volume,
+            mass,
+            rot_max: 0,
+            rot_sum: 0,
+            rot_count: 0,
+            rot_at_limit: 0,
+        };
+        s.compute_acceleration();
+        s
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &SolidParams {
+        &self.params
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there is no particle.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Number of clamped particles.
+    pub fn clamped_count(&self) -> usize {
+        self.clamped.iter().filter(|c| **c).count()
+    }
+
+    /// Particle volume `V`, m^D.
+    pub fn volume(&self) -> f64 {
+        self.volume
+    }
+
+    /// Particle mass `rho_s V`, kg.
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+
+    /// Reference positions `X`, m.
+    pub fn reference_positions(&self) -> &[Vector3<f64>] {
+        &self.x0
+    }
+
+    /// Positions, m.
+    pub fn positions(&self) -> &[Vector3<f64>] {
+        &self.pos
+    }
+
+    /// Positions, writable (tests and prescribed motions; call [`Solid::compute_acceleration`] after).
+    pub fn positions_mut(&mut self) -> &mut [Vector3<f64>] {
+        &mut self.pos
+    }
+
+    /// Velocities, m/s.
+    pub fn velocities(&self) -> &[Vector3<f64>] {
+        &self.vel
+    }
+
+    /// Accelerations of the last evaluation, m/s^2.
+    pub fn accelerations(&self) -> &[Vector3<f64>] {
+        &self.acc
+    }
+
+    /// Clamped flags.
+    pub fn clamped(&self) -> &[bool] {
+        &self.clamped
+    }
+
+    /// Corotational state (rotation, stress) of the last evaluation.
+    pub fn corotated(&self) -> &[Corotated] {
+        &self.corot
+    }
+
+    /// Total neighbour pairs stored (each pair counted from both sides).
+    pub fn neighbour_pairs(&self) -> usize {
+        self.nbrs.len()
+    }
+
+    /// The external force per particle, N (z = 0 in 2D). The coupler writes the fluid's force on each
+    /// structure particle here before a step; it stays in force until overwritten.
+    pub fn external_force_mut(&mut self) -> &mut [Vector3<f64>] {
+        &mut self.external
+    }
+
+    /// The external force per particle, N.
+    pub fn external_force(&self) -> &[Vector3<f64>] {
+        &self.external
+    }
+
+    /// Rotation-extraction iteration counts since the start.
+    pub fn rotation_stats(&self) -> RotationStats {
+        RotationStats {
+            max_iterations: self.rot_max,
+            mean_iterations: self.rot_sum as f64 / self.rot_count.max(1) as f64,
+            evaluations_at_limit: self.rot_at_limit,
+            evaluations: self.rot_count / self.len().max(1) as u64,
+        }
+    }
+
+    /// Largest speed of a free particle, m/s.
+    pub fn u_max(&self) -> f64 {
+        self.vel.iter().map(|v| v.norm()).fold(0.0, f64::max)
+    }
+
+    /// Stable step for the current state, s.
+    pub fn stable_dt(&self) -> f64 {
+        self.params.stable_dt(self.u_max())
+    }
+
+    /// Evaluates `F`, `R`, `F*`, `eps` and `P` of every particle (K-7..K-11) from the current positions.
+    pub fn update_stress(&mut self) {
+        let p = &self.params;
+        let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
+        let max_iter = p.max_iter;
+        let v = self.volume;
+        let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
+        self.corot.par_iter_mut().enumerate().for_each(|(i, c)| {
+            let xi = pos[i];
+            let list = &nbrs[start[i] as usize..start[i + 1] as usize];
+            let mut f = Matrix3::zeros();
+            for nb in list {
+                f += (pos[nb.j as usize] - xi) * nb.g_ij.transpose();
+            }
+            f *= v;
+            if D == 2 {
+                f[(2, 2)] = 1.0;
+            }
+            c.iterations = extract_rotation(&f, &mut c.q, max_iter);
+            let r = c.q.to_rotation_matrix().into_inner();
+            // K-9, F*_i - I = sum_j V_j ((x_j - x_i) - R X_ji) (x) (R gW_ij), summed without a second
+            // pass over the neighbours: it equals F Rt - R B Rt, B = sum_j V_j X_ji (x) gW_ij (stored;
+            // the identity with the correction). In 2D the z entries of F and B are both padded with 1,
+            // so the z row and column of F* - I are zero (plane strain).
+            let rt = r.transpose();
+            let du = f * rt - r * b_ref[i] * rt;
+            let eps = 0.5 * (du + du.transpose());
+            let stress = mu2 * eps + Matrix3::identity() * (lambda * eps.trace());
+            c.stress = stress;
+            c.pr = stress * r;
+        });
+        let (mut mx, mut sum, mut at_limit) = (0u32, 0u64, false);
+        for c in &self.corot {
+            mx = mx.max(c.iterations);
+            sum += c.iterations as u64;
+            at_limit |= c.iterations >= max_iter;
+        }
+        self.rot_max = self.rot_max.max(mx);
+        self.rot_sum += sum;
+        self.rot_count += self.corot.len() as u64;
+        self.rot_at_limit += at_limit as u64;
+    }
+
+    /// Elastic force on particle `i` from the current stresses (K-12), N; with `visc > 0` also the
+    /// Monaghan artificial-viscosity acceleration (returned second, m/s^2), in the same pass.
+    #[inline]
+    fn pair_sums(&self, i: usize, visc: f64, eta2: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let list = &self.nbrs[self.start[i] as usize..self.start[i + 1] as usize];
+        let pri = self.corot[i].pr;
+        let (xi, vi) = (self.pos[i], self.vel[i]);
+        let kernel = &self.params.kernel;
+        let mut f = Vector3::zeros();
+        let mut av = Vector3::zeros();
+        for nb in list {
+            let j = nb.j as usize;
+            f += pri * nb.g_ij - self.corot[j].pr * nb.g_ji;
+            if visc > 0.0 {
+                let r = xi - self.pos[j];
+                let vr = (vi - self.vel[j]).dot(&r);
+                if vr < 0.0 {
+                    let r2 = r.norm_squared();
+                    let gf = kernel.grad_factor(r2.sqrt() as Real) as f64;
+                    // Pi_ij = -alpha c_s h (v_ij . r_ij)/((r^2 + eta^2) rho); a_i -= m_j Pi_ij grad_i W_ij
+                    // (current positions, uncorrected gradient: antisymmetric, conserves momentum).
+                    av += r * (visc * vr / (r2 + eta2) * gf);
+                }
+            }
+        }
+        (f * (self.volume * self.volume), av)
+    }
+
+    /// Evaluates the stresses and returns the elastic force of every particle, N (clamped ones
+    /// included).
+    pub fn elastic_forces(&mut self) -> Vec<Vector3<f64>> {
+        self.update_stress();
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| self.pair_sums(i, 0.0, 0.0).0)
+            .collect()
+    }
+
+    /// Evaluates the acceleration of every free particle: elastic force, artificial viscosity, external
+    /// force, gravity and damping. Clamped particles get zero.
+    pub fn compute_acceleration(&mut self) {
+        self.update_stress();
+        let p = &self.params;
+        let h = p.h();
+        let eta2 = 0.01 * h * h;
+        let visc = p.alpha * p.material.sound_speed() * h / p.material.density * self.mass;
+        let inv_m = 1.0 / self.mass;
+        let (g, damping) = (p.gravity, p.damping);
+        let this = &*self;
+        let acc: Vec<Vector3<f64>> = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                if this.clamped[i] {
+                    return Vector3::zeros();
+                }
+                let (f, av) = this.pair_sums(i, visc, eta2);
+                let a = f * inv_m + av;
+                a + this.external[i] * inv_m + g - this.vel[i] * damping
+            })
+            .collect();
+        self.acc = acc;
+    }
+
+    /// One kick-drift-kick step of `dt` seconds (physics.md: the fluid's leapfrog).
+    pub fn step(&mut self, dt: f64) -> StepStats {
+        let half = 0.5 * dt;
+        let clamped = &self.clamped;
+        self.vel
+            .par_iter_mut()
+            .zip(self.pos.par_iter_mut())
+            .zip(self.acc.par_iter())
+            .zip(clamped.par_iter())
+            .for_each(|(((v, x), a), c)| {
+                if !*c {
+                    *v += a * half;
+                    *x += *v * dt;
+                }
+            });
+        self.compute_acceleration();
+        self.vel
+            .par_iter_mut()
+            .zip(self.acc.par_iter())
+            .zip(self.clamped.par_iter())
+            .for_each(|((v, a), c)| {
+                if !*c {
+                    *v += a * half;
+                }
+            });
+        StepStats {
+            u_max: self.u_max(),
+        }
+    }
+}
+
+/// Builds the reference neighbour lists (CSR) with their corrected gradients.
+fn build_neighbours<const D: usize>(
+    p: &SolidParams,
+    x0: &[Vector3<f64>],
+    volume: f64,
+) -> (Vec<u32>, Vec<Neighbour>) {
+    let n = x0.len();
+    let kernel = p.kernel;
+    let support = kernel.support() as f64;
+    let pts: Vec<Vect<D>> = x0
+        .iter()
+        .map(|x| Vect::<D>::from_fn(|d, _| x[d] as Real))
+        .collect();
+    let (mut lo, mut hi) = (Vect::<D>::repeat(Real::MAX), Vect::<D>::repeat(Real::MIN));
+    for x in &pts {
+        lo = lo.inf(x);
+        hi = hi.sup(x);
+    }
+    if n == 0 {
+        return (vec![0], Vec::new());
+    }
+    let mut grid = CellGrid::<D>::new(lo, hi, kernel.support());
+    grid.build(&pts);
+    // Neighbours of each particle with the uncorrected gradient grad_i W(X_ij), j != i, sorted by j.
+    let raw: Vec<Vec<(u32, Vector3<f64>)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mut list = Vec::new();
+            grid.for_each_candidate(&pts[i], |j| {
+                if j == i {
+                    return;
+                }
+                let x_ij = x0[i] - x0[j];
+                let r = x_ij.norm();
+                if r < support {
+                    let gf = kernel.grad_factor(r as Real) as f64;
+                    list.push((j as u32, x_ij * gf));
+                }
+            });
+            list.sort_by_key(|e| e.0);
+            list
+        })
+        .collect();
+    // L_i = (sum_j V_j grad_i W(X_ij) (x) X_ji)^-1.
+    let corr: Vec<Matrix3<f64>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if !p.kernel_correction {
+                return Matrix3::identity();
+            }
+            let mut m = Matrix3::zeros();
+            for (j, g) in &raw[i] {
+                m += g * (x0[*j as usize] - x0[i]).transpose();
+            }
+            m *= volume;
+            if D == 2 {
+                m[(2, 2)] = 1.0;
+            }
+            m.try_inverse().unwrap_or_else(Matrix3::identity)
+        })
+        .collect();
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0u32);
+    let mut nbrs = Vec::new();
+    for i in 0..n {
+        for (j, g) in &raw[i] {
+            let j = *j as usize;
+            // grad_j W(X_ji) = -grad_i W(X_ij), exactly (same distance, negated vector).
+            nbrs.push(Neighbour {
+                j: j as u32,
+                g_ij: corr[i] * g,
+                g_ji: corr[j] * (-g),
+            });
+        }
+        start.push(nbrs.len() as u32);
+    }
+    (start, nbrs)
+}
+
+/// Von Mises equivalent of a stress, Pa.
+pub fn von_mises(s: &Matrix3<f64>) -> f64 {
+    let (a, b, c) = (s[(0, 0)], s[(1, 1)], s[(2, 2)]);
+    let sh = s[(0, 1)].powi(2) + s[(1, 2)].powi(2) + s[(0, 2)].powi(2);
+    (0.5 * ((a - b).powi(2) + (b - c).powi(2) + (c - a).powi(2)) + 3.0 * sh).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Unit};
+    use sph_core::kernel::KernelKind;
+
+    fn params(dim: usize, dx: f64) -> SolidParams {
+        SolidParams {
+            dx,
+            kernel: Kernel::new(
+                KernelKind::WendlandC2,
+                ((if dim == 2 { 1.3 } else { 1.2 }) * dx) as Real,
+                dim,
+            ),
+            material: Material::from_e_nu(1000.0, 2.0e6, 0.3975),
+            alpha: 0.1,
+            cfl: 0.3,
+            max_iter: 20,
+            damping: 0.0,
+            kernel_correction: true,
+            gravity: Vector3::zeros(),
+        }
+    }
+
+    /// A block of `n[0] x n[1] (x n[2])` particles of spacing `dx`, nothing clamped, at rest.
+    fn block<const D: usize>(n: [usize; 3], dx: f64, correction: bool) -> Solid<D> {
+        let mut x0 = Vec::new();
+        let nz = if D == 3 { n[2] } else { 1 };
+        for k in 0..nz {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let z = if D == 3 { k as f64 * dx } else { 0.0 };
+                    x0.push(Vector3::new(i as f64 * dx, j as f64 * dx, z));
+                }
+            }
+        }
+        let len = x0.len();
+        let mut p = params(D, dx);
+        p.kernel_correction = correction;
+        Solid::<D>::new(p, x0, vec![Vector3::zeros(); len], vec![false; len])
+    }
+
+    fn max_norm(f: &[Vector3<f64>]) -> f64 {
+        f.iter().map(|v| v.norm()).fold(0.0, f64::max)
+    }
+
+    /// Maps every particle by `x = A X + b` and returns the elastic forces, extracting rotations with up
+    /// to 100 iterations (a large rigid rotation from a cold start).
+    fn forces_after<const D: usize>(s: &mut Solid<D>, a: Matrix3<f64>) -> Vec<Vector3<f64>> {
+        let b = Vector3::new(0.3, -0.2, if D == 3 { 0.1 } else { 0.0 });
+        let x0 = s.reference_positions().to_vec();
+        for (x, x0) in s.positions_mut().iter_mut().zip(&x0) {
+            *x = a * x0 + b;
+        }
+        s.params.max_iter = 100;
+        s.elastic_forces()
+    }
+
+    fn stretch(dim: usize) -> Matrix3<f64> {
+        let mut m = Matrix3::identity();
+        m[(0, 0)] = 1.01;
+        if dim == 3 {
+            m[(2, 2)] = 1.0;
+        }
+        m
+    }
+
+    /// A rigid rotation by 90 degrees (plus a translation) gives elastic forces below 1e-6 of those of a
+    /// 1% stretch, in 2D (about z) and 3D (about a skew axis). Source: physics.md, K-9: a pure rotation
+    /// gives `F* = I` exactly, hence zero stress and force.
+    #[test]
+    fn rigid_rotation_gives_no_force() {
+        for correction in [true, false] {
+            let mut s2 = block::<2>([20, 6, 1], 0.01, correction);
+            let r2 = Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+            let f_rot = max_norm(&forces_after(&mut s2, r2.into_inner()));
+            let f_str = max_norm(&forces_after(&mut s2, stretch(2)));
+            eprintln!("2D correction {correction}: rotation {f_rot:.3e} N, stretch {f_str:.3e} N");
+            assert!(f_rot < 1e-6 * f_str, "2D: {f_rot:e} vs {f_str:e}");
+
+            let mut s3 = block::<3>([8, 6, 5], 0.01, correction);
+            let axis = Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0));
+            let r3 = Rotation3::from_axis_angle(&axis, std::f64::consts::FRAC_PI_2);
+            let f_rot = max_norm(&forces_after(&mut s3, r3.into_inner()));
+            let f_str = max_norm(&forces_after(&mut s3, stretch(3)));
+            eprintln!("3D correction {correction}: rotation {f_rot:.3e} N, stretch {f_str:.3e} N");
+            assert!(f_rot < 1e-6 * f_str, "3D: {f_rot:e} vs {f_str:e}");
+        }
+    }
+
+    /// The elastic forces of a body sum to zero (momentum conservation) to round-off: `|sum f| < 1e-12
+    /// sum |f|` for a random deformation, 2D and 3D, with and without the correction. Source: physics.md,
+    /// K-12 is antisymmetric in each pair.
+    #[test]
+    fn elastic_forces_sum_to_zero() {
+        let mut seed = 99u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for correction in [true, false] {
+            let mut s2 = block::<2>([20, 6, 1], 0.01, correction);
+            let mut s3 = block::<3>([8, 6, 5], 0.01, correction);
+            for x in s2.positions_mut() {
+                *x += Vector3::new(rnd(), rnd(), 0.0) * 0.002;
+            }
+            for x in s3.positions_mut() {
+                *x += Vector3::new(rnd(), rnd(), rnd()) * 0.002;
+            }
+            for f in [s2.elastic_forces(), s3.elastic_forces()] {
+                let sum: Vector3<f64> = f.iter().sum();
+                let abs: f64 = f.iter().map(|v| v.norm()).sum();
+                eprintln!("|sum f| = {:.3e}, sum |f| = {abs:.3e}", sum.norm());
+                assert!(sum.norm() < 1e-12 * abs, "{} vs {abs}", sum.norm());
+            }
+        }
+    }
+
+    /// A uniform stretch `x = (I + e) X` gives the analytic stress `P = 2 G e + lambda tr(e) I` at every
+    /// particle, boundary ones included (the corrected gradient makes `F` exact for linear fields), to
+    /// 1e-9 relative; in 2D `e_zz = 0` and `P_zz = lambda tr(e)` (plane strain). Source: physics.md K-11.
+    #[test]
+    fn uniform_stretch_gives_analytic_stress() {
+        let e2 = Matrix3::new(0.01, 0.002, 0.0, 0.002, -0.004, 0.0, 0.0, 0.0, 0.0);
+        let e3 = Matrix3::new(
+            0.01, 0.002, -0.001, 0.002, -0.004, 0.003, -0.001, 0.003, 0.005,
+        );
+        let mut s2 = block::<2>([20, 6, 1], 0.01, true);
+        let mut s3 = block::<3>([8, 6, 5], 0.01, true);
+        let check = |c: &[Corotated], e: &Matrix3<f64>, m: &Material| {
+            let expect = 2.0 * m.shear_modulus * e + Matrix3::identity() * (m.lambda() * e.trace());
+            let worst = c
+                .iter()
+                .map(|c| (c.stress - expect).abs().max())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "worst stress error {worst:.3e} Pa of {:.3e}",
+                expect.abs().max()
+            );
+            assert!(worst < 1e-9 * expect.abs().max(), "{worst:e}");
+        };
+        forces_after(&mut s2, Matrix3::identity() + e2);
+        check(s2.corotated(), &e2, &s2.params.material);
+        forces_after(&mut s3, Matrix3::identity() + e3);
+        check(s3.corotated(), &e3, &s3.params.material);
+    }
+
+    /// At rest the kernel-corrected `F` is the identity and nothing moves: the initial acceleration is
+    /// zero to round-off.
+    #[test]
+    fn rest_is_equilibrium() {
+        let s = block::<2>([20, 6, 1], 0.01, true);
+        assert!(max_norm(s.accelerations()) < 1e-9);
+        let s = block::<3>([8, 6, 5], 0.01, true);
+        assert!(max_norm(s.accelerations()) < 1e-9);
+    }
+}
