@@ -8,7 +8,7 @@
 //! in 2D the z components of positions and gradients are zero and the z row and column of `F` are those
 //! of the identity (plane strain), so one code path serves both dimensions.
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 use sph_core::grid::CellGrid;
@@ -58,15 +58,28 @@ impl SolidParams {
     }
 }
 
-/// One reference-configuration neighbour `j` of a particle `i`.
+/// One reference-configuration neighbour `j` of a particle `i` (gradients in `D` components: their z
+/// component is zero in 2D, so the pair loops run on `D x D` blocks).
 #[derive(Clone, Copy, Debug)]
-pub struct Neighbour {
+pub struct Neighbour<const D: usize> {
     /// Index of `j`.
     pub j: u32,
     /// `gW_ij = L_i grad_i W(X_ij)`.
-    pub g_ij: Vector3<f64>,
+    pub g_ij: SVector<f64, D>,
     /// `gW_ji = L_j grad_j W(X_ji)`.
-    pub g_ji: Vector3<f64>,
+    pub g_ji: SVector<f64, D>,
+}
+
+/// The first `D` components of `v`.
+#[inline(always)]
+fn head<const D: usize>(v: &Vector3<f64>) -> SVector<f64, D> {
+    SVector::<f64, D>::from_fn(|d, _| v[d])
+}
+
+/// `v` padded to 3 components with zeros.
+#[inline(always)]
+fn pad3<const D: usize>(v: &SVector<f64, D>) -> Vector3<f64> {
+    Vector3::from_fn(|d, _| if d < D { v[d] } else { 0.0 })
 }
 
 /// Per-particle corotational state.
@@ -76,8 +89,6 @@ pub struct Corotated {
     pub q: UnitQuaternion<f64>,
     /// Stress `P_i`, Pa (world frame).
     pub stress: Matrix3<f64>,
-    /// `P_i R_i`.
-    pub pr: Matrix3<f64>,
     /// Rotation-extraction updates made at the last evaluation.
     pub iterations: u32,
 }
@@ -120,7 +131,10 @@ pub struct Solid<const D: usize> {
     corot: Vec<Corotated>,
     /// `start[i]..start[i+1]` are the neighbours of `i` in `nbrs`.
     start: Vec<u32>,
-    nbrs: Vec<Neighbour>,
+    nbrs: Vec<Neighbour<D>>,
+    /// The top-left `D x D` block of `P_i R_i` (all of it in 3D; in 2D the rest does not act on the
+    /// in-plane gradients: `R` turns about z and `P` has no xz, yz entries).
+    pr: Vec<SMatrix<f64, D, D>>,
     /// `B_i = sum_j V_j X_ji (x) gW_ij` (z entry padded with 1 in 2D): `F_i` at rest.
     b_ref: Vec<Matrix3<f64>>,
     volume: f64,
@@ -163,7 +177,7 @@ impl<const D: usize> Solid<D> {
             .map(|i| {
                 let mut b = Matrix3::zeros();
                 for nb in &nbrs[start[i] as usize..start[i + 1] as usize] {
-                    b += (x0[nb.j as usize] - x0[i]) * nb.g_ij.transpose();
+                    b += (x0[nb.j as usize] - x0[i]) * pad3(&nb.g_ij).transpose();
                 }
                 b *= volume;
                 if D == 2 {
@@ -176,7 +190,6 @@ impl<const D: usize> Solid<D> {
             Corotated {
                 q: UnitQuaternion::identity(),
                 stress: Matrix3::zeros(),
-                pr: Matrix3::zeros(),
                 iterations: 0,
             };
             n
@@ -193,6 +206,7 @@ impl<const D: usize> Solid<D> {
             start,
             nbrs,
             b_ref,
+            pr: vec![SMatrix::zeros(); n],
             volume,
             mass,
             rot_max: 0,
@@ -312,30 +326,38 @@ impl<const D: usize> Solid<D> {
         let max_iter = p.max_iter;
         let v = self.volume;
         let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        self.corot.par_iter_mut().enumerate().for_each(|(i, c)| {
-            let xi = pos[i];
-            let list = &nbrs[start[i] as usize..start[i + 1] as usize];
-            let mut f = Matrix3::zeros();
-            for nb in list {
-                f += (pos[nb.j as usize] - xi) * nb.g_ij.transpose();
-            }
-            f *= v;
-            if D == 2 {
-                f[(2, 2)] = 1.0;
-            }
-            c.iterations = extract_rotation(&f, &mut c.q, max_iter);
-            let r = c.q.to_rotation_matrix().into_inner();
-            // K-9, F*_i - I = sum_j V_j ((x_j - x_i) - R X_ji) (x) (R gW_ij), summed without a second
-            // pass over the neighbours: it equals F Rt - R B Rt, B = sum_j V_j X_ji (x) gW_ij (stored;
-            // the identity with the correction). In 2D the z entries of F and B are both padded with 1,
-            // so the z row and column of F* - I are zero (plane strain).
-            let rt = r.transpose();
-            let du = f * rt - r * b_ref[i] * rt;
-            let eps = 0.5 * (du + du.transpose());
-            let stress = mu2 * eps + Matrix3::identity() * (lambda * eps.trace());
-            c.stress = stress;
-            c.pr = stress * r;
-        });
+        self.corot
+            .par_iter_mut()
+            .zip(self.pr.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (c, pr))| {
+                let xi = head::<D>(&pos[i]);
+                let list = &nbrs[start[i] as usize..start[i + 1] as usize];
+                let mut fd = SMatrix::<f64, D, D>::zeros();
+                for nb in list {
+                    fd += (head::<D>(&pos[nb.j as usize]) - xi) * nb.g_ij.transpose();
+                }
+                // F_i, padded with the identity's z row and column in 2D (plane strain).
+                let mut f = Matrix3::identity();
+                for a in 0..D {
+                    for b in 0..D {
+                        f[(a, b)] = v * fd[(a, b)];
+                    }
+                }
+                c.iterations = extract_rotation(&f, &mut c.q, max_iter);
+                let r = c.q.to_rotation_matrix().into_inner();
+                // K-9, F*_i - I = sum_j V_j ((x_j - x_i) - R X_ji) (x) (R gW_ij), summed without a second
+                // pass over the neighbours: it equals F Rt - R B Rt, B = sum_j V_j X_ji (x) gW_ij (stored;
+                // the identity with the correction). In 2D the z entries of F and B are both padded with 1,
+                // so the z row and column of F* - I are zero (plane strain).
+                let rt = r.transpose();
+                let du = f * rt - r * b_ref[i] * rt;
+                let eps = 0.5 * (du + du.transpose());
+                let stress = mu2 * eps + Matrix3::identity() * (lambda * eps.trace());
+                c.stress = stress;
+                let pr3 = stress * r;
+                *pr = SMatrix::<f64, D, D>::from_fn(|a, b| pr3[(a, b)]);
+            });
         let (mut mx, mut sum, mut at_limit) = (0u32, 0u64, false);
         for c in &self.corot {
             mx = mx.max(c.iterations);
@@ -353,14 +375,14 @@ impl<const D: usize> Solid<D> {
     #[inline]
     fn pair_sums(&self, i: usize, visc: f64, eta2: f64) -> (Vector3<f64>, Vector3<f64>) {
         let list = &self.nbrs[self.start[i] as usize..self.start[i + 1] as usize];
-        let pri = self.corot[i].pr;
+        let pri = self.pr[i];
         let (xi, vi) = (self.pos[i], self.vel[i]);
         let kernel = &self.params.kernel;
-        let mut f = Vector3::zeros();
+        let mut f = SVector::<f64, D>::zeros();
         let mut av = Vector3::zeros();
         for nb in list {
             let j = nb.j as usize;
-            f += pri * nb.g_ij - self.corot[j].pr * nb.g_ji;
+            f += pri * nb.g_ij - self.pr[j] * nb.g_ji;
             if visc > 0.0 {
                 let r = xi - self.pos[j];
                 let vr = (vi - self.vel[j]).dot(&r);
@@ -373,7 +395,7 @@ impl<const D: usize> Solid<D> {
                 }
             }
         }
-        (f * (self.volume * self.volume), av)
+        (pad3(&f) * (self.volume * self.volume), av)
     }
 
     /// Evaluates the stresses and returns the elastic force of every particle, N (clamped ones
@@ -447,7 +469,7 @@ fn build_neighbours<const D: usize>(
     p: &SolidParams,
     x0: &[Vector3<f64>],
     volume: f64,
-) -> (Vec<u32>, Vec<Neighbour>) {
+) -> (Vec<u32>, Vec<Neighbour<D>>) {
     let n = x0.len();
     let kernel = p.kernel;
     let support = kernel.support() as f64;
@@ -512,8 +534,8 @@ fn build_neighbours<const D: usize>(
             // grad_j W(X_ji) = -grad_i W(X_ij), exactly (same distance, negated vector).
             nbrs.push(Neighbour {
                 j: j as u32,
-                g_ij: corr[i] * g,
-                g_ji: corr[j] * (-g),
+                g_ij: head::<D>(&(corr[i] * g)),
+                g_ji: head::<D>(&(corr[j] * (-g))),
             });
         }
         start.push(nbrs.len() as u32);
