@@ -1,14 +1,13 @@
 //! Kick-drift-kick leapfrog: `v += dt/2 a; x += dt v; (evaluate); v += dt/2 a`. With the continuity
-//! density the density is kicked alongside the velocity.
+//! density, density is advanced in the drift (see `continuity.rs`).
 
 use rayon::prelude::*;
 use sph_core::Real;
 
 use super::CpuFluid;
-use crate::case::{DensityMethod, WallPressure};
 
 impl<const D: usize> CpuFluid<D> {
-    /// `v += dt a` (and `rho += dt drho` with the continuity density).
+    /// `v += dt a`.
     pub(crate) fn kick(&mut self, dt: Real) {
         let f = &mut self.fluid;
         f.vel
@@ -16,22 +15,6 @@ impl<const D: usize> CpuFluid<D> {
             .zip(f.acc.par_iter())
             .with_min_len(4096)
             .for_each(|(v, a)| *v += a * dt);
-        if self.params.density == DensityMethod::Continuity {
-            f.rho
-                .par_iter_mut()
-                .zip(f.drho.par_iter())
-                .with_min_len(4096)
-                .for_each(|(r, d)| *r += d * dt);
-            if self.params.wall_pressure == WallPressure::Eos {
-                let rho0 = self.params.rho0;
-                let w = &mut self.walls;
-                w.rho
-                    .par_iter_mut()
-                    .zip(w.drho.par_iter())
-                    .with_min_len(4096)
-                    .for_each(|(r, d)| *r = (*r + d * dt).max(rho0));
-            }
-        }
     }
 
     /// `x += dt v`.

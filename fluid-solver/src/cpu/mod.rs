@@ -5,6 +5,7 @@
 //! One evaluation, in order: cell lists ([`CpuFluid::evaluate`]), density ([`density`]), fluid pressure
 //! by the EOS, wall density/pressure ([`walls`]), accelerations and density rates ([`forces`]).
 
+mod continuity;
 mod density;
 mod forces;
 mod integrate;
@@ -16,6 +17,7 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::backend::{FluidBackend, StepStats};
+use crate::case::DensityMethod;
 use crate::physics::eos::Tait;
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
@@ -168,6 +170,9 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
 
     fn step(&mut self, dt: Real) -> StepStats {
         self.kick(0.5 * dt);
+        if self.params.density == DensityMethod::Continuity {
+            self.advance_density(dt);
+        }
         self.drift(dt);
         self.evaluate();
         self.kick(0.5 * dt);
@@ -272,6 +277,80 @@ mod tests {
             assert!(
                 total.norm() < 1e-5 * scale,
                 "{method:?}: {total} vs {scale}"
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod stability_tests {
+    use super::*;
+    use crate::case::{DensityMethod, WallPressure, WallVelocity};
+    use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+    use sph_core::lattice::fill_box;
+
+    /// A free block of fluid, no gravity, no walls, small random velocities: nothing drives the flow,
+    /// so its kinetic energy must not grow (viscosity dissipates it), for every density method.
+    #[test]
+    fn disturbed_free_block_does_not_gain_energy() {
+        for density in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
+            let dx = 0.01;
+            let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
+            let p = FluidParams::<2> {
+                dx,
+                kernel,
+                rho0: 1000.0,
+                c0: 10.0,
+                gamma: 7.0,
+                nu: 1e-6,
+                alpha: 0.02,
+                delta: 0.1,
+                eta2: (0.1 * kernel.h()).powi(2),
+                mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
+                gravity: Vect::<2>::zeros(),
+                density,
+                wall_pressure: WallPressure::Eos,
+                wall_velocity: WallVelocity::FreeSlip,
+                cfl: 0.25,
+                reorder_every: 20,
+            };
+            let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
+            let mut state = FluidState::at_rest(fill_box(&bx, dx), 1000.0);
+            let mut seed = 5u64;
+            for v in state.vel.iter_mut() {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let a = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let b = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+                *v = Vect::<2>::new(a, b) * 0.1;
+            }
+            let e0: f32 = state.vel.iter().map(|v| v.norm_squared()).sum();
+            let mut s = CpuFluid::from_state(
+                p.clone(),
+                state,
+                WallState::fixed(Vec::new(), 1000.0),
+                bx.grown(0.2),
+            );
+            let mut st = s.stats();
+            for _ in 0..400 {
+                let dt = crate::physics::timestep::stable_dt(
+                    p.h(),
+                    p.c0,
+                    p.nu,
+                    p.cfl,
+                    st.u_max,
+                    st.a_max,
+                );
+                st = s.step(dt);
+            }
+            let e1: f32 = s.fluid.vel.iter().map(|v| v.norm_squared()).sum();
+            assert!(
+                e1.is_finite() && e1 <= e0,
+                "{density:?}: kinetic energy {e0} -> {e1}"
             );
         }
     }

@@ -1,8 +1,8 @@
 //! Wall (dummy) particle density, pressure and viscous velocity, from their fluid neighbours.
 //!
-//! * `eos` (the paper's way): density by summation over wall and fluid neighbours (or by the continuity
-//!   equation, as DualSPHysics's DBC, with `density = "continuity"`), never below `rho0`; pressure by
-//!   the EOS.
+//! * `eos` (the paper's way): density by summation over wall and fluid neighbours (or, with
+//!   `density = "continuity"`, by the continuity equation as DualSPHysics's DBC, integrated in
+//!   [`super::continuity`]), never below `rho0`; pressure by the EOS.
 //! * `adami` (Adami, Hu & Adams 2012): `p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) /
 //!   sum_f W_wf`, `r_wf = r_w - r_f`; density from the inverted EOS. With `summation-corrected` the
 //!   extrapolated pressure is not allowed below zero (the no-tension rule of the fluid).
@@ -33,28 +33,25 @@ impl<const D: usize> CpuFluid<D> {
         w.rho
             .par_iter_mut()
             .zip(w.p.par_iter_mut())
-            .zip(w.drho.par_iter_mut())
             .zip(w.vel_visc.par_iter_mut())
             .enumerate()
             .with_min_len(256)
-            .for_each(|(i, (((rho, p), drho), vvisc))| {
+            .for_each(|(i, ((rho, p), vvisc))| {
                 let xw = wpos[i];
                 let vw = wvel[i];
                 let mut sw: Real = 0.0;
                 let mut spw: Real = 0.0;
                 let mut srw = Vect::<D>::zeros();
                 let mut svw = Vect::<D>::zeros();
-                let mut dr: Real = 0.0;
                 fg.for_each_candidate(&xw, |j| {
                     let r = xw - f.pos[j];
                     let r2 = r.norm_squared();
                     if r2 < s2 {
-                        let (wv, gf) = k.w_and_grad(r2.sqrt());
+                        let wv = k.w(r2.sqrt());
                         sw += wv;
                         spw += f.p[j] * wv;
                         srw += r * (f.rho[j] * wv);
                         svw += f.vel[j] * wv;
-                        dr += m * (vw - f.vel[j]).dot(&(r * gf));
                     }
                 });
                 if adami {
@@ -71,7 +68,8 @@ impl<const D: usize> CpuFluid<D> {
                     }
                 } else {
                     match method {
-                        DensityMethod::Continuity => *drho = dr,
+                        // integrated by the continuity pass (`continuity.rs`)
+                        DensityMethod::Continuity => {}
                         DensityMethod::SummationCorrected => *rho = (m * (wsum[i] + sw)).max(rho0),
                         DensityMethod::Summation => *rho = m * (wsum[i] + sw),
                     }
