@@ -6,7 +6,7 @@ mod common;
 
 use common::run_case;
 
-/// Resolution of this test, `dx = H / N_THICK` (the case file runs at H/6, where the deflection is 30%
+/// Resolution of this test, `dx = H / N_THICK` (the case file runs at H/20 too; at H/6 the deflection is 30%
 /// too large: SPH bending converges from the soft side).
 const N_THICK: f64 = 20.0;
 

@@ -6,9 +6,9 @@ mod common;
 
 use common::{read_probes, run_case};
 
-/// Resolution of this test: the case's geometry at `dx = H / N_THICK`. The case itself runs at H/6 (a
-/// quick look); at H/6 the period is 14% long and at H/10 6% long (SPH bending converges from the soft
-/// side), so the test runs finer.
+/// Resolution of this test: the case's geometry at `dx = H / N_THICK`. The case itself runs at H/20 (the
+/// validation resolution); at H/6 the period is 14% long and at H/10 6% long (SPH bending converges
+/// from the soft side), so the test runs at H/14, the coarsest that meets the tolerance honestly.
 const N_THICK: f64 = 14.0;
 
 #[test]
