@@ -11,7 +11,12 @@ fn sigterm_leaves_readable_outputs() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("db");
     let mut child = Command::new(binary("fluid-solver"))
-        .args(["run", case("dam_break_2d.toml").to_str().unwrap(), "--out", dir.to_str().unwrap()])
+        .args([
+            "run",
+            case("dam_break_2d.toml").to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ])
         .args(["--set", "fluid.dx=0.004", "--end-time", "5.0"])
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -19,10 +24,16 @@ fn sigterm_leaves_readable_outputs() {
     // Wait until a few outputs exist, then interrupt.
     let start = Instant::now();
     while pvd_len(&dir) < 3 {
-        assert!(start.elapsed() < Duration::from_secs(120), "no outputs appeared");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no outputs appeared"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
-    let status = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(status.success());
     let code = child.wait().unwrap();
     assert!(!code.success(), "an interrupted run exits non-zero");
