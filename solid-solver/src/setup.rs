@@ -140,23 +140,15 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<AnySetup, CaseError>
 }
 
 fn check_scalars(c: &SolidCase, ck: &mut Checker) -> Option<Material> {
-    if c.name.trim().is_empty() {
-        ck.error("name", "must not be empty");
-    }
-    if !(c.dimension == 2 || c.dimension == 3) {
-        ck.error("dimension", format!("must be 2 or 3, got {}", c.dimension));
-    }
-    ck.positive("end_time", c.end_time, "s");
-    ck.positive("output_interval", c.output_interval, "s");
-    if let Some(p) = c.probe_interval {
-        ck.positive("probe_interval", p, "s");
-    }
-    let dim = c.dimension as usize;
-    if let Some(g) = &c.gravity {
-        if dim == 2 || dim == 3 {
-            ck.vector("gravity", g, dim);
-        }
-    }
+    sph_core::case::check_header(
+        ck,
+        &c.name,
+        c.dimension,
+        c.end_time,
+        c.output_interval,
+        c.probe_interval,
+        c.gravity.as_deref(),
+    );
     let s = &c.solid;
     ck.positive("solid.dx", s.dx, "m");
     let material = Material::check(s, "solid", ck);

@@ -216,3 +216,33 @@ impl Checker {
         }
     }
 }
+
+/// The keys every case file starts with (shared by the fluid, the solid and the coupled case), checked
+/// in one place: a non-empty `name`, `dimension` 2 or 3, positive `end_time`, `output_interval` and
+/// `probe_interval`, and a `gravity` of `dimension` components.
+pub fn check_header(
+    ck: &mut Checker,
+    name: &str,
+    dimension: u32,
+    end_time: f64,
+    output_interval: f64,
+    probe_interval: Option<f64>,
+    gravity: Option<&[f64]>,
+) {
+    if name.trim().is_empty() {
+        ck.error("name", "must not be empty");
+    }
+    if !(dimension == 2 || dimension == 3) {
+        ck.error("dimension", format!("must be 2 or 3, got {dimension}"));
+    }
+    ck.positive("end_time", end_time, "s");
+    ck.positive("output_interval", output_interval, "s");
+    if let Some(p) = probe_interval {
+        ck.positive("probe_interval", p, "s");
+    }
+    if let Some(g) = gravity {
+        if dimension == 2 || dimension == 3 {
+            ck.vector("gravity", g, dimension as usize);
+        }
+    }
+}

@@ -18,7 +18,7 @@ pub mod suggest;
 
 use std::path::{Path, PathBuf};
 
-pub use diag::{CaseError, Checker, Diagnostic};
+pub use diag::{check_header, CaseError, Checker, Diagnostic};
 pub use node::{Node, Origin};
 
 /// A parsed case: the typed schema plus the located tree it came from (for locating later checks).
