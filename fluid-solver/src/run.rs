@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use sph_core::io::atomic::write_atomic;
-use sph_core::io::plot::plot_probe;
+use sph_core::io::plot::plot_probe_file;
 use sph_core::io::progress::Progress;
+use sph_core::io::reference::errors_against;
 use sph_core::Real;
 
 use crate::backend::FluidBackend;
@@ -163,34 +164,24 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let mut probe_errors = std::collections::BTreeMap::new();
     for (k, spec) in specs.iter().enumerate() {
         let refs = &setup.references[k];
-        let compare: Vec<_> = spec
-            .references
-            .as_deref()
-            .unwrap_or_default()
-            .iter()
-            .zip(refs)
-            .filter(|(s, _)| s.errors.unwrap_or(true))
-            .map(|(_, r)| r.errors(&history_t, &history[k]))
-            .collect();
+        let specs_k = spec.references.as_deref().unwrap_or_default();
+        let compare = errors_against(specs_k, refs, &history_t, &history[k]);
         if !compare.is_empty() {
             probe_errors.insert(spec.name.clone(), compare);
         }
-        if !refs.is_empty() && !history_t.is_empty() {
-            let unit = match spec.kind {
-                crate::case::ProbeKind::Front => "m",
-                crate::case::ProbeKind::Pressure => "Pa",
-            };
-            if let Err(e) = plot_probe(
-                &outputs.dir().join(format!("{}.png", spec.name)),
-                &format!("{}: {}", case.name, spec.name),
-                &format!("{} [{unit}]", spec.name),
-                "Spillway",
-                (&history_t, &history[k]),
-                refs,
-            ) {
-                tracing::warn!("{e}");
-            }
-        }
+        let unit = match spec.kind {
+            crate::case::ProbeKind::Front => "m",
+            crate::case::ProbeKind::Pressure => "Pa",
+        };
+        plot_probe_file(
+            outputs.dir(),
+            &case.name,
+            &spec.name,
+            unit,
+            &history_t,
+            &history[k],
+            refs,
+        );
     }
     let total = (fluid.len() + walls.len()) as f64;
     let summary = Summary {

@@ -11,11 +11,11 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use serde::Serialize;
 use sph_core::io::atomic::write_atomic;
-use sph_core::io::plot::plot_probe;
+use sph_core::io::plot::plot_probe_file;
 use sph_core::io::probes_csv::ProbeCsv;
 use sph_core::io::progress::Progress;
 use sph_core::io::pvd::PvdSeries;
-use sph_core::io::reference::{ErrorStats, ReferenceSeries};
+use sph_core::io::reference::{errors_against, ErrorStats, ReferenceSeries};
 use sph_core::io::vtu::{write_vtu, Field};
 
 use crate::analytic::{measure_oscillation, Oscillation};
@@ -262,15 +262,12 @@ pub fn run<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> anyho
     let specs = case.solid.probes.as_deref().unwrap_or_default();
     for (k, probe) in setup.probes.iter().enumerate() {
         let mut refs: Vec<ReferenceSeries> = setup.references[k].clone();
-        let mut compare: Vec<ErrorStats> = specs[k]
-            .references
-            .as_deref()
-            .unwrap_or_default()
-            .iter()
-            .zip(&refs)
-            .filter(|(s, _)| s.errors.unwrap_or(true))
-            .map(|(_, r)| r.errors(&history_t, &history[k]))
-            .collect();
+        let mut compare: Vec<ErrorStats> = errors_against(
+            specs[k].references.as_deref().unwrap_or_default(),
+            &refs,
+            &history_t,
+            &history[k],
+        );
         if let Some(a) = probe.analytic {
             let (series, cmp) = compare_analytic(a, &history_t, &history[k]);
             compare.push(series.errors(&history_t, &history[k]));
@@ -288,22 +285,19 @@ pub fn run<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> anyho
         if !compare.is_empty() {
             probe_errors.insert(probe.name.clone(), compare);
         }
-        if !refs.is_empty() && !history_t.is_empty() {
-            let unit = match probe.kind {
-                crate::case::SolidProbeKind::Displacement => "m",
-                crate::case::SolidProbeKind::Velocity => "m/s",
-            };
-            if let Err(e) = plot_probe(
-                &out.join(format!("{}.png", probe.name)),
-                &format!("{}: {}", case.name, probe.name),
-                &format!("{} [{unit}]", probe.name),
-                "Spillway",
-                (&history_t, &history[k]),
-                &refs,
-            ) {
-                tracing::warn!("{e}");
-            }
-        }
+        let unit = match probe.kind {
+            crate::case::SolidProbeKind::Displacement => "m",
+            crate::case::SolidProbeKind::Velocity => "m/s",
+        };
+        plot_probe_file(
+            out,
+            &case.name,
+            &probe.name,
+            unit,
+            &history_t,
+            &history[k],
+            &refs,
+        );
     }
     let summary = Summary {
         case: case.name.clone(),

@@ -79,3 +79,29 @@ pub fn plot_probe(
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
+
+/// Writes `dir/<probe>.png`, the probe `(t, v)` against `refs`, when there is something to compare;
+/// a plotting failure is logged, never fatal (the numbers are in `summary.json`).
+pub fn plot_probe_file(
+    dir: &Path,
+    case: &str,
+    probe: &str,
+    unit: &str,
+    t: &[f64],
+    v: &[f64],
+    refs: &[ReferenceSeries],
+) {
+    if refs.is_empty() || t.is_empty() {
+        return;
+    }
+    if let Err(e) = plot_probe(
+        &dir.join(format!("{probe}.png")),
+        &format!("{case}: {probe}"),
+        &format!("{probe} [{unit}]"),
+        "Spillway",
+        (t, v),
+        refs,
+    ) {
+        tracing::warn!("{e}");
+    }
+}

@@ -189,6 +189,22 @@ pub fn interpolate(t: &[f64], v: &[f64], x: f64) -> Option<f64> {
     Some(v[k - 1] + w * (v[k] - v[k - 1]))
 }
 
+/// The errors of `(t, v)` against each of `refs` whose spec asks for errors (`errors`, default true);
+/// `specs[k]` is the spec `refs[k]` was loaded from.
+pub fn errors_against(
+    specs: &[ReferenceSpec],
+    refs: &[ReferenceSeries],
+    t: &[f64],
+    v: &[f64],
+) -> Vec<ErrorStats> {
+    specs
+        .iter()
+        .zip(refs)
+        .filter(|(s, _)| s.errors.unwrap_or(true))
+        .map(|(_, r)| r.errors(t, v))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
