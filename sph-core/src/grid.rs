@@ -57,6 +57,21 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
+    /// Lower corner of the grid (cell `(0, .., 0)` starts here).
+    pub fn origin(&self) -> Vect<D> {
+        self.origin
+    }
+
+    /// `1 / cell edge`, as [`CellGrid::cell_coords`] uses it.
+    pub fn inv_cell(&self) -> Real {
+        self.inv_cell
+    }
+
+    /// Cells searched on each side of a particle's own.
+    pub fn reach(&self) -> usize {
+        self.reach
+    }
+
     /// Number of cells along each axis.
     pub fn dims(&self) -> [usize; D] {
         self.dims

@@ -52,6 +52,21 @@ impl Kernel {
         }
     }
 
+    /// Which kernel function this is.
+    pub fn kind(&self) -> KernelKind {
+        self.kind
+    }
+
+    /// `1 / h`, as the evaluation uses it.
+    pub fn inv_h(&self) -> Real {
+        self.inv_h
+    }
+
+    /// The normalisation `a_d` (`W(0)` for both kernels).
+    pub fn norm(&self) -> Real {
+        self.norm
+    }
+
     /// Smoothing length `h`.
     pub fn h(&self) -> Real {
         self.h
