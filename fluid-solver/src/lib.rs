@@ -2,7 +2,7 @@
 //!
 //! * [`case`]: the case-file schema; [`setup`]: checking it and building the particles.
 //! * [`physics`]: the formulas shared by the backends (EOS, time step, resolved parameters).
-//! * [`backend`]: the trait the stepping loop drives; [`cpu`]: the rayon backend.
+//! * [`backend`]: the trait the stepping loop drives; [`cpu`]: the rayon backend; [`gpu`]: the wgpu backend.
 //! * [`probes`], [`output`], [`run`]: sampling, writing and the standalone loop.
 //! * [`bench`]: the particle-steps/s benchmark.
 
@@ -10,6 +10,7 @@ pub mod backend;
 pub mod bench;
 pub mod case;
 pub mod cpu;
+pub mod gpu;
 pub mod output;
 pub mod physics;
 pub mod probes;

@@ -92,7 +92,8 @@ impl<const D: usize> CpuFluid<D> {
         let n = self.fluid.len();
         let (pos, wpos) = (&self.fluid.pos, &self.walls.pos);
         let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
-        self.lists.resize_with(n.div_ceil(CHUNK), ChunkLists::default);
+        self.lists
+            .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.fluid
             .rho
             .par_chunks_mut(CHUNK)
@@ -122,18 +123,22 @@ impl<const D: usize> CpuFluid<D> {
 
     /// The wall-wall part of each wall particle's summation density (walls are fixed: computed once).
     pub(crate) fn init_wall_sums(&mut self) {
-        let k = self.params.kernel;
-        let wpos = &self.walls.pos;
-        let wg = &self.wall_grid;
-        self.walls
-            .wall_sum
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, out)| {
-                let xi = wpos[i];
-                let mut sum = 0.0;
-                wg.for_each_candidate(&xi, |j| sum += k.w((xi - wpos[j]).norm()));
-                *out = sum;
-            });
+        self.walls.wall_sum = wall_sums(&self.params.kernel, &self.wall_grid, &self.walls.pos);
     }
+}
+
+/// `sum_k W(x_w - x_k)` over the wall candidates of each wall particle (self included); shared with
+/// the GPU backend, which computes it on the host once too.
+pub(crate) fn wall_sums<const D: usize>(
+    k: &Kernel,
+    wg: &CellGrid<D>,
+    wpos: &[Vect<D>],
+) -> Vec<Real> {
+    wpos.par_iter()
+        .map(|xi| {
+            let mut sum = 0.0;
+            wg.for_each_candidate(xi, |j| sum += k.w((xi - wpos[j]).norm()));
+            sum
+        })
+        .collect()
 }

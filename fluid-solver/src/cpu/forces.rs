@@ -84,7 +84,8 @@ impl<const D: usize> CpuFluid<D> {
                         a += grad * scal;
                         a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
                         if continuity {
-                            dr += c.m * vij.dot(&grad) + c.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
+                            dr += c.m * vij.dot(&grad)
+                                + c.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
                         }
                     }
                     for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {

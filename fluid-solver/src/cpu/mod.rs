@@ -10,6 +10,8 @@ mod forces;
 mod integrate;
 mod walls;
 
+pub(crate) use density::wall_sums;
+
 use rayon::prelude::*;
 use sph_core::grid::{permute, CellGrid};
 use sph_core::lattice::Aabb;

@@ -1,0 +1,679 @@
+//! The GPU backend (wgpu compute, WGSL in `shaders/`): the same physics as [`crate::cpu`], stage by
+//! stage, on `f32` buffers that stay on the device.
+//!
+//! One step is one submission: kick, drift, the cell lists (cell index + counts, prefix sum, scatter,
+//! per-cell sort so the order equals the CPU's stable counting sort exactly, and every
+//! `reorder_every` evaluations a reorder of the fluid arrays by cell), summation density, EOS, walls,
+//! forces, kick and the max |v|, |a| reduction; the two maxima (8 bytes) are the step's only read-back.
+//! Particles come back to the host only in [`FluidBackend::state`].
+//!
+//! Vectors are `vec4<f32>` (z = 0 in 2D) so one shader serves both dimensions. The fixed walls' cell
+//! lists and their wall-wall density sums are built once on the host at construction, as the CPU
+//! backend does. The library never creates a device: the caller passes `&wgpu::Device` and
+//! `&wgpu::Queue`; the device must allow 16 storage buffers per shader stage (request the adapter's
+//! limits).
+
+mod density;
+mod eos;
+mod forces;
+mod integrate;
+mod reduce;
+pub mod shaders;
+mod sort;
+pub mod stage;
+pub mod uniforms;
+mod walls;
+
+#[cfg(test)]
+#[path = "../adapter.rs"]
+pub(crate) mod adapter;
+#[cfg(test)]
+mod tests;
+
+use anyhow::bail;
+use bytemuck::{cast_slice, Pod};
+use sph_core::grid::{permute, CellGrid};
+use sph_core::kernel::KernelKind;
+use sph_core::lattice::Aabb;
+use sph_core::{Real, Vect};
+
+use crate::backend::{FluidBackend, StepStats};
+use crate::case::{DensityMethod, WallPressure, WallVelocity};
+use crate::physics::params::FluidParams;
+use crate::state::{FluidState, WallState};
+use stage::{storage, uniform, zeroed, Stage};
+use uniforms::{Params, Step};
+
+/// Cells per kernel support, as the CPU backend.
+const GRID_REACH: usize = 2;
+
+/// Storage buffers one stage binds at most (the forces pass).
+pub const STORAGE_BUFFERS_NEEDED: u32 = 16;
+
+/// The device buffers.
+pub(crate) struct Buffers {
+    pub prm: wgpu::Buffer,
+    pub stp: wgpu::Buffer,
+    // fluid
+    pub pos: wgpu::Buffer,
+    pub vel: wgpu::Buffer,
+    pub acc: wgpu::Buffer,
+    pub rho: wgpu::Buffer,
+    pub drho: wgpu::Buffer,
+    pub p: wgpu::Buffer,
+    pub id: wgpu::Buffer,
+    pub nbrs: wgpu::Buffer,
+    /// Reorder targets of pos, vel, acc, rho, drho, p, id (same order).
+    pub scratch: [wgpu::Buffer; 7],
+    // fluid cell lists
+    pub cell_of: wgpu::Buffer,
+    /// Counts, then (after the prefix sum) the start of each cell; `num_cells + 1` entries.
+    pub cell_start: wgpu::Buffer,
+    pub cursor: wgpu::Buffer,
+    pub sorted: wgpu::Buffer,
+    /// Block sums of the prefix sum's upper levels.
+    pub scan_levels: Vec<wgpu::Buffer>,
+    pub scan_params: Vec<wgpu::Buffer>,
+    pub scan_top: wgpu::Buffer,
+    // walls
+    pub wpos: wgpu::Buffer,
+    pub wvel: wgpu::Buffer,
+    pub wacc: wgpu::Buffer,
+    pub wrho: wgpu::Buffer,
+    pub wdrho: wgpu::Buffer,
+    pub wp: wgpu::Buffer,
+    pub wsum: wgpu::Buffer,
+    pub wvisc: wgpu::Buffer,
+    pub wsorted: wgpu::Buffer,
+    pub wcell: wgpu::Buffer,
+    // reduction
+    pub maxima: wgpu::Buffer,
+    pub maxima_read: wgpu::Buffer,
+}
+
+/// The compute stages.
+pub(crate) struct Stages {
+    pub sort: sort::Sort,
+    pub density: Stage,
+    pub eos: Stage,
+    pub walls: Stage,
+    pub forces: Stage,
+    pub integrate: integrate::Integrate,
+    pub reduce: Stage,
+}
+
+/// The GPU fluid solver.
+pub struct GpuFluid<const D: usize> {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    pub(crate) params: FluidParams<D>,
+    pub(crate) n: usize,
+    pub(crate) nw: usize,
+    pub(crate) ncells: usize,
+    /// Elements at each level of the prefix sum (level 0: `ncells + 1`).
+    pub(crate) scan_sizes: Vec<usize>,
+    pub(crate) bufs: Buffers,
+    pub(crate) stages: Stages,
+    stats: StepStats,
+    steps_since_reorder: u32,
+    host_fluid: FluidState<D>,
+    host_walls: WallState<D>,
+    bytes: u64,
+}
+
+/// `vec4` storage of `D`-vectors (z = 0 in 2D, w = 0).
+pub(crate) fn to_vec4<const D: usize>(v: &[Vect<D>]) -> Vec<[f32; 4]> {
+    v.iter()
+        .map(|x| {
+            let mut o = [0.0f32; 4];
+            o[..D].copy_from_slice(x.as_slice());
+            o
+        })
+        .collect()
+}
+
+/// Back from `vec4` storage.
+pub(crate) fn from_vec4<const D: usize>(v: &[[f32; 4]]) -> Vec<Vect<D>> {
+    v.iter().map(|x| Vect::<D>::from_fn(|i, _| x[i])).collect()
+}
+
+fn padded<const N: usize>(v: Vect<N>) -> [f32; 4] {
+    let mut o = [0.0f32; 4];
+    o[..N].copy_from_slice(v.as_slice());
+    o
+}
+
+impl<const D: usize> GpuFluid<D> {
+    /// A solver for fluid particles at rest at `fluid` and fixed walls at `walls` (as
+    /// [`crate::cpu::CpuFluid::new`]: walls put in cell order first); the first evaluation is done here.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        params: FluidParams<D>,
+        fluid: Vec<Vect<D>>,
+        walls: Vec<Vect<D>>,
+        domain: Aabb<D>,
+    ) -> anyhow::Result<Self> {
+        let cell = params.kernel.support();
+        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
+        wall_grid.build(&walls);
+        let mut walls = WallState::fixed(walls, params.rho0);
+        let order = wall_grid.sorted().to_vec();
+        permute(&mut walls.pos, &order);
+        let rho0 = params.rho0;
+        Self::from_state(
+            device,
+            queue,
+            params,
+            FluidState::at_rest(fluid, rho0),
+            walls,
+            domain,
+        )
+    }
+
+    /// From a full state (as [`crate::cpu::CpuFluid::from_state`], so both backends can start from the
+    /// same state); the first evaluation is done here.
+    pub fn from_state(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        domain: Aabb<D>,
+    ) -> anyhow::Result<Self> {
+        let mut s = Self::upload(device, queue, params, fluid, walls, domain)?;
+        let mut enc = s.device.create_command_encoder(&Default::default());
+        s.encode_evaluate(&mut enc);
+        s.queue.submit([enc.finish()]);
+        s.stats = s.read_maxima();
+        Ok(s)
+    }
+
+    /// Creates the buffers and pipelines for a state, without evaluating it.
+    pub(crate) fn upload(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        params: FluidParams<D>,
+        mut fluid: FluidState<D>,
+        mut walls: WallState<D>,
+        domain: Aabb<D>,
+    ) -> anyhow::Result<Self> {
+        if !(D == 2 || D == 3) {
+            bail!("the GPU backend supports 2D and 3D only");
+        }
+        let limits = device.limits();
+        if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
+            bail!(
+                "the GPU device allows {} storage buffers per shader stage; the GPU backend needs {} (create the device with the adapter's limits)",
+                limits.max_storage_buffers_per_shader_stage,
+                STORAGE_BUFFERS_NEEDED
+            );
+        }
+        let n = fluid.len();
+        let nw = walls.len();
+        if fluid.neighbours.len() != n {
+            fluid.neighbours.resize(n, 0);
+        }
+        let k = params.kernel;
+        let cell = k.support();
+        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
+        wall_grid.build(&walls.pos);
+        walls.wall_sum = crate::cpu::wall_sums(&k, &wall_grid, &walls.pos);
+        let dims = wall_grid.dims();
+        let ncells = wall_grid.num_cells();
+        let mut scan_sizes = vec![ncells + 1];
+        while *scan_sizes.last().unwrap() > 256 {
+            let last = *scan_sizes.last().unwrap();
+            scan_sizes.push(last.div_ceil(256));
+        }
+        let max_groups = limits.max_compute_workgroups_per_dimension as usize;
+        if scan_sizes[0].div_ceil(256) > max_groups
+            || n.div_ceil(stage::WG as usize) > max_groups
+            || nw.div_ceil(stage::WG as usize) > max_groups
+            || ncells.div_ceil(stage::WG as usize) > max_groups
+        {
+            bail!(
+                "{n} fluid particles, {nw} walls and {ncells} cells need more than the device's {max_groups} workgroups per dispatch"
+            );
+        }
+        let biggest = (16 * n.max(nw)).max(4 * (ncells + 1)) as u64;
+        if biggest > limits.max_storage_buffer_binding_size {
+            bail!(
+                "a {biggest}-byte buffer exceeds the device's storage binding limit of {} bytes",
+                limits.max_storage_buffer_binding_size
+            );
+        }
+        let mut gdims = [1u32; 4];
+        for d in 0..D {
+            gdims[d] = dims[d] as u32;
+        }
+        gdims[3] = ncells as u32;
+        let origin = wall_grid.origin();
+        let mut og = [0.0f32; 4];
+        og[..D].copy_from_slice(origin.as_slice());
+        let h = k.h();
+        let prm = Params {
+            origin: og,
+            dims: gdims,
+            inv_cell: wall_grid.inv_cell(),
+            reach: wall_grid.reach() as u32,
+            n_fluid: n as u32,
+            n_wall: nw as u32,
+            inv_h: k.inv_h(),
+            norm: k.norm(),
+            kernel_kind: match k.kind() {
+                KernelKind::WendlandC2 => 0,
+                KernelKind::CubicSpline => 1,
+            },
+            dim: D as u32,
+            s2: k.support() * k.support(),
+            mass: params.mass,
+            rho0: params.rho0,
+            c0: params.c0,
+            eos_b: params.rho0 * params.c0 * params.c0 / params.gamma,
+            gamma: params.gamma,
+            inv_gamma: 1.0 / params.gamma,
+            h,
+            nu4m: 4.0 * params.mass * params.nu,
+            eta2: params.eta2,
+            av2mh: 2.0 * params.mass * params.alpha * params.c0 * h,
+            delta_term: 2.0 * params.delta * h * params.c0 * params.mass,
+            density: match params.density {
+                DensityMethod::SummationCorrected => 0,
+                DensityMethod::Summation => 1,
+                DensityMethod::Continuity => 2,
+            },
+            adami: u32::from(params.wall_pressure == WallPressure::Adami),
+            no_slip: u32::from(params.wall_velocity == WallVelocity::NoSlip),
+            _pad0: 0,
+        };
+        let dev = device;
+        let v4 = |v: &[Vect<D>]| to_vec4(v);
+        let wsorted: Vec<u32> = wall_grid.sorted().to_vec();
+        let scan_levels: Vec<wgpu::Buffer> = scan_sizes[1..]
+            .iter()
+            .map(|&m| zeroed(dev, "scan level", 4 * m))
+            .collect();
+        let scan_params = scan_sizes
+            .iter()
+            .map(|&m| {
+                uniform(
+                    dev,
+                    "scan params",
+                    bytemuck::bytes_of(&uniforms::ScanParams {
+                        n: m as u32,
+                        ..Default::default()
+                    }),
+                )
+            })
+            .collect();
+        let bufs = Buffers {
+            prm: uniform(dev, "params", bytemuck::bytes_of(&prm)),
+            stp: uniform(
+                dev,
+                "step",
+                bytemuck::bytes_of(&Step {
+                    gravity: padded(params.gravity),
+                    ..Default::default()
+                }),
+            ),
+            pos: storage(dev, "pos", cast_slice(&v4(&fluid.pos))),
+            vel: storage(dev, "vel", cast_slice(&v4(&fluid.vel))),
+            acc: storage(dev, "acc", cast_slice(&v4(&fluid.acc))),
+            rho: storage(dev, "rho", cast_slice(&fluid.rho)),
+            drho: storage(dev, "drho", cast_slice(&fluid.drho)),
+            p: storage(dev, "p", cast_slice(&fluid.p)),
+            id: storage(dev, "id", cast_slice(&fluid.id)),
+            nbrs: storage(dev, "neighbours", cast_slice(&fluid.neighbours)),
+            scratch: [
+                zeroed(dev, "pos'", 16 * n),
+                zeroed(dev, "vel'", 16 * n),
+                zeroed(dev, "acc'", 16 * n),
+                zeroed(dev, "rho'", 4 * n),
+                zeroed(dev, "drho'", 4 * n),
+                zeroed(dev, "p'", 4 * n),
+                zeroed(dev, "id'", 4 * n),
+            ],
+            cell_of: zeroed(dev, "cell_of", 4 * n),
+            cell_start: zeroed(dev, "cell_start", 4 * (ncells + 1)),
+            cursor: zeroed(dev, "cursor", 4 * ncells),
+            sorted: zeroed(dev, "sorted", 4 * n),
+            scan_levels,
+            scan_params,
+            scan_top: zeroed(dev, "scan top", 16),
+            wpos: storage(dev, "wpos", cast_slice(&v4(&walls.pos))),
+            wvel: storage(dev, "wvel", cast_slice(&v4(&walls.vel))),
+            wacc: storage(dev, "wacc", cast_slice(&v4(&walls.acc))),
+            wrho: storage(dev, "wrho", cast_slice(&walls.rho)),
+            wdrho: storage(dev, "wdrho", cast_slice(&walls.drho)),
+            wp: storage(dev, "wp", cast_slice(&walls.p)),
+            wsum: storage(dev, "wall_sum", cast_slice(&walls.wall_sum)),
+            wvisc: storage(dev, "wvisc", cast_slice(&v4(&walls.vel_visc))),
+            wsorted: storage(dev, "wsorted", cast_slice(&wsorted)),
+            wcell: storage(dev, "wcell_start", cast_slice(wall_grid.cell_starts())),
+            maxima: zeroed(dev, "maxima", 8),
+            maxima_read: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("maxima read-back"),
+                size: 8,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        };
+        let stages = Stages {
+            sort: sort::Sort::new(dev, &bufs),
+            density: density::stage(dev, &bufs),
+            eos: eos::stage(dev, &bufs),
+            walls: walls::stage(dev, &bufs),
+            forces: forces::stage(dev, &bufs),
+            integrate: integrate::Integrate::new(dev, &bufs),
+            reduce: reduce::stage(dev, &bufs),
+        };
+        let bytes = buffer_bytes(&bufs);
+        let info = device.adapter_info();
+        tracing::info!(
+            "GPU backend on `{}` ({:?}, {:?}), driver {} {}: {} fluid + {} wall particles, {} cells, {:.1} MiB of buffers",
+            info.name,
+            info.device_type,
+            info.backend,
+            info.driver,
+            info.driver_info,
+            n,
+            nw,
+            ncells,
+            bytes as f64 / (1 << 20) as f64
+        );
+        Ok(Self {
+            device: device.clone(),
+            queue: queue.clone(),
+            info,
+            params,
+            n,
+            nw,
+            ncells,
+            scan_sizes,
+            bufs,
+            stages,
+            stats: StepStats::default(),
+            steps_since_reorder: u32::MAX,
+            host_fluid: fluid,
+            host_walls: walls,
+            bytes,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FluidParams<D> {
+        &self.params
+    }
+
+    /// Bytes of all device buffers this solver allocated.
+    pub fn buffer_bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Encodes the cell lists: counts, prefix sum, scatter, per-cell sort; with `reorder`, the fluid
+    /// arrays are then put in cell order and the sorted list becomes the identity.
+    pub(crate) fn encode_cell_lists(&self, enc: &mut wgpu::CommandEncoder, reorder: bool) {
+        let b = &self.bufs;
+        let st = &self.stages.sort;
+        enc.clear_buffer(&b.cell_start, 0, None);
+        enc.clear_buffer(&b.cursor, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            st.cell_index.dispatch(&mut pass, self.n);
+            for (stage, &m) in st.scan.iter().zip(&self.scan_sizes) {
+                stage.dispatch(&mut pass, m);
+            }
+            for (stage, &m) in st.add.iter().zip(&self.scan_sizes).rev() {
+                stage.dispatch(&mut pass, m);
+            }
+            st.scatter.dispatch(&mut pass, self.n);
+            st.cell_sort.dispatch(&mut pass, self.ncells);
+            if reorder {
+                st.permute.dispatch(&mut pass, self.n);
+            }
+        }
+        if reorder {
+            let main = [&b.pos, &b.vel, &b.acc, &b.rho, &b.drho, &b.p, &b.id];
+            for (src, dst) in b.scratch.iter().zip(main) {
+                enc.copy_buffer_to_buffer(src, 0, dst, 0, None);
+            }
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            st.identity.dispatch(&mut pass, self.n);
+        }
+    }
+
+    /// Encodes one evaluation (as `CpuFluid::evaluate`).
+    fn encode_evaluate(&mut self, enc: &mut wgpu::CommandEncoder) {
+        let reorder = self.steps_since_reorder >= self.params.reorder_every;
+        if reorder {
+            self.steps_since_reorder = 0;
+        }
+        self.steps_since_reorder = self.steps_since_reorder.saturating_add(1);
+        self.encode_cell_lists(enc, reorder);
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        self.encode_physics(&mut pass);
+    }
+
+    /// Density (summation methods), EOS, walls, forces.
+    pub(crate) fn encode_physics(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let s = &self.stages;
+        if self.params.density != DensityMethod::Continuity {
+            s.density.dispatch(pass, self.n);
+        }
+        s.eos.dispatch(pass, self.n);
+        s.walls.dispatch(pass, self.nw);
+        s.forces.dispatch(pass, self.n);
+    }
+
+    /// Encodes a half kick (both fluid and, with continuity and EOS walls, wall densities).
+    pub(crate) fn encode_kick(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let it = &self.stages.integrate;
+        it.kick_fluid.dispatch(pass, self.n);
+        if self.params.density == DensityMethod::Continuity
+            && self.params.wall_pressure == WallPressure::Eos
+        {
+            it.kick_walls.dispatch(pass, self.nw);
+        }
+    }
+
+    /// Encodes the reduction and the copy of its result to the read-back buffer (the maxima buffer
+    /// must have been cleared earlier in the same encoder, outside any pass).
+    fn encode_reduce(&self, enc: &mut wgpu::CommandEncoder) {
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.stages.reduce.dispatch(&mut pass, self.n);
+        }
+        enc.copy_buffer_to_buffer(&self.bufs.maxima, 0, &self.bufs.maxima_read, 0, 8);
+    }
+
+    /// Clears the maxima, reduces, submits and reads them back.
+    fn read_maxima(&self) -> StepStats {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.bufs.maxima, 0, None);
+        self.encode_reduce(&mut enc);
+        self.queue.submit([enc.finish()]);
+        self.maxima_from_readback()
+    }
+
+    fn maxima_from_readback(&self) -> StepStats {
+        let bytes = stage::read_mapped(&self.device, &self.bufs.maxima_read);
+        let m: &[u32] = cast_slice(&bytes);
+        StepStats {
+            u_max: f32::from_bits(m[0]).sqrt(),
+            a_max: f32::from_bits(m[1]).sqrt(),
+        }
+    }
+
+    fn write_step(&self, dt: Real) {
+        let s = Step {
+            gravity: padded(self.params.gravity),
+            half_dt: 0.5 * dt,
+            dt,
+            ..Default::default()
+        };
+        self.queue
+            .write_buffer(&self.bufs.stp, 0, bytemuck::bytes_of(&s));
+    }
+
+    /// Downloads several buffers in one submission.
+    pub(crate) fn download_many(&self, list: &[(&wgpu::Buffer, usize)]) -> Vec<Vec<u8>> {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        let staging: Vec<Option<wgpu::Buffer>> = list
+            .iter()
+            .map(|(buf, bytes)| {
+                (*bytes > 0).then(|| {
+                    let s = self.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("download"),
+                        size: *bytes as u64,
+                        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    });
+                    enc.copy_buffer_to_buffer(buf, 0, &s, 0, *bytes as u64);
+                    s
+                })
+            })
+            .collect();
+        self.queue.submit([enc.finish()]);
+        for s in staging.iter().flatten() {
+            s.slice(..)
+                .map_async(wgpu::MapMode::Read, |r| r.expect("GPU buffer map failed"));
+        }
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .expect("GPU poll failed");
+        staging
+            .iter()
+            .map(|s| match s {
+                Some(s) => {
+                    let v = s.slice(..).get_mapped_range().expect("mapped").to_vec();
+                    s.unmap();
+                    v
+                }
+                None => Vec::new(),
+            })
+            .collect()
+    }
+
+    /// Copies the device state into the host mirrors.
+    fn sync_host(&mut self) {
+        let (n, nw) = (self.n, self.nw);
+        let b = &self.bufs;
+        let got = self.download_many(&[
+            (&b.pos, 16 * n),
+            (&b.vel, 16 * n),
+            (&b.acc, 16 * n),
+            (&b.rho, 4 * n),
+            (&b.drho, 4 * n),
+            (&b.p, 4 * n),
+            (&b.id, 4 * n),
+            (&b.nbrs, 4 * n),
+            (&b.wrho, 4 * nw),
+            (&b.wdrho, 4 * nw),
+            (&b.wp, 4 * nw),
+            (&b.wvisc, 16 * nw),
+        ]);
+        let f = &mut self.host_fluid;
+        f.pos = from_vec4(cast_slice(&got[0]));
+        f.vel = from_vec4(cast_slice(&got[1]));
+        f.acc = from_vec4(cast_slice(&got[2]));
+        f.rho = vec_of(&got[3]);
+        f.drho = vec_of(&got[4]);
+        f.p = vec_of(&got[5]);
+        f.id = vec_of(&got[6]);
+        f.neighbours = vec_of(&got[7]);
+        let w = &mut self.host_walls;
+        w.rho = vec_of(&got[8]);
+        w.drho = vec_of(&got[9]);
+        w.p = vec_of(&got[10]);
+        w.vel_visc = from_vec4(cast_slice(&got[11]));
+    }
+}
+
+/// `bytemuck` copy of a downloaded buffer (handles empty and unaligned byte vectors).
+pub(crate) fn vec_of<T: Pod>(bytes: &[u8]) -> Vec<T> {
+    bytemuck::pod_collect_to_vec(bytes)
+}
+
+fn buffer_bytes(b: &Buffers) -> u64 {
+    let mut all: Vec<&wgpu::Buffer> = vec![
+        &b.prm,
+        &b.stp,
+        &b.pos,
+        &b.vel,
+        &b.acc,
+        &b.rho,
+        &b.drho,
+        &b.p,
+        &b.id,
+        &b.nbrs,
+        &b.cell_of,
+        &b.cell_start,
+        &b.cursor,
+        &b.sorted,
+        &b.scan_top,
+        &b.wpos,
+        &b.wvel,
+        &b.wacc,
+        &b.wrho,
+        &b.wdrho,
+        &b.wp,
+        &b.wsum,
+        &b.wvisc,
+        &b.wsorted,
+        &b.wcell,
+        &b.maxima,
+        &b.maxima_read,
+    ];
+    all.extend(b.scratch.iter());
+    all.extend(b.scan_levels.iter());
+    all.extend(b.scan_params.iter());
+    all.iter().map(|x| x.size()).sum()
+}
+
+impl<const D: usize> FluidBackend<D> for GpuFluid<D> {
+    fn describe(&self) -> String {
+        format!(
+            "gpu (wgpu, adapter `{}`, {:?} {:?}, driver {} {})",
+            self.info.name,
+            self.info.device_type,
+            self.info.backend,
+            self.info.driver,
+            self.info.driver_info
+        )
+    }
+
+    fn step(&mut self, dt: Real) -> StepStats {
+        self.write_step(dt);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.bufs.maxima, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.encode_kick(&mut pass);
+            self.stages.integrate.drift.dispatch(&mut pass, self.n);
+        }
+        self.encode_evaluate(&mut enc);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.encode_kick(&mut pass);
+        }
+        self.encode_reduce(&mut enc);
+        self.queue.submit([enc.finish()]);
+        self.stats = self.maxima_from_readback();
+        self.stats
+    }
+
+    fn stats(&self) -> StepStats {
+        self.stats
+    }
+
+    fn set_gravity(&mut self, g: Vect<D>) {
+        self.params.gravity = g;
+    }
+
+    fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
+        self.sync_host();
+        (&self.host_fluid, &self.host_walls)
+    }
+}

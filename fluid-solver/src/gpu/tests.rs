@@ -1,0 +1,430 @@
+//! Each GPU stage against its CPU twin on the same input (needs an adapter; prints
+//! `SKIPPED: no GPU adapter` without one unless `SPILLWAY_REQUIRE_GPU=1`).
+//!
+//! The input is the 2D dam break (and a 3D one) at a coarse spacing after some CPU steps (so the
+//! particles are disordered and moving), with its fluid particles shuffled for the sort test. Errors
+//! are `max_i |gpu_i - cpu_i| / max_i |cpu_i|` (relative to the field's largest magnitude: pressures
+//! and accelerations pass through zero, so a per-particle ratio would be meaningless there).
+
+use super::adapter::{for_test, Gpu};
+use super::*;
+use crate::cpu::CpuFluid;
+use crate::physics::timestep::stable_dt;
+use crate::setup::{prepare, AnySetup, Setup};
+
+fn case_path(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../cases")
+        .join(name)
+}
+
+fn setup2(extra: &[&str]) -> Setup<2> {
+    let mut o = vec!["fluid.dx=0.005".to_string()];
+    o.extend(extra.iter().map(|s| s.to_string()));
+    match prepare(&case_path("dam_break_2d.toml"), &o).expect("case") {
+        AnySetup::D2(s) => s,
+        AnySetup::D3(_) => unreachable!(),
+    }
+}
+
+fn setup3() -> Setup<3> {
+    match prepare(
+        &case_path("dam_break_3d.toml"),
+        &["fluid.dx=0.02".to_string()],
+    )
+    .expect("case")
+    {
+        AnySetup::D3(s) => s,
+        AnySetup::D2(_) => unreachable!(),
+    }
+}
+
+/// A CPU solver advanced `steps` steps from the case's initial state.
+fn advanced<const D: usize>(s: &Setup<D>, steps: usize) -> CpuFluid<D> {
+    let p = &s.params;
+    let mut c = CpuFluid::new(p.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
+    for _ in 0..steps {
+        let st = c.stats();
+        let dt = stable_dt(p.h(), p.c0, p.nu, p.cfl, st.u_max, st.a_max);
+        c.step(dt);
+    }
+    c
+}
+
+fn max_rel(gpu: &[f32], cpu: &[f32]) -> f64 {
+    assert_eq!(gpu.len(), cpu.len());
+    let scale = cpu
+        .iter()
+        .map(|x| x.abs() as f64)
+        .fold(0.0, f64::max)
+        .max(1e-30);
+    let err = gpu
+        .iter()
+        .zip(cpu)
+        .map(|(g, c)| (*g as f64 - *c as f64).abs())
+        .fold(0.0, nan_max);
+    err / scale
+}
+
+fn max_rel_v<const D: usize>(gpu: &[Vect<D>], cpu: &[Vect<D>]) -> f64 {
+    assert_eq!(gpu.len(), cpu.len());
+    let scale = cpu
+        .iter()
+        .map(|x| x.norm() as f64)
+        .fold(0.0, f64::max)
+        .max(1e-30);
+    let err = gpu
+        .iter()
+        .zip(cpu)
+        .map(|(g, c)| (g - c).norm() as f64)
+        .fold(0.0, nan_max);
+    err / scale
+}
+
+/// `max` that keeps NaN (a stage that left a poisoned output must fail).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+const TOL: f64 = 1e-5;
+
+fn check(label: &str, err: f64) {
+    eprintln!("  {label:<40} max rel error {err:.3e}");
+    assert!(err <= TOL, "{label}: {err:.3e} > {TOL:.0e}");
+}
+
+impl<const D: usize> GpuFluid<D> {
+    /// Overwrites every fluid and wall array on the device with `f` and `w` (same lengths).
+    fn write_state(&self, f: &FluidState<D>, w: &WallState<D>) {
+        let q = &self.queue;
+        let b = &self.bufs;
+        q.write_buffer(&b.pos, 0, cast_slice(&to_vec4(&f.pos)));
+        q.write_buffer(&b.vel, 0, cast_slice(&to_vec4(&f.vel)));
+        q.write_buffer(&b.acc, 0, cast_slice(&to_vec4(&f.acc)));
+        q.write_buffer(&b.rho, 0, cast_slice(&f.rho));
+        q.write_buffer(&b.drho, 0, cast_slice(&f.drho));
+        q.write_buffer(&b.p, 0, cast_slice(&f.p));
+        q.write_buffer(&b.id, 0, cast_slice(&f.id));
+        if !w.is_empty() {
+            q.write_buffer(&b.wrho, 0, cast_slice(&w.rho));
+            q.write_buffer(&b.wdrho, 0, cast_slice(&w.drho));
+            q.write_buffer(&b.wp, 0, cast_slice(&w.p));
+            q.write_buffer(&b.wvisc, 0, cast_slice(&to_vec4(&w.vel_visc)));
+        }
+    }
+
+    /// Fills `bufs` with NaN bit patterns (so a stage that wrote nothing cannot pass as equal).
+    fn poison(&self, bufs: &[&wgpu::Buffer]) {
+        for b in bufs {
+            let words = vec![0x7fc0_0000u32; (b.size() / 4) as usize];
+            self.queue.write_buffer(b, 0, cast_slice(&words));
+        }
+    }
+
+    /// Runs `f` in one compute pass and submits.
+    fn run_pass(&self, f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>)) {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            f(self, &mut pass);
+        }
+        self.queue.submit([enc.finish()]);
+    }
+
+    fn cell_lists(&self, reorder: bool) -> (Vec<u32>, Vec<u32>) {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.encode_cell_lists(&mut enc, reorder);
+        self.queue.submit([enc.finish()]);
+        let got = self.download_many(&[
+            (&self.bufs.cell_start, 4 * (self.ncells + 1)),
+            (&self.bufs.sorted, 4 * self.n),
+        ]);
+        (vec_of(&got[0]), vec_of(&got[1]))
+    }
+}
+
+/// A fixed pseudo-random permutation.
+fn shuffled(n: usize) -> Vec<u32> {
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut s = 12345u64;
+    for i in (1..n).rev() {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        order.swap(i, (s >> 33) as usize % (i + 1));
+    }
+    order
+}
+
+fn shuffle_state<const D: usize>(f: &mut FluidState<D>) {
+    let order = shuffled(f.len());
+    permute(&mut f.pos, &order);
+    permute(&mut f.vel, &order);
+    permute(&mut f.acc, &order);
+    permute(&mut f.rho, &order);
+    permute(&mut f.drho, &order);
+    permute(&mut f.p, &order);
+    permute(&mut f.id, &order);
+    permute(&mut f.neighbours, &order);
+}
+
+/// Sort order and cell ranges equal `CellGrid` exactly, on shuffled particles (some pushed outside
+/// the grid to exercise the clamping); the reorder equals `permute` by the CPU's order.
+fn sort_case<const D: usize>(g: &Gpu, s: &Setup<D>, steps: usize) {
+    let c = advanced(s, steps);
+    let mut f = c.fluid.clone();
+    shuffle_state(&mut f);
+    for k in (0..f.len()).step_by(97) {
+        f.pos[k][0] = s.domain.min[0] - 0.05 * (k % 3) as f32;
+        f.pos[k][1] = s.domain.max[1] + 1.0;
+    }
+    let gf = GpuFluid::upload(
+        &g.device,
+        &g.queue,
+        s.params.clone(),
+        f.clone(),
+        c.walls.clone(),
+        s.domain,
+    )
+    .unwrap();
+    let mut grid = CellGrid::with_reach(
+        s.domain.min,
+        s.domain.max,
+        s.params.kernel.support(),
+        GRID_REACH,
+    );
+    grid.build(&f.pos);
+    let (starts, sorted) = gf.cell_lists(false);
+    assert_eq!(starts, grid.cell_starts(), "cell ranges");
+    assert_eq!(sorted, grid.sorted(), "sort order");
+    let (starts2, sorted2) = gf.cell_lists(true);
+    assert_eq!(starts2, grid.cell_starts());
+    assert!(sorted2.iter().enumerate().all(|(k, &v)| k as u32 == v));
+    let got = gf.download_many(&[(&gf.bufs.pos, 16 * gf.n), (&gf.bufs.id, 4 * gf.n)]);
+    let mut want = f.pos.clone();
+    permute(&mut want, grid.sorted());
+    let mut want_id = f.id.clone();
+    permute(&mut want_id, grid.sorted());
+    assert_eq!(
+        from_vec4::<D>(cast_slice(&got[0])),
+        want,
+        "reordered positions"
+    );
+    assert_eq!(vec_of::<u32>(&got[1]), want_id, "reordered ids");
+    eprintln!(
+        "  sort {D}D: {} particles, {} cells ({} scan levels): order and ranges equal CellGrid exactly",
+        f.len(),
+        grid.num_cells(),
+        gf.scan_sizes.len()
+    );
+}
+
+#[test]
+fn sort_equals_cell_grid() {
+    let Some(g) = for_test() else { return };
+    sort_case(&g, &setup2(&[]), 30);
+    sort_case(&g, &setup3(), 30);
+    // A grid of several hundred thousand cells: three levels of the prefix sum.
+    let fine = match prepare(
+        &case_path("dam_break_3d.toml"),
+        &["fluid.dx=0.006".to_string()],
+    )
+    .unwrap()
+    {
+        AnySetup::D3(s) => s,
+        AnySetup::D2(_) => unreachable!(),
+    };
+    sort_case(&g, &fine, 0);
+}
+
+/// Density, EOS, walls, forces, kick/drift and the reduction, each from the CPU's own input.
+fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
+    eprintln!("{label}:");
+    let mut c = advanced(s, 40);
+    // Evaluate again at the current velocities (the step's last kick changed them after its
+    // evaluation), so that every field below is the CPU's output for exactly this input.
+    c.evaluate();
+    let (f, w) = (c.fluid.clone(), c.walls.clone());
+    let gf = GpuFluid::upload(
+        &g.device,
+        &g.queue,
+        s.params.clone(),
+        f.clone(),
+        w.clone(),
+        s.domain,
+    )
+    .unwrap();
+    // The GPU's cell lists of the same positions equal the CPU grid of that evaluation (the sort
+    // test shows it).
+    let _ = gf.cell_lists(false);
+    let continuity = s.params.density == DensityMethod::Continuity;
+    let b = &gf.bufs;
+    let (n, nw) = (gf.n, gf.nw);
+
+    if !continuity {
+        gf.write_state(&f, &w);
+        gf.poison(&[&b.rho]);
+        gf.run_pass(|g, p| g.stages.density.dispatch(p, g.n));
+        let rho: Vec<f32> = vec_of(&gf.download_many(&[(&b.rho, 4 * n)])[0]);
+        check("density", max_rel(&rho, &f.rho));
+    }
+    gf.write_state(&f, &w);
+    gf.poison(&[&b.p]);
+    gf.run_pass(|g, p| g.stages.eos.dispatch(p, g.n));
+    let pr: Vec<f32> = vec_of(&gf.download_many(&[(&b.p, 4 * n)])[0]);
+    check("EOS pressure", max_rel(&pr, &f.p));
+
+    gf.write_state(&f, &w);
+    if continuity && s.params.wall_pressure == WallPressure::Eos {
+        // the wall density is an input there (kicked, not summed)
+        gf.poison(&[&b.wp, &b.wdrho, &b.wvisc]);
+    } else {
+        gf.poison(&[&b.wrho, &b.wp, &b.wvisc]);
+    }
+    gf.run_pass(|g, p| g.stages.walls.dispatch(p, g.nw));
+    let got = gf.download_many(&[
+        (&b.wrho, 4 * nw),
+        (&b.wp, 4 * nw),
+        (&b.wdrho, 4 * nw),
+        (&b.wvisc, 16 * nw),
+    ]);
+    check("wall density", max_rel(&vec_of::<f32>(&got[0]), &w.rho));
+    check("wall pressure", max_rel(&vec_of::<f32>(&got[1]), &w.p));
+    if continuity {
+        check(
+            "wall density rate",
+            max_rel(&vec_of::<f32>(&got[2]), &w.drho),
+        );
+    }
+    check(
+        "wall viscous velocity",
+        max_rel_v::<D>(&from_vec4(cast_slice(&got[3])), &w.vel_visc),
+    );
+
+    gf.write_state(&f, &w);
+    gf.poison(&[&b.acc, &b.drho, &b.nbrs]);
+    gf.run_pass(|g, p| g.stages.forces.dispatch(p, g.n));
+    let got = gf.download_many(&[(&b.acc, 16 * n), (&b.drho, 4 * n), (&b.nbrs, 4 * n)]);
+    check(
+        "acceleration",
+        max_rel_v::<D>(&from_vec4(cast_slice(&got[0])), &f.acc),
+    );
+    if continuity {
+        check("density rate", max_rel(&vec_of::<f32>(&got[1]), &f.drho));
+    }
+    assert_eq!(vec_of::<u32>(&got[2]), f.neighbours, "neighbour counts");
+
+    gf.write_state(&f, &w);
+    let cpu_stats = c.stats();
+    let gpu_stats = gf.read_maxima();
+    check(
+        "max |v|",
+        ((gpu_stats.u_max - cpu_stats.u_max).abs() / cpu_stats.u_max) as f64,
+    );
+    check(
+        "max |a|",
+        ((gpu_stats.a_max - cpu_stats.a_max).abs() / cpu_stats.a_max) as f64,
+    );
+
+    let dt = stable_dt(
+        s.params.h(),
+        s.params.c0,
+        s.params.nu,
+        s.params.cfl,
+        cpu_stats.u_max,
+        cpu_stats.a_max,
+    );
+    gf.write_state(&f, &w);
+    gf.write_step(dt);
+    gf.run_pass(|g, p| {
+        g.encode_kick(p);
+        g.stages.integrate.drift.dispatch(p, g.n);
+    });
+    c.kick(0.5 * dt);
+    c.drift(dt);
+    let got = gf.download_many(&[
+        (&b.pos, 16 * n),
+        (&b.vel, 16 * n),
+        (&b.rho, 4 * n),
+        (&b.wrho, 4 * nw),
+    ]);
+    check(
+        "kick: velocity",
+        max_rel_v::<D>(&from_vec4(cast_slice(&got[1])), &c.fluid.vel),
+    );
+    check(
+        "drift: position",
+        max_rel_v::<D>(&from_vec4(cast_slice(&got[0])), &c.fluid.pos),
+    );
+    // Displacement relative error (the position error relative to dt |v|, a stricter measure).
+    let gp: Vec<Vect<D>> = from_vec4(cast_slice(&got[0]));
+    let disp_err = gp
+        .iter()
+        .zip(&c.fluid.pos)
+        .map(|(a, b)| (a - b).norm() as f64)
+        .fold(0.0, f64::max)
+        / (dt as f64 * cpu_stats.u_max as f64);
+    eprintln!(
+        "  {:<40} {disp_err:.3e} (of dt max|v|)",
+        "drift: position error"
+    );
+    if continuity {
+        check(
+            "kick: density",
+            max_rel(&vec_of::<f32>(&got[2]), &c.fluid.rho),
+        );
+        check(
+            "kick: wall density",
+            max_rel(&vec_of::<f32>(&got[3]), &c.walls.rho),
+        );
+    }
+}
+
+#[test]
+fn stages_equal_cpu_2d_default() {
+    let Some(g) = for_test() else { return };
+    stages_case(
+        &g,
+        "2D summation-corrected, EOS walls, Wendland",
+        &setup2(&[]),
+    );
+}
+
+#[test]
+fn stages_equal_cpu_2d_options() {
+    let Some(g) = for_test() else { return };
+    stages_case(
+        &g,
+        "2D summation, Adami walls, no-slip, cubic spline",
+        &setup2(&[
+            "fluid.numerics.density=\"summation\"",
+            "fluid.numerics.wall_pressure=\"adami\"",
+            "fluid.numerics.wall_velocity=\"no-slip\"",
+            "fluid.kernel=\"cubic-spline\"",
+        ]),
+    );
+    stages_case(
+        &g,
+        "2D continuity, EOS walls",
+        &setup2(&["fluid.numerics.density=\"continuity\""]),
+    );
+    stages_case(
+        &g,
+        "2D continuity, Adami walls, no-slip",
+        &setup2(&[
+            "fluid.numerics.density=\"continuity\"",
+            "fluid.numerics.wall_pressure=\"adami\"",
+            "fluid.numerics.wall_velocity=\"no-slip\"",
+        ]),
+    );
+}
+
+#[test]
+fn stages_equal_cpu_3d() {
+    let Some(g) = for_test() else { return };
+    stages_case(&g, "3D summation-corrected, EOS walls", &setup3());
+}

@@ -1,0 +1,128 @@
+// Shared by every stage: prepended to each stage's source on the host (WGSL has no include).
+// Mirrors `fluid_solver::gpu::uniforms::{Params, Step}` field by field (keep both in step).
+// Vectors are vec4<f32> in 2D and 3D alike: z = 0 in 2D, w unused (0).
+
+struct Params {
+    origin: vec4<f32>,   // grid lower corner (xyz), w unused
+    dims: vec4<u32>,     // cells along x, y, z (z = 1 in 2D); w = total cells
+    inv_cell: f32,       // 1 / cell edge
+    reach: u32,          // cells searched on each side
+    n_fluid: u32,
+    n_wall: u32,
+    inv_h: f32,
+    norm: f32,           // kernel normalisation a_d
+    kernel_kind: u32,    // 0 Wendland C2, 1 cubic spline
+    dim: u32,            // 2 or 3
+    s2: f32,             // support^2
+    mass: f32,
+    rho0: f32,
+    c0: f32,
+    eos_b: f32,          // rho0 c0^2 / gamma
+    gamma: f32,
+    inv_gamma: f32,
+    h: f32,
+    nu4m: f32,           // 4 m nu
+    eta2: f32,           // (0.1 h)^2
+    av2mh: f32,          // 2 m alpha c0 h
+    delta_term: f32,     // 2 delta h c0 m
+    density: u32,        // 0 summation-corrected, 1 summation, 2 continuity
+    adami: u32,          // 1: Adami wall pressure, 0: EOS walls
+    no_slip: u32,        // 1: no-slip walls in the viscous term
+    _pad0: u32,
+}
+
+struct Step {
+    gravity: vec4<f32>,
+    half_dt: f32,
+    dt: f32,
+    _pad0: f32,
+    _pad1: f32,
+}
+
+// W(r), as sph_core::kernel::Kernel::w (same operation order).
+fn kernel_w(r: f32) -> f32 {
+    let q = r * prm.inv_h;
+    if (prm.kernel_kind == 0u) {
+        let t = max(1.0 - 0.5 * q, 0.0);
+        let t2 = t * t;
+        return prm.norm * t2 * t2 * (2.0 * q + 1.0);
+    }
+    if (q >= 2.0) {
+        return 0.0;
+    }
+    if (q < 1.0) {
+        return prm.norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    }
+    let t = 2.0 - q;
+    return prm.norm * 0.25 * t * t * t;
+}
+
+// W'(r)/r, as Kernel::grad_factor.
+fn kernel_gf(r: f32) -> f32 {
+    let q = r * prm.inv_h;
+    let inv_h2 = prm.inv_h * prm.inv_h;
+    if (prm.kernel_kind == 0u) {
+        let t = max(1.0 - 0.5 * q, 0.0);
+        return -5.0 * prm.norm * t * t * t * inv_h2;
+    }
+    if (q >= 2.0) {
+        return 0.0;
+    }
+    if (q < 1.0) {
+        return prm.norm * (-3.0 + 2.25 * q) * inv_h2;
+    }
+    if (q > 1e-12) {
+        let t = 2.0 - q;
+        return -0.75 * prm.norm * t * t / q * inv_h2;
+    }
+    return 0.0;
+}
+
+// Tait pressure, as physics::eos::Tait::pressure.
+fn tait_pressure(rho: f32) -> f32 {
+    let x = rho / prm.rho0;
+    if (prm.gamma == 7.0) {
+        let x2 = x * x;
+        let x4 = x2 * x2;
+        return prm.eos_b * (x4 * x2 * x - 1.0);
+    }
+    return prm.eos_b * (pow(x, prm.gamma) - 1.0);
+}
+
+// Inverse of the EOS, as Tait::density.
+fn tait_density(p: f32) -> f32 {
+    let y = p / prm.eos_b + 1.0;
+    if (y <= 0.0) {
+        return 0.0;
+    }
+    return prm.rho0 * pow(y, prm.inv_gamma);
+}
+
+// Cell coordinates, clamped into the grid, as CellGrid::cell_coords (negative and NaN offsets go to 0).
+fn cell_coords(x: vec4<f32>) -> vec3<u32> {
+    var c = vec3<u32>(0u);
+    for (var d = 0u; d < 3u; d++) {
+        var f = (x[d] - prm.origin[d]) * prm.inv_cell;
+        f = select(0.0, f, f > 0.0);
+        c[d] = u32(min(f, f32(prm.dims[d] - 1u)));
+    }
+    return c;
+}
+
+// Linear cell index, x fastest.
+fn cell_linear(c: vec3<u32>) -> u32 {
+    return (c.z * prm.dims.y + c.y) * prm.dims.x + c.x;
+}
+
+// The block of cells a neighbour search around `x` visits (lo..=hi per axis), as
+// CellGrid::for_each_candidate: rows along x are contiguous, visited z outer, y inner.
+struct SearchBox {
+    lo: vec3<u32>,
+    hi: vec3<u32>,
+}
+
+fn search_box(x: vec4<f32>) -> SearchBox {
+    let c = cell_coords(x);
+    let r = vec3<u32>(prm.reach);
+    return SearchBox(c - min(c, r), min(c + r, prm.dims.xyz - vec3<u32>(1u)));
+}

@@ -1,0 +1,99 @@
+// Accelerations (K-3..K-5) and, with the continuity density, density rates with delta-SPH, as
+// cpu::forces (same pairs, same order, same expression order).
+
+@group(0) @binding(0) var<uniform> prm: Params;
+@group(0) @binding(1) var<uniform> stp: Step;
+@group(0) @binding(2) var<storage, read> fpos: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> fvel: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> frho: array<f32>;
+@group(0) @binding(5) var<storage, read> fp: array<f32>;
+@group(0) @binding(6) var<storage, read> fsorted: array<u32>;
+@group(0) @binding(7) var<storage, read> fcell: array<u32>;
+@group(0) @binding(8) var<storage, read> wpos: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> wvel: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read> wrho: array<f32>;
+@group(0) @binding(11) var<storage, read> wp: array<f32>;
+@group(0) @binding(12) var<storage, read> wvisc: array<vec4<f32>>;
+@group(0) @binding(13) var<storage, read> wsorted: array<u32>;
+@group(0) @binding(14) var<storage, read> wcell: array<u32>;
+@group(0) @binding(15) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> drho: array<f32>;
+@group(0) @binding(17) var<storage, read_write> nbrs: array<u32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= prm.n_fluid) {
+        return;
+    }
+    let continuity = prm.density == 2u;
+    let xi = fpos[i];
+    let vi = fvel[i];
+    let rhoi = frho[i];
+    let pi = fp[i];
+    let inv_rhoi = 1.0 / rhoi;
+    var a = vec4<f32>(0.0);
+    var dr = 0.0;
+    var count = 0u;
+    let b = search_box(xi);
+    for (var z = b.lo.z; z <= b.hi.z; z++) {
+        for (var y = b.lo.y; y <= b.hi.y; y++) {
+            let s0 = fcell[cell_linear(vec3<u32>(b.lo.x, y, z))];
+            let s1 = fcell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+            for (var s = s0; s < s1; s++) {
+                let j = fsorted[s];
+                let r = xi - fpos[j];
+                let r2 = dot(r, r);
+                if (r2 < prm.s2 && j != i) {
+                    count += 1u;
+                    let gf = kernel_gf(sqrt(r2));
+                    let grad = r * gf;
+                    let rhoj = frho[j];
+                    let inv_rhoj = 1.0 / rhoj;
+                    let vij = vi - fvel[j];
+                    let vr = dot(vij, r);
+                    let inv_sum = 1.0 / (rhoi + rhoj);
+                    let inv_r2e = 1.0 / (r2 + prm.eta2);
+                    let scal = -prm.mass * (pi + fp[j]) * inv_rhoi * inv_rhoj
+                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+                    a += grad * scal;
+                    a += vij * (prm.nu4m * gf * r2 * inv_sum * inv_r2e);
+                    if (continuity) {
+                        dr += prm.mass * dot(vij, grad) + prm.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
+                    }
+                }
+            }
+        }
+    }
+    for (var z = b.lo.z; z <= b.hi.z; z++) {
+        for (var y = b.lo.y; y <= b.hi.y; y++) {
+            let s0 = wcell[cell_linear(vec3<u32>(b.lo.x, y, z))];
+            let s1 = wcell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+            for (var s = s0; s < s1; s++) {
+                let j = wsorted[s];
+                let r = xi - wpos[j];
+                let r2 = dot(r, r);
+                if (r2 < prm.s2) {
+                    let gf = kernel_gf(sqrt(r2));
+                    let grad = r * gf;
+                    let rhoj = wrho[j];
+                    let vij = vi - wvel[j];
+                    let vr = dot(vij, r);
+                    let inv_sum = 1.0 / (rhoi + rhoj);
+                    let inv_r2e = 1.0 / (r2 + prm.eta2);
+                    let scal = -prm.mass * (pi + wp[j]) * inv_rhoi / rhoj
+                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+                    a += grad * scal;
+                    let vij_visc = vi - wvisc[j];
+                    a += vij_visc * (prm.nu4m * gf * r2 * inv_sum * inv_r2e);
+                    if (continuity) {
+                        dr += prm.mass * dot(vij, grad);
+                    }
+                }
+            }
+        }
+    }
+    acc[i] = a + stp.gravity;
+    drho[i] = dr;
+    nbrs[i] = count;
+}
