@@ -27,3 +27,13 @@ pub trait FluidBackend<const D: usize> {
     /// The current particles (a GPU backend downloads them here; call only at probe and output times).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>);
 }
+
+/// Which backend a run or benchmark uses (`--backend`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendKind {
+    /// The rayon CPU backend.
+    #[default]
+    Cpu,
+    /// The wgpu backend (needs an adapter: a GPU, or lavapipe on Linux).
+    Gpu,
+}

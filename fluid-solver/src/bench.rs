@@ -13,6 +13,7 @@ use sph_core::Real;
 
 use crate::backend::FluidBackend;
 use crate::cpu::CpuFluid;
+use crate::gpu::GpuFluid;
 use crate::physics::timestep::stable_dt;
 use crate::setup::{prepare, AnySetup, Setup};
 
@@ -39,14 +40,18 @@ pub struct BenchRow {
     pub particle_steps_per_second: f64,
     /// Backend.
     pub backend: String,
+    /// Device buffer bytes per particle (fluid + walls), GPU backend only.
+    pub gpu_bytes_per_particle: Option<f64>,
 }
 
-/// Measures `case` scaled to about `target_fluid` fluid particles.
+/// Measures `case` scaled to about `target_fluid` fluid particles, on the CPU, or on the GPU backend
+/// when `gpu` gives a device and its queue.
 pub fn bench_case(
     case: &Path,
     target_fluid: usize,
     warmup: u64,
     steps: u64,
+    gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
 ) -> anyhow::Result<BenchRow> {
     let nominal = prepare(case, &[]).map_err(|e| anyhow!("{e}"))?;
     let (n0, dx0, dim) = match &nominal {
@@ -55,17 +60,52 @@ pub fn bench_case(
     };
     let dx = dx0 * (n0 as f64 / target_fluid as f64).powf(1.0 / dim as f64);
     let scaled = prepare(case, &[format!("fluid.dx={dx:.6e}")]).map_err(|e| anyhow!("{e}"))?;
-    Ok(match scaled {
-        AnySetup::D2(s) => time_steps(&s, warmup, steps),
-        AnySetup::D3(s) => time_steps(&s, warmup, steps),
+    match scaled {
+        AnySetup::D2(s) => bench_setup(&s, warmup, steps, gpu),
+        AnySetup::D3(s) => bench_setup(&s, warmup, steps, gpu),
+    }
+}
+
+fn bench_setup<const D: usize>(
+    s: &Setup<D>,
+    warmup: u64,
+    steps: u64,
+    gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
+) -> anyhow::Result<BenchRow> {
+    let p = &s.params;
+    Ok(match gpu {
+        None => time_steps(
+            s,
+            CpuFluid::new(p.clone(), s.fluid.clone(), s.walls.clone(), s.domain),
+            warmup,
+            steps,
+            None,
+        ),
+        Some((device, queue)) => {
+            let b = GpuFluid::new(
+                device,
+                queue,
+                p.clone(),
+                s.fluid.clone(),
+                s.walls.clone(),
+                s.domain,
+            )?;
+            let bytes = b.buffer_bytes() as f64 / (s.fluid.len() + s.walls.len()).max(1) as f64;
+            time_steps(s, b, warmup, steps, Some(bytes))
+        }
     })
 }
 
-fn time_steps<const D: usize>(s: &Setup<D>, warmup: u64, steps: u64) -> BenchRow {
+fn time_steps<const D: usize, B: FluidBackend<D>>(
+    s: &Setup<D>,
+    mut b: B,
+    warmup: u64,
+    steps: u64,
+    gpu_bytes_per_particle: Option<f64>,
+) -> BenchRow {
     let p = &s.params;
-    let mut b = CpuFluid::new(p.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
     let mut stats = b.stats();
-    let mut advance = |b: &mut CpuFluid<D>, n: u64| {
+    let mut advance = |b: &mut B, n: u64| {
         for _ in 0..n {
             let dt = stable_dt(p.h(), p.c0, p.nu, p.cfl, stats.u_max, stats.a_max);
             stats = b.step(dt as Real);
@@ -87,5 +127,6 @@ fn time_steps<const D: usize>(s: &Setup<D>, warmup: u64, steps: u64) -> BenchRow
         steps_per_second: steps as f64 / secs,
         particle_steps_per_second: total * steps as f64 / secs,
         backend: b.describe(),
+        gpu_bytes_per_particle,
     }
 }

@@ -4,9 +4,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use fluid_solver::backend::BackendKind;
 use fluid_solver::bench::bench_case;
-use fluid_solver::run::run_cpu;
+use fluid_solver::run::{run_cpu, run_gpu};
 use fluid_solver::setup::{prepare, AnySetup, Setup};
+
+mod adapter;
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +37,9 @@ enum Command {
         /// Override any case key by its dotted path, e.g. `--set fluid.dx=0.004`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
+        #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
+        backend: BackendKind,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
     Check {
@@ -66,6 +72,9 @@ enum Command {
         /// Also write the rows as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
+        #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
+        backend: BackendKind,
     },
 }
 
@@ -84,6 +93,7 @@ fn main() -> ExitCode {
             out,
             end_time,
             mut set,
+            backend,
         } => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
@@ -95,14 +105,29 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            let result = match setup {
-                AnySetup::D2(s) => {
+            let gpu = match open_gpu(backend) {
+                Ok(g) => g,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            let result = match (setup, &gpu) {
+                (AnySetup::D2(s), None) => {
                     let dir = out_dir(&out, &s);
                     run_cpu(s, &case, &dir)
                 }
-                AnySetup::D3(s) => {
+                (AnySetup::D3(s), None) => {
                     let dir = out_dir(&out, &s);
                     run_cpu(s, &case, &dir)
+                }
+                (AnySetup::D2(s), Some(g)) => {
+                    let dir = out_dir(&out, &s);
+                    run_gpu(s, &case, &dir, &g.device, &g.queue)
+                }
+                (AnySetup::D3(s), Some(g)) => {
+                    let dir = out_dir(&out, &s);
+                    run_gpu(s, &case, &dir, &g.device, &g.queue)
                 }
             };
             match result {
@@ -135,21 +160,30 @@ fn main() -> ExitCode {
             steps,
             warmup,
             json,
+            backend,
         } => {
+            let gpu = match open_gpu(backend) {
+                Ok(g) => g,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            let dq = gpu.as_ref().map(|g| (&g.device, &g.queue));
             let mut rows = Vec::new();
             println!(
-                "| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | backend |"
+                "| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | GPU bytes/particle | backend |"
             );
-            println!("|---|---|---|---|---|---|---|---|");
+            println!("|---|---|---|---|---|---|---|---|---|");
             let jobs = sizes_2d
                 .iter()
                 .map(|n| (&case_2d, *n))
                 .chain(sizes_3d.iter().map(|n| (&case_3d, *n)));
             for (case, n) in jobs {
-                match bench_case(case, n, warmup, steps) {
+                match bench_case(case, n, warmup, steps, dq) {
                     Ok(r) => {
                         println!(
-                            "| {} | {} | {:.3e} | {} | {} | {:.1} | {:.3e} | {} |",
+                            "| {} | {} | {:.3e} | {} | {} | {:.1} | {:.3e} | {} | {} |",
                             r.case,
                             r.dimension,
                             r.dx,
@@ -157,6 +191,8 @@ fn main() -> ExitCode {
                             r.walls,
                             r.steps_per_second,
                             r.particle_steps_per_second,
+                            r.gpu_bytes_per_particle
+                                .map_or("-".to_string(), |b| format!("{b:.0}")),
                             r.backend
                         );
                         rows.push(r);
@@ -176,6 +212,14 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+    }
+}
+
+/// The GPU device when `backend` asks for one.
+fn open_gpu(backend: BackendKind) -> anyhow::Result<Option<adapter::Gpu>> {
+    match backend {
+        BackendKind::Cpu => Ok(None),
+        BackendKind::Gpu => adapter::open().map(Some),
     }
 }
 

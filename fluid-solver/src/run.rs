@@ -12,6 +12,7 @@ use sph_core::Real;
 
 use crate::backend::FluidBackend;
 use crate::cpu::CpuFluid;
+use crate::gpu::GpuFluid;
 use crate::output::{Outputs, Summary};
 use crate::physics::timestep::stable_dt;
 use crate::probes::Probe;
@@ -30,6 +31,25 @@ pub fn run_cpu<const D: usize>(
         setup.walls.clone(),
         setup.domain,
     );
+    run_with(backend, &setup, source, out)
+}
+
+/// Runs a checked case on the GPU backend on `device`, writing into `out` (as [`run_cpu`]).
+pub fn run_gpu<const D: usize>(
+    setup: Setup<D>,
+    source: &Path,
+    out: &Path,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+) -> anyhow::Result<Summary> {
+    let backend = GpuFluid::new(
+        device,
+        queue,
+        setup.params.clone(),
+        setup.fluid.clone(),
+        setup.walls.clone(),
+        setup.domain,
+    )?;
     run_with(backend, &setup, source, out)
 }
 
