@@ -28,7 +28,7 @@ struct Params {
     density: u32,        // 0 summation-corrected, 1 summation, 2 continuity
     adami: u32,          // 1: Adami wall pressure, 0: EOS walls
     no_slip: u32,        // 1: no-slip walls in the viscous term
-    _pad0: u32,
+    inv_rho0: f32,       // 1 / rho0 (the EOS multiplies by it)
 }
 
 struct Step {
@@ -79,8 +79,10 @@ fn kernel_gf(r: f32) -> f32 {
 }
 
 // Tait pressure, as physics::eos::Tait::pressure.
+// x = rho * (1/rho0), a multiplication (correctly rounded everywhere; WGSL allows a division
+// 2.5 ulp, and the EOS amplifies an ulp of x about 7/(x^7 - 1) times, ~1e-5 of the largest pressure).
 fn tait_pressure(rho: f32) -> f32 {
-    let x = rho / prm.rho0;
+    let x = rho * prm.inv_rho0;
     if (prm.gamma == 7.0) {
         let x2 = x * x;
         let x4 = x2 * x2;

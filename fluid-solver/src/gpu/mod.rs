@@ -286,7 +286,7 @@ impl<const D: usize> GpuFluid<D> {
             },
             adami: u32::from(params.wall_pressure == WallPressure::Adami),
             no_slip: u32::from(params.wall_velocity == WallVelocity::NoSlip),
-            _pad0: 0,
+            inv_rho0: 1.0 / params.rho0,
         };
         let dev = device;
         let v4 = |v: &[Vect<D>]| to_vec4(v);
@@ -499,7 +499,7 @@ impl<const D: usize> GpuFluid<D> {
 
     fn maxima_from_readback(&self) -> StepStats {
         let bytes = stage::read_mapped(&self.device, &self.bufs.maxima_read);
-        let m: &[u32] = cast_slice(&bytes);
+        let m: Vec<u32> = vec_of(&bytes);
         StepStats {
             u_max: f32::from_bits(m[0]).sqrt(),
             a_max: f32::from_bits(m[1]).sqrt(),
@@ -575,9 +575,9 @@ impl<const D: usize> GpuFluid<D> {
             (&b.wvisc, 16 * nw),
         ]);
         let f = &mut self.host_fluid;
-        f.pos = from_vec4(cast_slice(&got[0]));
-        f.vel = from_vec4(cast_slice(&got[1]));
-        f.acc = from_vec4(cast_slice(&got[2]));
+        f.pos = from_vec4(&vec_of::<[f32; 4]>(&got[0]));
+        f.vel = from_vec4(&vec_of::<[f32; 4]>(&got[1]));
+        f.acc = from_vec4(&vec_of::<[f32; 4]>(&got[2]));
         f.rho = vec_of(&got[3]);
         f.drho = vec_of(&got[4]);
         f.p = vec_of(&got[5]);
@@ -587,7 +587,7 @@ impl<const D: usize> GpuFluid<D> {
         w.rho = vec_of(&got[8]);
         w.drho = vec_of(&got[9]);
         w.p = vec_of(&got[10]);
-        w.vel_visc = from_vec4(cast_slice(&got[11]));
+        w.vel_visc = from_vec4(&vec_of::<[f32; 4]>(&got[11]));
     }
 }
 

@@ -92,6 +92,22 @@ fn nan_max(a: f64, b: f64) -> f64 {
 
 const TOL: f64 = 1e-5;
 
+/// Pressures: the Tait EOS amplifies one ulp of `rho/rho0` about `7/(x^7 - 1)` times (~1e-5 of the
+/// largest dam-break pressure per ulp), below what f32 densities resolve; so the error is asserted as
+/// the density error it is equivalent to, `|dp| / (rho0 c0^2)` (`dp/drho = c0^2`), and the plain ratio
+/// to `max |p|` is printed beside it.
+fn check_pressure(label: &str, gpu: &[f32], cpu: &[f32], rho0_c02: f64) {
+    let plain = max_rel(gpu, cpu);
+    let err = gpu
+        .iter()
+        .zip(cpu)
+        .map(|(g, c)| (*g as f64 - *c as f64).abs())
+        .fold(0.0, nan_max)
+        / rho0_c02;
+    eprintln!("  {label:<40} max rel error {plain:.3e} (of max |p|); as density {err:.3e}");
+    assert!(err <= TOL, "{label}: {err:.3e} > {TOL:.0e}");
+}
+
 fn check(label: &str, err: f64) {
     eprintln!("  {label:<40} max rel error {err:.3e}");
     assert!(err <= TOL, "{label}: {err:.3e} > {TOL:.0e}");
@@ -210,7 +226,7 @@ fn sort_case<const D: usize>(g: &Gpu, s: &Setup<D>, steps: usize) {
     let mut want_id = f.id.clone();
     permute(&mut want_id, grid.sorted());
     assert_eq!(
-        from_vec4::<D>(cast_slice(&got[0])),
+        from_vec4::<D>(&vec_of::<[f32; 4]>(&got[0])),
         want,
         "reordered positions"
     );
@@ -276,7 +292,8 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
     gf.poison(&[&b.p]);
     gf.run_pass(|g, p| g.stages.eos.dispatch(p, g.n));
     let pr: Vec<f32> = vec_of(&gf.download_many(&[(&b.p, 4 * n)])[0]);
-    check("EOS pressure", max_rel(&pr, &f.p));
+    let rho0_c02 = (s.params.rho0 * s.params.c0 * s.params.c0) as f64;
+    check_pressure("EOS pressure", &pr, &f.p, rho0_c02);
 
     gf.write_state(&f, &w);
     if continuity && s.params.wall_pressure == WallPressure::Eos {
@@ -293,7 +310,7 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
         (&b.wvisc, 16 * nw),
     ]);
     check("wall density", max_rel(&vec_of::<f32>(&got[0]), &w.rho));
-    check("wall pressure", max_rel(&vec_of::<f32>(&got[1]), &w.p));
+    check_pressure("wall pressure", &vec_of::<f32>(&got[1]), &w.p, rho0_c02);
     if continuity {
         check(
             "wall density rate",
@@ -302,7 +319,7 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
     }
     check(
         "wall viscous velocity",
-        max_rel_v::<D>(&from_vec4(cast_slice(&got[3])), &w.vel_visc),
+        max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[3])), &w.vel_visc),
     );
 
     gf.write_state(&f, &w);
@@ -311,7 +328,7 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
     let got = gf.download_many(&[(&b.acc, 16 * n), (&b.drho, 4 * n), (&b.nbrs, 4 * n)]);
     check(
         "acceleration",
-        max_rel_v::<D>(&from_vec4(cast_slice(&got[0])), &f.acc),
+        max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[0])), &f.acc),
     );
     if continuity {
         check("density rate", max_rel(&vec_of::<f32>(&got[1]), &f.drho));
@@ -354,14 +371,14 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
     ]);
     check(
         "kick: velocity",
-        max_rel_v::<D>(&from_vec4(cast_slice(&got[1])), &c.fluid.vel),
+        max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[1])), &c.fluid.vel),
     );
     check(
         "drift: position",
-        max_rel_v::<D>(&from_vec4(cast_slice(&got[0])), &c.fluid.pos),
+        max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[0])), &c.fluid.pos),
     );
     // Displacement relative error (the position error relative to dt |v|, a stricter measure).
-    let gp: Vec<Vect<D>> = from_vec4(cast_slice(&got[0]));
+    let gp: Vec<Vect<D>> = from_vec4(&vec_of::<[f32; 4]>(&got[0]));
     let disp_err = gp
         .iter()
         .zip(&c.fluid.pos)
@@ -427,4 +444,47 @@ fn stages_equal_cpu_2d_options() {
 fn stages_equal_cpu_3d() {
     let Some(g) = for_test() else { return };
     stages_case(&g, "3D summation-corrected, EOS walls", &setup3());
+}
+
+/// A whole evaluation (sort, reorder, density, EOS, forces) with no walls at all (stub wall
+/// buffers), on a disordered cloud with random velocities and densities, both density methods: the
+/// GPU's state after construction equals the CPU's.
+#[test]
+fn evaluation_without_walls_equals_cpu() {
+    let Some(g) = for_test() else { return };
+    let s = setup2(&[]);
+    for method in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
+        let mut p = s.params.clone();
+        p.density = method;
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
+        let mut seed = 99u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+        };
+        let pts: Vec<Vect<2>> = sph_core::lattice::fill_box(&bx, p.dx)
+            .into_iter()
+            .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.3 * p.dx))
+            .collect();
+        let mut state = FluidState::at_rest(pts, p.rho0);
+        for i in 0..state.len() {
+            state.vel[i] = Vect::<2>::new(rnd(), rnd());
+            state.rho[i] = p.rho0 * (1.0 + 0.01 * rnd());
+        }
+        let walls = WallState::fixed(Vec::new(), p.rho0);
+        let mut c = CpuFluid::from_state(p.clone(), state.clone(), walls.clone(), bx.grown(0.05));
+        let mut gf =
+            GpuFluid::from_state(&g.device, &g.queue, p, state, walls, bx.grown(0.05)).unwrap();
+        let (fc, _) = c.state();
+        let (fg, _) = gf.state();
+        assert_eq!(fg.id, fc.id, "{method:?}: order");
+        eprintln!("no walls, {method:?}:");
+        check("density", max_rel(&fg.rho, &fc.rho));
+        let rho0_c02 = (s.params.rho0 * s.params.c0 * s.params.c0) as f64;
+        check_pressure("pressure", &fg.p, &fc.p, rho0_c02);
+        check("acceleration", max_rel_v(&fg.acc, &fc.acc));
+        check("density rate", max_rel(&fg.drho, &fc.drho));
+    }
 }

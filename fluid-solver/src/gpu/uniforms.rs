@@ -58,8 +58,8 @@ pub struct Params {
     pub adami: u32,
     /// 1: no-slip walls.
     pub no_slip: u32,
-    /// Padding to a multiple of 16 bytes.
-    pub _pad0: u32,
+    /// `1 / rho0` (the EOS multiplies by it; this field ends the struct at 128 bytes, no padding).
+    pub inv_rho0: f32,
 }
 
 /// What changes from step to step (`struct Step`).

@@ -6,6 +6,7 @@ use sph_core::Real;
 #[derive(Clone, Copy, Debug)]
 pub struct Tait {
     rho0: Real,
+    inv_rho0: Real,
     b: Real,
     gamma: Real,
     inv_gamma: Real,
@@ -16,16 +17,19 @@ impl Tait {
     pub fn new(rho0: Real, c0: Real, gamma: Real) -> Self {
         Self {
             rho0,
+            inv_rho0: 1.0 / rho0,
             b: rho0 * c0 * c0 / gamma,
             gamma,
             inv_gamma: 1.0 / gamma,
         }
     }
 
-    /// Pressure of density `rho`, Pa.
+    /// Pressure of density `rho`, Pa. `rho/rho0` is taken as `rho * (1/rho0)`: a multiplication is
+    /// correctly rounded on every GPU API while a division need not be, and the EOS amplifies one ulp
+    /// of it about `7 / (x^7 - 1)` times, so the GPU backend can only match with the same product.
     #[inline(always)]
     pub fn pressure(&self, rho: Real) -> Real {
-        let x = rho / self.rho0;
+        let x = rho * self.inv_rho0;
         if self.gamma == 7.0 {
             let x2 = x * x;
             let x4 = x2 * x2;
