@@ -94,28 +94,6 @@ pub fn uniform(device: &wgpu::Device, label: &str, data: &[u8]) -> wgpu::Buffer 
     })
 }
 
-/// Copies the first `bytes` of `buf` to the host (a blocking read-back through a staging buffer).
-pub fn download(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    buf: &wgpu::Buffer,
-    bytes: usize,
-) -> Vec<u8> {
-    if bytes == 0 {
-        return Vec::new();
-    }
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("download"),
-        size: bytes as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut enc = device.create_command_encoder(&Default::default());
-    enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes as u64);
-    queue.submit([enc.finish()]);
-    read_mapped(device, &staging)
-}
-
 /// Maps `staging` (already written by a submitted copy), waits, and returns its contents.
 pub fn read_mapped(device: &wgpu::Device, staging: &wgpu::Buffer) -> Vec<u8> {
     let slice = staging.slice(..);
