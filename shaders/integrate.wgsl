@@ -15,8 +15,8 @@
 @group(0) @binding(9) var<storage, read> vel_in: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
-fn kick_fluid(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn kick_fluid(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (i >= prm.n_fluid) {
         return;
     }
@@ -24,8 +24,8 @@ fn kick_fluid(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn advance_fluid_density(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn advance_fluid_density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (i >= prm.n_fluid) {
         return;
     }
@@ -33,8 +33,8 @@ fn advance_fluid_density(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn advance_wall_density(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn advance_wall_density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (i >= prm.n_wall) {
         return;
     }
@@ -42,8 +42,8 @@ fn advance_wall_density(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn drift(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (i >= prm.n_fluid) {
         return;
     }

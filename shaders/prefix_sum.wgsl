@@ -16,9 +16,18 @@ struct ScanParams {
 var<workgroup> tmp: array<u32, 256>;
 
 @compute @workgroup_size(256)
-fn scan_blocks(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+fn scan_blocks(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    // blocks are laid out over a 2D dispatch grid (x <= 65535 workgroups): b is the block
+    let b = wid.x + wid.y * nwg.x;
+    if (b * 256u >= sp.n) {
+        return;
+    }
     let l = lid.x;
-    let i = wid.x * 256u + l;
+    let i = b * 256u + l;
     var v = 0u;
     if (i < sp.n) {
         v = data[i];
@@ -38,14 +47,19 @@ fn scan_blocks(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_
         data[i] = tmp[l] - v;
     }
     if (l == 255u) {
-        sums[wid.x] = tmp[255];
+        sums[b] = tmp[255];
     }
 }
 
 @compute @workgroup_size(256)
-fn add_offsets(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let i = wid.x * 256u + lid.x;
+fn add_offsets(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let b = wid.x + wid.y * nwg.x;
+    let i = b * 256u + lid.x;
     if (i < sp.n) {
-        data[i] = data[i] + sums[wid.x];
+        data[i] = data[i] + sums[b];
     }
 }

@@ -11,8 +11,8 @@ var<workgroup> su: array<u32, 256>;
 var<workgroup> sa: array<u32, 256>;
 
 @compute @workgroup_size(256)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let i = gid.x;
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 256u; // 2D dispatch grid (x <= 65535 workgroups)
     let l = lid.x;
     var u = 0u;
     var a = 0u;

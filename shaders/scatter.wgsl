@@ -10,8 +10,8 @@
 @group(0) @binding(4) var<storage, read_write> sorted: array<u32>;
 
 @compute @workgroup_size(64)
-fn scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
+fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (i >= prm.n_fluid) {
         return;
     }
@@ -21,8 +21,8 @@ fn scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let c = gid.x;
+fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let c = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (c >= prm.dims.w) {
         return;
     }
@@ -47,8 +47,8 @@ fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 @compute @workgroup_size(64)
-fn identity(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let k = gid.x;
+fn identity(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
     if (k >= prm.n_fluid) {
         return;
     }

@@ -227,14 +227,11 @@ impl<const D: usize> GpuFluid<D> {
             let last = *scan_sizes.last().unwrap();
             scan_sizes.push(last.div_ceil(256));
         }
-        let max_groups = limits.max_compute_workgroups_per_dimension as usize;
-        if scan_sizes[0].div_ceil(256) > max_groups
-            || n.div_ceil(stage::WG as usize) > max_groups
-            || nw.div_ceil(stage::WG as usize) > max_groups
-            || ncells.div_ceil(stage::WG as usize) > max_groups
-        {
+        if limits.max_compute_workgroups_per_dimension < stage::MAX_GROUPS_PER_DIM {
             bail!(
-                "{n} fluid particles, {nw} walls and {ncells} cells need more than the device's {max_groups} workgroups per dispatch"
+                "the device allows {} workgroups per dispatch dimension; the backend needs {}",
+                limits.max_compute_workgroups_per_dimension,
+                stage::MAX_GROUPS_PER_DIM
             );
         }
         let biggest = (16 * n.max(nw)).max(4 * (ncells + 1)) as u64;

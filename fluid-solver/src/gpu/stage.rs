@@ -47,14 +47,29 @@ impl Stage {
 
     /// Dispatches enough workgroups for `count` threads.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, count: usize) {
-        let groups = (count as u32).div_ceil(self.wg);
-        if groups == 0 {
+        let (x, y) = grid(count, self.wg);
+        if x == 0 {
             return;
         }
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.bind, &[]);
-        pass.dispatch_workgroups(groups, 1, 1);
+        pass.dispatch_workgroups(x, y, 1);
     }
+}
+
+/// Workgroups per dispatch dimension that every device supports (WebGPU's default limit).
+pub const MAX_GROUPS_PER_DIM: u32 = 65535;
+
+/// The 2D dispatch grid for `count` items in workgroups of `wg`: `x` at most [`MAX_GROUPS_PER_DIM`],
+/// `y` rows of it; every shader takes its item as `gid.x + gid.y * nwg.x * wg` and skips items past
+/// the end, so a million-particle case with millions of cells fits.
+pub fn grid(count: usize, wg: u32) -> (u32, u32) {
+    let groups = (count as u64).div_ceil(wg as u64);
+    if groups == 0 {
+        return (0, 0);
+    }
+    let x = groups.min(MAX_GROUPS_PER_DIM as u64);
+    (x as u32, groups.div_ceil(x) as u32)
 }
 
 /// A storage buffer holding `data` (at least 16 bytes: empty arrays get a zeroed stub, since a

@@ -255,6 +255,29 @@ fn sort_equals_cell_grid() {
         AnySetup::D2(_) => unreachable!(),
     };
     sort_case(&g, &fine, 0);
+    // Over 4.2 million cells (more than 65535 workgroups of 64 in one dimension): the 2D dispatch grid.
+    let huge = match prepare(
+        &case_path("dam_break_2d.toml"),
+        &[
+            "fluid.dx=0.004".to_string(),
+            "fluid.domain.min=[-5.0, -5.0]".to_string(),
+            "fluid.domain.max=[6.0, 6.0]".to_string(),
+        ],
+    )
+    .unwrap()
+    {
+        AnySetup::D2(s) => s,
+        AnySetup::D3(_) => unreachable!(),
+    };
+    let cells: usize = CellGrid::with_reach(
+        huge.domain.min,
+        huge.domain.max,
+        huge.params.kernel.support(),
+        GRID_REACH,
+    )
+    .num_cells();
+    assert!(cells > 65535 * 64, "{cells} cells");
+    sort_case(&g, &huge, 0);
 }
 
 /// Density, EOS, walls, forces, kick/drift and the reduction, each from the CPU's own input.
