@@ -24,6 +24,11 @@ pub trait FluidBackend<const D: usize> {
     fn stats(&self) -> StepStats;
     /// Sets the gravity used from the next step on (the gravity ramp), m/s^2.
     fn set_gravity(&mut self, g: Vect<D>);
+    /// The reorder phase (steps since the particles were last put in cell order), which an exact
+    /// checkpoint needs; `None` where the backend cannot be checkpointed exactly yet.
+    fn reorder_phase(&self) -> Option<u32> {
+        None
+    }
     /// The current particles (a GPU backend downloads them here; call only at probe and output times).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>);
 }

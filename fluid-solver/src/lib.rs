@@ -9,6 +9,7 @@
 pub mod backend;
 pub mod bench;
 pub mod case;
+pub mod checkpoint;
 pub mod cpu;
 pub mod gpu;
 pub mod output;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use fluid_solver::backend::BackendKind;
 use fluid_solver::bench::bench_case;
-use fluid_solver::run::{run_cpu, run_gpu};
+use fluid_solver::run::{restart_cpu, run_cpu, run_gpu};
 use fluid_solver::setup::{prepare, AnySetup, Setup};
 
 mod adapter;
@@ -40,6 +40,13 @@ enum Command {
         /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
         backend: BackendKind,
+        /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`).
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
+        /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
+        /// (its newest) or a checkpoint file; outputs in OUT are continued (CPU backend).
+        #[arg(long, value_name = "PATH|latest")]
+        restart: Option<String>,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
     Check {
@@ -94,9 +101,14 @@ fn main() -> ExitCode {
             end_time,
             mut set,
             backend,
+            checkpoint_every,
+            restart,
         } => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
+            }
+            if let Some(t) = checkpoint_every {
+                set.push(format!("checkpoint_interval={t}"));
             }
             let setup = match prepare(&case, &set) {
                 Ok(s) => s,
@@ -105,6 +117,29 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            if let Some(arg) = restart {
+                if backend == BackendKind::Gpu {
+                    eprintln!("error: --restart runs on the CPU backend only (GPU restart is not built yet)");
+                    return ExitCode::from(2);
+                }
+                let result = match setup {
+                    AnySetup::D2(s) => {
+                        let dir = out_dir(&out, &s);
+                        resolve(&arg, &dir).and_then(|c| restart_cpu(s, &case, &dir, &c))
+                    }
+                    AnySetup::D3(s) => {
+                        let dir = out_dir(&out, &s);
+                        resolve(&arg, &dir).and_then(|c| restart_cpu(s, &case, &dir, &c))
+                    }
+                };
+                return match result {
+                    Ok(_) => ExitCode::SUCCESS,
+                    Err(e) => {
+                        eprintln!("error: {e:#}");
+                        ExitCode::FAILURE
+                    }
+                };
+            }
             let gpu = match open_gpu(backend) {
                 Ok(g) => g,
                 Err(e) => {
@@ -221,6 +256,11 @@ fn open_gpu(backend: BackendKind) -> anyhow::Result<Option<adapter::Gpu>> {
         BackendKind::Cpu => Ok(None),
         BackendKind::Gpu => adapter::open().map(Some),
     }
+}
+
+/// The checkpoint `--restart ARG` names.
+fn resolve(arg: &str, out: &Path) -> anyhow::Result<PathBuf> {
+    Ok(fluid_solver::checkpoint::resolve(arg, out)?)
 }
 
 fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {

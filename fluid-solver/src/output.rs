@@ -32,19 +32,42 @@ impl Outputs {
     ) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir.join("fluid"))
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
-        let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;
-        let header = format!(
-            "# The case as run by fluid-solver {}, defaults filled in.\n# Source: {}\n\n",
-            env!("CARGO_PKG_VERSION"),
-            source.display()
-        );
-        std::fs::write(dir.join("case.toml"), header + &toml)?;
+        write_case(dir, case, source)?;
         Ok(Self {
             dir: dir.to_path_buf(),
             pvd: PvdSeries::new(&dir.join("fluid.pvd")),
             probes: ProbeCsv::create(&dir.join("probes.csv"), probe_names)?,
             count: 0,
         })
+    }
+
+    /// Continues the outputs in `dir` after a restart at time `t`: `case.toml` rewritten, the PVD series
+    /// and `probes.csv` kept up to `t` (later entries, from a run that went on past its checkpoint, are
+    /// dropped). Returns the probe history kept.
+    pub fn resume(
+        dir: &Path,
+        case: &FluidCase,
+        source: &Path,
+        probe_names: &[String],
+        t: f64,
+    ) -> anyhow::Result<(Self, Vec<f64>, Vec<Vec<f64>>)> {
+        let tol = 1e-12 * t.abs().max(1.0);
+        let pvd = PvdSeries::resume(&dir.join("fluid.pvd"), t + tol)
+            .with_context(|| format!("reading {}", dir.join("fluid.pvd").display()))?;
+        let (probes, ts, vals) = ProbeCsv::resume(&dir.join("probes.csv"), probe_names, t + tol)
+            .with_context(|| format!("reading {}", dir.join("probes.csv").display()))?;
+        write_case(dir, case, source)?;
+        let count = pvd.len();
+        Ok((
+            Self {
+                dir: dir.to_path_buf(),
+                pvd,
+                probes,
+                count,
+            },
+            ts,
+            vals,
+        ))
     }
 
     /// The output folder.
@@ -109,6 +132,18 @@ impl Outputs {
     pub fn particle_outputs(&self) -> usize {
         self.count
     }
+}
+
+/// Writes `dir/case.toml`: the resolved case with a provenance comment.
+fn write_case(dir: &Path, case: &FluidCase, source: &Path) -> anyhow::Result<()> {
+    let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;
+    let header = format!(
+        "# The case as run by fluid-solver {}, defaults filled in.\n# Source: {}\n\n",
+        env!("CARGO_PKG_VERSION"),
+        source.display()
+    );
+    std::fs::write(dir.join("case.toml"), header + &toml)?;
+    Ok(())
 }
 
 /// `summary.json`.

@@ -11,7 +11,8 @@ use sph_core::io::progress::Progress;
 use sph_core::io::reference::errors_against;
 use sph_core::Real;
 
-use crate::backend::FluidBackend;
+use crate::backend::{FluidBackend, StepStats};
+use crate::checkpoint::{self as ckpt, LoopState};
 use crate::cpu::CpuFluid;
 use crate::gpu::GpuFluid;
 use crate::output::{Outputs, Summary};
@@ -32,7 +33,42 @@ pub fn run_cpu<const D: usize>(
         setup.walls.clone(),
         setup.domain,
     );
-    run_with(backend, &setup, source, out)
+    run_with(backend, &setup, source, out, None)
+}
+
+/// Continues a checked case on the CPU backend from the checkpoint at `checkpoint` (already resolved),
+/// appending to the outputs in `out`. Refused, touching no output, when the checkpoint is unreadable,
+/// corrupt, of another format, or of a case with other physics.
+pub fn restart_cpu<const D: usize>(
+    setup: Setup<D>,
+    source: &Path,
+    out: &Path,
+    checkpoint: &Path,
+) -> anyhow::Result<Summary> {
+    let hash = ckpt::case_hash(&setup.case);
+    let r = ckpt::read::<D>(checkpoint, &hash, setup.fluid.len(), setup.walls.len())?;
+    if r.state.t >= setup.case.end_time {
+        bail!(
+            "checkpoint {} is at t = {} s, not before end_time = {} s: nothing to continue (raise --end-time)",
+            checkpoint.display(),
+            r.state.t,
+            setup.case.end_time
+        );
+    }
+    tracing::info!(
+        "restarting from {} at t = {} s, step {}",
+        checkpoint.display(),
+        r.state.t,
+        r.state.steps
+    );
+    let backend = CpuFluid::restore(
+        setup.params.clone(),
+        r.fluid,
+        r.walls,
+        r.steps_since_reorder,
+        setup.domain,
+    );
+    run_with(backend, &setup, source, out, Some(r.state))
 }
 
 /// Runs a checked case on the GPU backend on `device`, writing into `out` (as [`run_cpu`]).
@@ -51,22 +87,40 @@ pub fn run_gpu<const D: usize>(
         setup.walls.clone(),
         setup.domain,
     )?;
-    run_with(backend, &setup, source, out)
+    run_with(backend, &setup, source, out, None)
 }
 
-/// Runs `backend` (already holding the initial state of `setup`) to the case's end time.
+/// Runs `backend` (already holding the initial state of `setup`, or the restored state of `resume`) to
+/// the case's end time.
 pub fn run_with<const D: usize, B: FluidBackend<D>>(
     mut backend: B,
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
+    resume: Option<LoopState>,
 ) -> anyhow::Result<Summary> {
     let case = &setup.case;
     let params = &setup.params;
     let specs = case.fluid.probes.clone().unwrap_or_default();
     let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
-    let mut outputs = Outputs::create(out, case, source, &names)?;
+    let resumed = resume.is_some();
+    let (mut outputs, mut history_t, mut history, ls) = match resume {
+        None => (
+            Outputs::create(out, case, source, &names)?,
+            Vec::new(),
+            vec![Vec::new(); probes.len()],
+            LoopState {
+                dt_range: [f64::INFINITY, 0.0],
+                ..Default::default()
+            },
+        ),
+        Some(ls) => {
+            let (o, t, v) = Outputs::resume(out, case, source, &names, ls.t)?;
+            (o, t, v, ls)
+        }
+    };
+    let hash = ckpt::case_hash(case);
     tracing::info!(
         "{}: {} fluid + {} wall particles, dx = {} m, h = {:.4e} m, c0 = {:.3} m/s, backend {}",
         case.name,
@@ -81,19 +135,40 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let end = case.end_time;
     let out_every = case.output_interval;
     let probe_every = case.probe_interval.unwrap_or(out_every);
-    let (mut k_out, mut k_probe) = (0u64, 0u64);
-    let mut t = 0.0f64;
-    let mut steps = 0u64;
-    let mut dt_range = [f64::INFINITY, 0.0f64];
-    let mut history_t: Vec<f64> = Vec::new();
-    let mut history: Vec<Vec<f64>> = vec![Vec::new(); probes.len()];
+    let ckpt_every = case.checkpoint_interval;
+    let (mut k_out, mut k_probe, mut k_ckpt) = (ls.k_out, ls.k_probe, ls.k_ckpt);
+    let mut t = ls.t;
+    let mut steps = ls.steps;
+    let mut dt_range = ls.dt_range;
     let mut progress = Progress::new(end);
     let start = Instant::now();
     let mut step_time = 0.0f64;
-    let mut stats = backend.stats();
-    let tol = 1e-9 * probe_every.min(out_every);
+    let mut stats = if resumed {
+        StepStats {
+            u_max: Real::from_bits(ls.u_max_bits),
+            a_max: Real::from_bits(ls.a_max_bits),
+        }
+    } else {
+        backend.stats()
+    };
+    let tol = 1e-9
+        * probe_every
+            .min(out_every)
+            .min(ckpt_every.unwrap_or(f64::INFINITY));
     let ramp = case.numerics().gravity_ramp.unwrap_or(0.0);
-    let mut last_output: Option<f64> = None;
+    let mut last_output: Option<f64> = ls.last_output;
+    let loop_state =
+        |t, steps, k_out, k_probe, k_ckpt, dt_range, stats: StepStats, last_output| LoopState {
+            t,
+            steps,
+            k_out,
+            k_probe,
+            k_ckpt,
+            dt_range,
+            u_max_bits: stats.u_max.to_bits(),
+            a_max_bits: stats.a_max.to_bits(),
+            last_output,
+        };
 
     // SIGINT / SIGTERM end the run cleanly at the next step: a last output, the summary (status
     // "interrupted ...") and a non-zero exit, so nothing written so far is lost.
@@ -107,7 +182,20 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
                 if last_output != Some(t) {
                     let (fluid, walls) = backend.state();
                     outputs.write_particles(t, fluid, walls)?;
+                    // off the output schedule: k_out (the schedule) stays, the file count goes on
+                    last_output = Some(t);
                 }
+                let ls = loop_state(
+                    t,
+                    steps,
+                    k_out,
+                    k_probe,
+                    k_ckpt,
+                    dt_range,
+                    stats,
+                    last_output,
+                );
+                save_checkpoint(&mut backend, out, &hash, &ls)?;
                 bail!("interrupted by a signal at step {steps}, t = {t:.6} s; outputs up to here are intact");
             }
             let next_probe = k_probe as f64 * probe_every;
@@ -128,11 +216,32 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
                 last_output = Some(t);
                 k_out += 1;
             }
+            if let Some(every) = ckpt_every {
+                if t + tol >= (k_ckpt + 1) as f64 * every {
+                    k_ckpt += 1;
+                    let ls = loop_state(
+                        t,
+                        steps,
+                        k_out,
+                        k_probe,
+                        k_ckpt,
+                        dt_range,
+                        stats,
+                        last_output,
+                    );
+                    save_checkpoint(&mut backend, out, &hash, &ls)?;
+                }
+            }
             if t + tol >= end {
                 break;
             }
             let next_event = (k_probe as f64 * probe_every)
                 .min(k_out as f64 * out_every)
+                .min(
+                    ckpt_every
+                        .map(|e| (k_ckpt + 1) as f64 * e)
+                        .unwrap_or(f64::INFINITY),
+                )
                 .min(end);
             let dt_stable = stable_dt(
                 params.h(),
@@ -235,8 +344,12 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         probe_errors,
     };
     let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&outputs.dir().join("summary.json"), json.as_bytes())
-        .context("writing summary.json")?;
+    if let Err(e) = write_atomic(&outputs.dir().join("summary.json"), json.as_bytes()) {
+        // keep the run's own failure, if any, as the error: it is the one the user needs
+        tracing::error!("writing summary.json: {e}");
+        result.as_ref().map_err(|e| anyhow::anyhow!("{e:#}"))?;
+        return Err(e).context("writing summary.json");
+    }
     tracing::info!(
         "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
         case.name,
@@ -248,4 +361,25 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         outputs.dir().display()
     );
     result.map(|_| summary)
+}
+
+/// Writes a checkpoint of `backend` and the loop state `ls` (skipped, with a warning, on a backend that
+/// cannot be checkpointed exactly yet).
+fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
+    backend: &mut B,
+    out: &Path,
+    hash: &str,
+    ls: &LoopState,
+) -> anyhow::Result<()> {
+    let Some(phase) = backend.reorder_phase() else {
+        tracing::warn!(
+            "checkpoints are not supported on the {} backend yet; none written",
+            backend.describe()
+        );
+        return Ok(());
+    };
+    let (fluid, walls) = backend.state();
+    let path = ckpt::write(out, hash, fluid, walls, phase, ls)?;
+    tracing::info!("checkpoint {} at t = {} s", path.display(), ls.t);
+    Ok(())
 }

@@ -71,6 +71,9 @@ fn check_scalars(c: &FluidCase, ck: &mut Checker) {
         c.probe_interval,
         c.gravity.as_deref(),
     );
+    if let Some(v) = c.checkpoint_interval {
+        ck.positive("checkpoint_interval", v, "s");
+    }
     let f = &c.fluid;
     ck.positive("fluid.dx", f.dx, "m");
     if let Some(v) = f.density {

@@ -94,6 +94,46 @@ impl<const D: usize> CpuFluid<D> {
         s
     }
 
+    /// Resumes exactly from a checkpointed state: the arrays as saved (in their saved order) and the
+    /// reorder phase; cell and neighbour lists are rebuilt from the saved positions (deterministic), and
+    /// nothing is re-evaluated, so the next step is bit-identical to the uninterrupted run's.
+    pub fn restore(
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        steps_since_reorder: u32,
+        domain: Aabb<D>,
+    ) -> Self {
+        let eos = Tait::new(params.rho0, params.c0, params.gamma);
+        let cell = params.kernel.support();
+        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
+        wall_grid.build(&walls.pos);
+        let mut s = Self {
+            fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
+            wall_grid,
+            fluid,
+            walls,
+            eos,
+            params,
+            inv_rho: Vec::new(),
+            lists: Vec::new(),
+            steps_since_reorder,
+        };
+        s.init_wall_sums();
+        s.fluid_grid.build(&s.fluid.pos);
+        // Summation recomputes the same densities from the same positions; keep the saved ones anyway.
+        let rho = s.fluid.rho.clone();
+        s.neighbours_and_density();
+        s.fluid.rho = rho;
+        s.inv_rho = s.fluid.rho.iter().map(|r| 1.0 / r).collect();
+        s
+    }
+
+    /// Steps since the particles were last put in cell order (part of the exact state).
+    pub fn steps_since_reorder(&self) -> u32 {
+        self.steps_since_reorder
+    }
+
     /// The parameters.
     pub fn params(&self) -> &FluidParams<D> {
         &self.params
@@ -187,6 +227,10 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
 
     fn set_gravity(&mut self, g: Vect<D>) {
         self.params.gravity = g;
+    }
+
+    fn reorder_phase(&self) -> Option<u32> {
+        Some(self.steps_since_reorder)
     }
 
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {

@@ -5,6 +5,7 @@
 //! temporary name and renamed, so it is always complete.
 
 pub mod atomic;
+pub mod checkpoint;
 pub mod plot;
 pub mod probes_csv;
 pub mod progress;

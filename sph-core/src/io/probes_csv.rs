@@ -26,6 +26,49 @@ impl ProbeCsv {
         })
     }
 
+    /// Continues `path` after a restart: keeps the header (which must be `t,<names...>`) and the rows up
+    /// to time `t_max`, and returns them as `(t, values)` with the file ready to append.
+    pub fn resume(
+        path: &Path,
+        names: &[String],
+        t_max: f64,
+    ) -> std::io::Result<(Self, Vec<f64>, Vec<Vec<f64>>)> {
+        let text = std::fs::read_to_string(path)?;
+        let mut lines = text.lines();
+        let header = format!("t,{}", names.join(","));
+        let found = lines.next().unwrap_or_default();
+        if found.trim_end_matches(',') != header.trim_end_matches(',') {
+            return Err(std::io::Error::other(format!(
+                "{}: header `{found}` is not this case's `{header}`",
+                path.display()
+            )));
+        }
+        let mut kept = header.clone() + "\n";
+        let (mut ts, mut vals) = (Vec::new(), vec![Vec::new(); names.len()]);
+        for line in lines {
+            let cells: Vec<f64> = line.split(',').filter_map(|c| c.parse().ok()).collect();
+            if cells.len() != names.len() + 1 || cells[0] > t_max {
+                continue;
+            }
+            ts.push(cells[0]);
+            for (v, c) in vals.iter_mut().zip(&cells[1..]) {
+                v.push(*c);
+            }
+            kept.push_str(line);
+            kept.push('\n');
+        }
+        std::fs::write(path, kept)?;
+        let out = BufWriter::new(std::fs::OpenOptions::new().append(true).open(path)?);
+        Ok((
+            Self {
+                out,
+                columns: names.len(),
+            },
+            ts,
+            vals,
+        ))
+    }
+
     /// Appends one sample.
     pub fn row(&mut self, t: f64, values: &[f64]) -> std::io::Result<()> {
         debug_assert_eq!(values.len(), self.columns);

@@ -21,6 +21,32 @@ impl PvdSeries {
         }
     }
 
+    /// The series already at `path`, keeping its entries up to time `t_max` (a restart continues it).
+    pub fn resume(path: &Path, t_max: f64) -> std::io::Result<Self> {
+        let text = std::fs::read_to_string(path)?;
+        let mut entries = Vec::new();
+        for line in text.lines().filter(|l| l.contains("<DataSet")) {
+            let attr = |name: &str| {
+                line.split(&format!("{name}=\""))
+                    .nth(1)
+                    .and_then(|r| r.split('"').next())
+                    .map(str::to_string)
+            };
+            if let (Some(t), Some(f)) = (attr("timestep"), attr("file")) {
+                let t: f64 = t.parse().map_err(|_| {
+                    std::io::Error::other(format!("bad timestep in {}", path.display()))
+                })?;
+                if t <= t_max {
+                    entries.push((t, f));
+                }
+            }
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            entries,
+        })
+    }
+
     /// Adds a file at time `t` and rewrites the index.
     pub fn push(&mut self, t: f64, relative_file: &str) -> std::io::Result<()> {
         self.entries.push((t, relative_file.to_string()));

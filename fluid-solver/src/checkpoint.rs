@@ -1,0 +1,256 @@
+//! Checkpoints of a fluid run (`DIR/checkpoints/fluid_<step>.ckpt`) and restart from them.
+//!
+//! A checkpoint holds the complete state of the CPU backend (every particle array in its storage
+//! order, the reorder phase) and of the loop (time, step and output counters, the last speed and
+//! acceleration maxima that set the next step), so a restarted run is bit-identical to an uninterrupted
+//! one. Its header names the participant and a hash of the case's physics: a restart with another
+//! physics (anything but `name`, `end_time` and the output, probe and checkpoint intervals) is refused.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, bail, Context};
+use serde::{Deserialize, Serialize};
+use sph_core::io::checkpoint::{
+    self, f32_bytes, fnv1a, to_f32, to_u32, u32_bytes, Checkpoint, CheckpointError,
+};
+use sph_core::{Real, Vect};
+
+use crate::case::FluidCase;
+use crate::state::{FluidState, WallState};
+
+/// File name prefix of fluid checkpoints.
+pub const PREFIX: &str = "fluid";
+/// Checkpoints kept (older ones are deleted).
+pub const KEEP: usize = 3;
+
+/// The stepping loop's own state.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct LoopState {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Particle outputs written (the next one's index).
+    pub k_out: u64,
+    /// Probe samples written.
+    pub k_probe: u64,
+    /// Checkpoints written.
+    pub k_ckpt: u64,
+    /// Smallest and largest step so far, s.
+    pub dt_range: [f64; 2],
+    /// Bits of the last `u_max` (f32), which sets the next step.
+    pub u_max_bits: u32,
+    /// Bits of the last `a_max` (f32).
+    pub a_max_bits: u32,
+    /// Time of the last particle output.
+    pub last_output: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    participant: String,
+    case_hash: String,
+    dimension: usize,
+    fluid_particles: usize,
+    wall_particles: usize,
+    steps_since_reorder: u32,
+    state: LoopState,
+}
+
+/// Hash of the physics of a resolved case: the case with its name, end time and intervals blanked.
+pub fn case_hash(case: &FluidCase) -> String {
+    let mut c = case.clone();
+    c.name = String::new();
+    c.end_time = 0.0;
+    c.output_interval = 0.0;
+    c.probe_interval = None;
+    c.checkpoint_interval = None;
+    let text = toml::to_string(&c).unwrap_or_default();
+    format!("{:016x}", fnv1a(text.as_bytes()))
+}
+
+fn vecs<const D: usize>(v: &[Vect<D>]) -> Vec<u8> {
+    f32_bytes(v.iter().flat_map(|x| x.iter().copied().collect::<Vec<_>>()))
+}
+
+fn unvecs<const D: usize>(b: &[u8]) -> Vec<Vect<D>> {
+    to_f32(b)
+        .chunks_exact(D)
+        .map(Vect::<D>::from_column_slice)
+        .collect()
+}
+
+/// Writes a checkpoint into `dir/checkpoints/`, named by its step count (so names sort in time), and
+/// prunes all but the newest [`KEEP`].
+pub fn write<const D: usize>(
+    dir: &Path,
+    hash: &str,
+    fluid: &FluidState<D>,
+    walls: &WallState<D>,
+    steps_since_reorder: u32,
+    state: &LoopState,
+) -> anyhow::Result<PathBuf> {
+    let cdir = dir.join("checkpoints");
+    std::fs::create_dir_all(&cdir).with_context(|| format!("creating {}", cdir.display()))?;
+    let header = Header {
+        participant: PREFIX.into(),
+        case_hash: hash.into(),
+        dimension: D,
+        fluid_particles: fluid.len(),
+        wall_particles: walls.len(),
+        steps_since_reorder,
+        state: state.clone(),
+    };
+    let f = fluid;
+    let w = walls;
+    let sections = vec![
+        ("fluid.pos", vecs(&f.pos)),
+        ("fluid.vel", vecs(&f.vel)),
+        ("fluid.acc", vecs(&f.acc)),
+        ("fluid.rho", f32_bytes(f.rho.iter().copied())),
+        ("fluid.drho", f32_bytes(f.drho.iter().copied())),
+        ("fluid.p", f32_bytes(f.p.iter().copied())),
+        ("fluid.id", u32_bytes(f.id.iter().copied())),
+        ("fluid.neighbours", u32_bytes(f.neighbours.iter().copied())),
+        ("walls.pos", vecs(&w.pos)),
+        ("walls.vel", vecs(&w.vel)),
+        ("walls.acc", vecs(&w.acc)),
+        ("walls.rho", f32_bytes(w.rho.iter().copied())),
+        ("walls.drho", f32_bytes(w.drho.iter().copied())),
+        ("walls.p", f32_bytes(w.p.iter().copied())),
+        ("walls.wall_sum", f32_bytes(w.wall_sum.iter().copied())),
+        ("walls.vel_visc", vecs(&w.vel_visc)),
+    ];
+    let path = cdir.join(format!("{PREFIX}_{:010}.ckpt", state.steps));
+    checkpoint::write(&path, &serde_json::to_string(&header)?, &sections)
+        .with_context(|| format!("writing {}", path.display()))?;
+    checkpoint::prune(&cdir, PREFIX, KEEP);
+    Ok(path)
+}
+
+/// The checkpoint that `--restart ARG` names: `latest` (the newest in `out/checkpoints`), a folder (its
+/// newest) or a file.
+pub fn resolve(arg: &str, out: &Path) -> Result<PathBuf, CheckpointError> {
+    let dir = if arg == "latest" {
+        out.join("checkpoints")
+    } else {
+        PathBuf::from(arg)
+    };
+    if dir.is_file() {
+        return Ok(dir);
+    }
+    let inner = if dir.join("checkpoints").is_dir() {
+        dir.join("checkpoints")
+    } else {
+        dir.clone()
+    };
+    checkpoint::list(&inner, PREFIX)
+        .pop()
+        .ok_or(CheckpointError::Missing(inner))
+}
+
+/// A restored fluid state.
+pub struct Restored<const D: usize> {
+    /// Fluid particles.
+    pub fluid: FluidState<D>,
+    /// Wall particles.
+    pub walls: WallState<D>,
+    /// The reorder phase.
+    pub steps_since_reorder: u32,
+    /// The loop's state.
+    pub state: LoopState,
+}
+
+/// Reads `path`, checking participant, format, case physics and particle counts.
+pub fn read<const D: usize>(
+    path: &Path,
+    hash: &str,
+    n_fluid: usize,
+    n_wall: usize,
+) -> anyhow::Result<Restored<D>> {
+    let c = Checkpoint::read(path)?;
+    let h: Header = serde_json::from_str(&c.header)
+        .map_err(|e| anyhow!("checkpoint {} is corrupt: bad header: {e}", path.display()))?;
+    if h.participant != PREFIX {
+        bail!(
+            "checkpoint {} belongs to `{}`, not the fluid",
+            path.display(),
+            h.participant
+        );
+    }
+    if h.case_hash != hash {
+        bail!(
+            "checkpoint {} was written for a case with other physics (hash {} against this case's {}); only name, end_time and the output, probe and checkpoint intervals may change on restart",
+            path.display(),
+            h.case_hash,
+            hash
+        );
+    }
+    if h.dimension != D || h.fluid_particles != n_fluid || h.wall_particles != n_wall {
+        bail!(
+            "checkpoint {} holds a {}D state of {} fluid and {} wall particles; this case has {D}D, {n_fluid} and {n_wall}",
+            path.display(),
+            h.dimension,
+            h.fluid_particles,
+            h.wall_particles
+        );
+    }
+    let f32s = |name: &str| -> anyhow::Result<Vec<Real>> { Ok(to_f32(c.section(name)?)) };
+    let v = |name: &str| -> anyhow::Result<Vec<Vect<D>>> { Ok(unvecs(c.section(name)?)) };
+    let fluid = FluidState {
+        pos: v("fluid.pos")?,
+        vel: v("fluid.vel")?,
+        acc: v("fluid.acc")?,
+        rho: f32s("fluid.rho")?,
+        drho: f32s("fluid.drho")?,
+        p: f32s("fluid.p")?,
+        id: to_u32(c.section("fluid.id")?),
+        neighbours: to_u32(c.section("fluid.neighbours")?),
+    };
+    let walls = WallState {
+        pos: v("walls.pos")?,
+        vel: v("walls.vel")?,
+        acc: v("walls.acc")?,
+        rho: f32s("walls.rho")?,
+        drho: f32s("walls.drho")?,
+        p: f32s("walls.p")?,
+        wall_sum: f32s("walls.wall_sum")?,
+        vel_visc: v("walls.vel_visc")?,
+    };
+    let ok = [
+        fluid.vel.len(),
+        fluid.acc.len(),
+        fluid.rho.len(),
+        fluid.drho.len(),
+        fluid.p.len(),
+        fluid.id.len(),
+        fluid.neighbours.len(),
+    ]
+    .iter()
+    .all(|&l| l == n_fluid)
+        && fluid.pos.len() == n_fluid
+        && [
+            walls.vel.len(),
+            walls.acc.len(),
+            walls.rho.len(),
+            walls.drho.len(),
+            walls.p.len(),
+            walls.wall_sum.len(),
+            walls.vel_visc.len(),
+        ]
+        .iter()
+        .all(|&l| l == n_wall)
+        && walls.pos.len() == n_wall;
+    if !ok {
+        bail!(
+            "checkpoint {} is corrupt: array lengths do not match its header",
+            path.display()
+        );
+    }
+    Ok(Restored {
+        fluid,
+        walls,
+        steps_since_reorder: h.steps_since_reorder,
+        state: h.state,
+    })
+}
