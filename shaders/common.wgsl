@@ -93,10 +93,8 @@ fn tait_pressure(rho: f32) -> f32 {
 
 // Inverse of the EOS, as Tait::density.
 fn tait_density(p: f32) -> f32 {
-    let y = p / prm.eos_b + 1.0;
-    if (y <= 0.0) {
-        return 0.0;
-    }
+    // floored as physics::eos::DENSITY_FLOOR, so the density stays positive under strong tension
+    let y = max(p / prm.eos_b + 1.0, 1e-6);
     return prm.rho0 * pow(y, prm.inv_gamma);
 }
 

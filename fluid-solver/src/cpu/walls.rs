@@ -2,7 +2,8 @@
 //!
 //! * `eos` (the paper's way): density by summation over wall and fluid neighbours (or, with
 //!   `density = "continuity"`, by the continuity equation as DualSPHysics's DBC, integrated in
-//!   [`super::continuity`]), never below `rho0`; pressure by the EOS.
+//!   [`super::continuity`]), never below `rho0` except with plain `summation` (the paper's
+//!   walls, left uncorrected); pressure by the EOS.
 //! * `adami` (Adami, Hu & Adams 2012): `p_w = (sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf) /
 //!   sum_f W_wf`, `r_wf = r_w - r_f`; density from the inverted EOS. With `summation-corrected` the
 //!   extrapolated pressure is not allowed below zero (the no-tension rule of the fluid).

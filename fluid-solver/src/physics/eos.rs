@@ -39,17 +39,18 @@ impl Tait {
         }
     }
 
-    /// Density of pressure `p` (the inverse), kg/m^3; pressures below `-B` give 0.
+    /// Density of pressure `p` (the inverse), kg/m^3. Tension beyond `-B` (possible for an
+    /// extrapolated Adami wall pressure with plain summation) is floored at `y = 1e-6`, so the density
+    /// stays positive (about 0.14 rho0) and the pair terms that divide by it stay finite.
     #[inline(always)]
     pub fn density(&self, p: Real) -> Real {
-        let y = p / self.b + 1.0;
-        if y <= 0.0 {
-            0.0
-        } else {
-            self.rho0 * y.powf(self.inv_gamma)
-        }
+        let y = (p / self.b + 1.0).max(DENSITY_FLOOR);
+        self.rho0 * y.powf(self.inv_gamma)
     }
 }
+
+/// Smallest `(rho/rho0)^gamma` the inverse EOS returns.
+pub const DENSITY_FLOOR: Real = 1e-6;
 
 #[cfg(test)]
 mod tests {

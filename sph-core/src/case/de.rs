@@ -136,20 +136,34 @@ impl<'a> NodeDe<'a> {
 }
 
 macro_rules! ints {
-    ($($method:ident),*) => {$(
+    ($(($method:ident, $t:ty)),*) => {$(
         fn $method<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {
             match self.value() {
-                Some(Value::Int(i)) => visitor.visit_i64(*i),
+                Some(Value::Int(i)) if <$t>::try_from(*i).is_ok() => visitor.visit_i64(*i),
+                Some(Value::Int(i)) => {
+                    self.record(
+                        self.node.unwrap().origin.clone(),
+                        format!("{i} is out of range (from {} to {})", <$t>::MIN, <$t>::MAX),
+                    );
+                    visitor.visit_i64(0)
+                }
                 _ => { self.mismatch("an integer"); visitor.visit_i64(0) }
             }
         }
     )*};
 }
 macro_rules! uints {
-    ($($method:ident),*) => {$(
+    ($(($method:ident, $t:ty)),*) => {$(
         fn $method<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {
             match self.value() {
-                Some(Value::Int(i)) if *i >= 0 => visitor.visit_u64(*i as u64),
+                Some(Value::Int(i)) if *i >= 0 && <$t>::try_from(*i).is_ok() => visitor.visit_u64(*i as u64),
+                Some(Value::Int(i)) if *i >= 0 => {
+                    self.record(
+                        self.node.unwrap().origin.clone(),
+                        format!("{i} is out of range (at most {})", <$t>::MAX),
+                    );
+                    visitor.visit_u64(0)
+                }
                 Some(Value::Int(i)) => {
                     self.record(self.node.unwrap().origin.clone(), format!("must be zero or positive, got {i}"));
                     visitor.visit_u64(0)
@@ -189,16 +203,16 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
     }
 
     ints!(
-        deserialize_i8,
-        deserialize_i16,
-        deserialize_i32,
-        deserialize_i64
+        (deserialize_i8, i8),
+        (deserialize_i16, i16),
+        (deserialize_i32, i32),
+        (deserialize_i64, i64)
     );
     uints!(
-        deserialize_u8,
-        deserialize_u16,
-        deserialize_u32,
-        deserialize_u64
+        (deserialize_u8, u8),
+        (deserialize_u16, u16),
+        (deserialize_u32, u32),
+        (deserialize_u64, u64)
     );
 
     fn deserialize_f32<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, DeError> {

@@ -139,3 +139,19 @@ fn checker_locates_physical_errors() {
         "{msg}"
     );
 }
+
+#[test]
+fn out_of_range_integer_is_located_and_reading_goes_on() {
+    let text = "name = 'a'\nend_time = 1.0\nsteps = 5000000000\n[fluid]\ndensity = 'x'\n";
+    let l = load_str(text, &[]).unwrap();
+    let msg = l.checker.finish().unwrap_err().to_string();
+    assert!(
+        msg.contains("case.toml:3:9: key `steps`: 5000000000 is out of range (at most 4294967295)"),
+        "{msg}"
+    );
+    // the keys after it are still read
+    assert!(
+        msg.contains("key `fluid.density`: expected a number"),
+        "{msg}"
+    );
+}
