@@ -43,11 +43,17 @@ fn surge_front_matches_koshizuka_oka() {
     let files = pvd_files(&dir.join("fluid.pvd"));
     assert_eq!(files.len(), 31, "outputs at t = 0, 0.01, ..., 0.3");
     let (header, rows) = read_probes(&dir);
-    assert_eq!(header, ["t", "front_x", "p_right_wall"]);
+    assert_eq!(header, ["t", "front_x", "p_right_wall", "f_right_wall_x"]);
     assert_eq!(rows.len(), 151);
     assert!(dir.join("front_x.png").exists());
     // The surge reaches the right wall (x = 0.584 m) and loads it before 0.3 s.
     let p_max = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
     assert!(p_max > 500.0, "right-wall pressure peak {p_max} Pa");
+    // and pushes it outwards (+x), never pulls: no tension at the wall with the corrected summation
+    let f_max = rows.iter().map(|r| r[3]).fold(0.0, f64::max);
+    assert!(
+        f_max > 0.0 && rows.iter().all(|r| r[3] >= 0.0),
+        "right-wall force {f_max} N/m"
+    );
     assert_eq!(s["mass_error"], 0.0);
 }

@@ -20,7 +20,7 @@ fn hydrostatic_pressure_and_containment() {
         ],
     );
     let (header, rows) = read_probes(&dir);
-    assert_eq!(header, ["t", "p_bottom"]);
+    assert_eq!(header, ["t", "p_bottom", "f_walls_y", "f_bottom_y"]);
     // Mean over the last 0.5 s, well after the 0.5 s ramp.
     let tail: Vec<f64> = rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[1]).collect();
     assert!(tail.len() > 50);
@@ -38,11 +38,31 @@ fn hydrostatic_pressure_and_containment() {
         100.0 * err
     );
 
+    // Newton's third law and equilibrium: at rest the walls carry the water's weight. The force of the
+    // fluid on all walls is the exact opposite of the wall terms of its momentum equation, so its time
+    // mean equals -sum(m) g up to the mean residual sum(m a) of the settled tank (instantaneous spread
+    // about 0.3%); the floor alone carries all of it but what the side walls' corners take.
+    let summary = read_summary(&dir);
+    let weight = summary["fluid_particles"].as_f64().unwrap()
+        * summary["particle_mass"].as_f64().unwrap()
+        * 9.81;
+    let mean_of =
+        |k: usize| tail_rows(&rows, k).iter().sum::<f64>() / tail_rows(&rows, k).len() as f64;
+    let (walls, bottom) = (mean_of(2), mean_of(3));
+    eprintln!("wall force {walls:.3} N/m, floor {bottom:.3} N/m, weight {weight:.3} N/m");
+    assert!(
+        (walls + weight).abs() < 5e-3 * weight,
+        "walls carry {walls} N/m of a {weight} N/m weight"
+    );
+    assert!(
+        (bottom + weight).abs() < 2e-2 * weight,
+        "floor carries {bottom} N/m of {weight} N/m"
+    );
+
     // Containment: every fluid particle of the last output is inside the tank's inner box.
     let files = pvd_files(&dir.join("fluid.pvd"));
     let last = files.last().unwrap();
     let pts = read_f32_array(last, "Points").unwrap();
-    let summary = read_summary(&dir);
     let nf = summary["fluid_particles"].as_u64().unwrap() as usize;
     // Fluid particles come first in each output.
     for p in pts.chunks(3).take(nf) {
@@ -53,4 +73,9 @@ fn hydrostatic_pressure_and_containment() {
     }
     assert_eq!(summary["particles_outside_domain"], 0);
     assert_eq!(summary["status"], "completed");
+}
+
+/// Column `k` of the rows with t >= 1 s.
+fn tail_rows(rows: &[Vec<f64>], k: usize) -> Vec<f64> {
+    rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[k]).collect()
 }

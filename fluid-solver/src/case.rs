@@ -195,13 +195,15 @@ pub struct ProbeSpec {
     pub name: String,
     /// What it measures.
     pub kind: ProbeKind,
-    /// `front`: axis along which the front is measured (default `"x"`).
+    /// `front`: axis along which the front is measured; `wall-force`: the force component (default `"x"`).
     pub axis: Option<Axis>,
     /// `front`: a particle counts if it has at least this many fluid neighbours (default 1), which
     /// ignores isolated spray.
     pub min_neighbours: Option<u32>,
     /// `pressure`: the point, m.
     pub point: Option<Vec<f64>>,
+    /// `wall-force`: the box whose wall particles are summed, m.
+    pub region: Option<BoxSpec>,
     /// Reference data to compare with and plot.
     pub references: Option<Vec<ReferenceSpec>>,
 }
@@ -215,6 +217,10 @@ pub enum ProbeKind {
     Front,
     /// Pressure at `point`, Shepard-interpolated from the fluid particles within the kernel support, Pa.
     Pressure,
+    /// Force of the fluid on the wall particles inside `region`, component `axis`: N in 3D, N per metre
+    /// of depth in 2D. The exact opposite of the wall terms in the fluid's momentum equation, so the
+    /// sum over all walls balances the fluid's weight at rest.
+    WallForce,
 }
 
 /// A coordinate axis.
@@ -306,6 +312,9 @@ impl FluidCase {
             if p.kind == ProbeKind::Front {
                 p.axis.get_or_insert(Axis::X);
                 p.min_neighbours.get_or_insert(1);
+            }
+            if p.kind == ProbeKind::WallForce {
+                p.axis.get_or_insert(Axis::X);
             }
         }
     }

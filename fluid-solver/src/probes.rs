@@ -1,11 +1,14 @@
-//! Probes: named quantities sampled from the particle state into `probes.csv`. Each is an `O(N)` scan
-//! of the state (no neighbour search), done at probe times only.
+//! Probes: named quantities sampled from the particle state into `probes.csv`, at probe times only:
+//! `O(N)` scans of the state, and for wall forces a cell list built for the sample.
 
+use sph_core::grid::CellGrid;
+use sph_core::lattice::Aabb;
 use sph_core::{vect_from, Real, Vect};
 
 use crate::case::{ProbeKind, ProbeSpec};
+use crate::cpu::{wall_pair, PairConsts};
 use crate::physics::params::FluidParams;
-use crate::state::FluidState;
+use crate::state::{FluidState, WallState};
 
 /// A probe ready to sample.
 #[derive(Clone, Debug)]
@@ -22,12 +25,29 @@ pub enum Probe<const D: usize> {
         /// The point.
         point: Vect<D>,
     },
+    /// Fluid force on the wall particles in a box (N, or N/m in 2D).
+    WallForce {
+        /// The box.
+        region: Aabb<D>,
+        /// Component.
+        axis: usize,
+        /// The neighbour grid's box.
+        domain: Aabb<D>,
+    },
 }
 
 impl<const D: usize> Probe<D> {
-    /// From a checked spec.
-    pub fn from_spec(spec: &ProbeSpec) -> Self {
+    /// From a checked spec; `domain` is the case's neighbour-grid box.
+    pub fn from_spec(spec: &ProbeSpec, domain: Aabb<D>) -> Self {
         match spec.kind {
+            ProbeKind::WallForce => {
+                let b = spec.region.as_ref().expect("checked");
+                Probe::WallForce {
+                    region: Aabb::new(vect_from(&b.min), vect_from(&b.max)),
+                    axis: spec.axis.map(|a| a.index()).unwrap_or(0),
+                    domain,
+                }
+            }
             ProbeKind::Front => Probe::Front {
                 axis: spec.axis.map(|a| a.index()).unwrap_or(0),
                 min_neighbours: spec.min_neighbours.unwrap_or(1),
@@ -39,8 +59,48 @@ impl<const D: usize> Probe<D> {
     }
 
     /// The probe's value for `state`; NaN where it is undefined (no fluid there).
-    pub fn sample(&self, state: &FluidState<D>, params: &FluidParams<D>) -> f64 {
+    pub fn sample(
+        &self,
+        state: &FluidState<D>,
+        walls: &WallState<D>,
+        params: &FluidParams<D>,
+    ) -> f64 {
         match self {
+            Probe::WallForce {
+                region,
+                axis,
+                domain,
+            } => {
+                let k = params.kernel;
+                let s2 = k.support() * k.support();
+                let c = PairConsts::new(params);
+                let mut grid = CellGrid::with_reach(domain.min, domain.max, k.support(), 2);
+                grid.build(&state.pos);
+                let mut total = 0.0f64;
+                for w in 0..walls.len() {
+                    let xw = walls.pos[w];
+                    if !region.contains(&xw, 0.0) {
+                        continue;
+                    }
+                    let mut a = Vect::<D>::zeros();
+                    grid.for_each_candidate(&xw, |i| {
+                        let r = state.pos[i] - xw;
+                        if r.norm_squared() < s2 {
+                            let rho = state.rho[i];
+                            wall_pair(
+                                &mut a,
+                                &c,
+                                r,
+                                k.grad_factor(r.norm()),
+                                (state.vel[i], rho, state.p[i], 1.0 / rho),
+                                (walls.vel[w], walls.vel_visc[w], walls.rho[w], walls.p[w]),
+                            );
+                        }
+                    });
+                    total -= (params.mass * a[*axis]) as f64;
+                }
+                total
+            }
             Probe::Front {
                 axis,
                 min_neighbours,

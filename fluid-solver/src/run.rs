@@ -102,7 +102,10 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let case = &setup.case;
     let params = &setup.params;
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
+    let probes: Vec<Probe<D>> = specs
+        .iter()
+        .map(|s| Probe::from_spec(s, setup.domain))
+        .collect();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     let resumed = resume.is_some();
     let (mut outputs, mut history_t, mut history, ls) = match resume {
@@ -201,8 +204,11 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             let next_probe = k_probe as f64 * probe_every;
             let next_out = k_out as f64 * out_every;
             if t + tol >= next_probe {
-                let (fluid, _) = backend.state();
-                let values: Vec<f64> = probes.iter().map(|p| p.sample(fluid, params)).collect();
+                let (fluid, walls) = backend.state();
+                let values: Vec<f64> = probes
+                    .iter()
+                    .map(|p| p.sample(fluid, walls, params))
+                    .collect();
                 outputs.write_probes(t, &values)?;
                 history_t.push(t);
                 for (h, v) in history.iter_mut().zip(&values) {
@@ -301,6 +307,8 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         let unit = match spec.kind {
             crate::case::ProbeKind::Front => "m",
             crate::case::ProbeKind::Pressure => "Pa",
+            crate::case::ProbeKind::WallForce if D == 2 => "N/m",
+            crate::case::ProbeKind::WallForce => "N",
         };
         plot_probe_file(
             outputs.dir(),

@@ -353,6 +353,23 @@ fn build<const D: usize>(
                     "missing key (a pressure probe needs its point)",
                 ),
             },
+            ProbeKind::WallForce => {
+                match &p.region {
+                    Some(b) => {
+                        check_box::<D>(&mut ck, &format!("{key}.region"), &b.min, &b.max);
+                    }
+                    None => ck.error(
+                        &format!("{key}.region"),
+                        "missing key (a wall-force probe needs its region)",
+                    ),
+                }
+                if p.axis.map(|a| a.index() >= D).unwrap_or(false) {
+                    ck.error(
+                        &format!("{key}.axis"),
+                        format!("a {D}D case has no such axis"),
+                    );
+                }
+            }
             ProbeKind::Front => {
                 if p.axis.map(|a| a.index() >= D).unwrap_or(false) {
                     ck.error(

@@ -14,10 +14,11 @@ use sph_core::{Real, Vect};
 
 use super::density::CHUNK;
 use super::CpuFluid;
+use crate::physics::params::FluidParams;
 
 /// Per-pair constants hoisted out of the loops.
 #[derive(Clone, Copy)]
-struct PairConsts {
+pub(crate) struct PairConsts {
     m: Real,
     nu4m: Real,
     eta2: Real,
@@ -25,15 +26,43 @@ struct PairConsts {
     av2mh: Real,
 }
 
-impl<const D: usize> CpuFluid<D> {
-    pub(crate) fn compute_forces(&mut self) {
-        let prm = &self.params;
-        let c = PairConsts {
+impl PairConsts {
+    pub(crate) fn new<const D: usize>(prm: &FluidParams<D>) -> Self {
+        Self {
             m: prm.mass,
             nu4m: 4.0 * prm.mass * prm.nu,
             eta2: prm.eta2,
             av2mh: 2.0 * prm.mass * prm.alpha * prm.c0 * prm.h(),
-        };
+        }
+    }
+}
+
+/// Adds to `a` the acceleration of fluid particle `i` due to wall particle `w` (pressure, artificial
+/// viscosity, laminar viscosity with the wall's `vel_visc`); `r = x_i - x_w`, `gf = W'(|r|)/|r|`. The
+/// wall feels `-m_i` times it (the fluid-on-structure force of physics.md, so momentum is conserved).
+#[inline(always)]
+pub(crate) fn wall_pair<const D: usize>(
+    a: &mut Vect<D>,
+    c: &PairConsts,
+    r: Vect<D>,
+    gf: Real,
+    (vi, rhoi, pi, inv_rhoi): (Vect<D>, Real, Real, Real),
+    (vw, vw_visc, rhow, pw): (Vect<D>, Vect<D>, Real, Real),
+) {
+    let r2 = r.norm_squared();
+    let grad = r * gf;
+    let vr = (vi - vw).dot(&r);
+    let inv_sum = 1.0 / (rhoi + rhow);
+    let inv_r2e = 1.0 / (r2 + c.eta2);
+    let scal = -c.m * (pi + pw) * inv_rhoi / rhow + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+    *a += grad * scal;
+    *a += (vi - vw_visc) * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+}
+
+impl<const D: usize> CpuFluid<D> {
+    pub(crate) fn compute_forces(&mut self) {
+        let prm = &self.params;
+        let c = PairConsts::new(prm);
         let g = prm.gravity;
         let f = &mut self.fluid;
         let (pos, vel, rho, p) = (&f.pos, &f.vel, &f.rho, &f.p);
@@ -78,19 +107,14 @@ impl<const D: usize> CpuFluid<D> {
                     }
                     for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
                         let j = j as usize;
-                        let r = xi - w.pos[j];
-                        let r2 = r.norm_squared();
-                        let grad = r * gf;
-                        let rhoj = w.rho[j];
-                        let vij = vi - w.vel[j];
-                        let vr = vij.dot(&r);
-                        let inv_sum = 1.0 / (rhoi + rhoj);
-                        let inv_r2e = 1.0 / (r2 + c.eta2);
-                        let scal = -c.m * (pi + w.p[j]) * inv_rhoi / rhoj
-                            + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-                        a += grad * scal;
-                        let vij_visc = vi - w.vel_visc[j];
-                        a += vij_visc * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+                        wall_pair(
+                            &mut a,
+                            &c,
+                            xi - w.pos[j],
+                            gf,
+                            (vi, rhoi, pi, inv_rhoi),
+                            (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j]),
+                        );
                     }
                     acc_c[kk] = a + g;
                     nbrs_c[kk] = (f1 - f0) as u32;

@@ -12,6 +12,7 @@ mod integrate;
 mod walls;
 
 pub(crate) use density::wall_sums;
+pub(crate) use forces::{wall_pair, PairConsts};
 
 use rayon::prelude::*;
 use sph_core::grid::{permute, CellGrid};
