@@ -4,7 +4,9 @@
 //! order, the reorder phase) and of the loop (time, step and output counters, the last speed and
 //! acceleration maxima that set the next step), so a restarted run is bit-identical to an uninterrupted
 //! one. Its header names the participant and a hash of the case's physics: a restart with another
-//! physics (anything but `name`, `end_time` and the output, probe and checkpoint intervals) is refused.
+//! physics (anything but `name`, `end_time`, the probes and the output, probe and checkpoint intervals) is
+//! refused; probes are left out of the hash because `probes.csv`'s header check refuses a change of them
+//! with a clearer message.
 
 use std::path::{Path, PathBuf};
 
@@ -57,7 +59,7 @@ struct Header {
     state: LoopState,
 }
 
-/// Hash of the physics of a resolved case: the case with its name, end time and intervals blanked.
+/// Hash of the physics of a resolved case: the case with its name, end time, intervals and probes blanked.
 pub fn case_hash(case: &FluidCase) -> String {
     let mut c = case.clone();
     c.name = String::new();
@@ -65,6 +67,7 @@ pub fn case_hash(case: &FluidCase) -> String {
     c.output_interval = 0.0;
     c.probe_interval = None;
     c.checkpoint_interval = None;
+    c.fluid.probes = None;
     let text = toml::to_string(&c).unwrap_or_default();
     format!("{:016x}", fnv1a(text.as_bytes()))
 }
