@@ -68,29 +68,15 @@ impl<const D: usize> CpuFluid<D> {
         )
     }
 
-    /// From a full state (restart, or the same state as another backend).
+    /// From a full state (the same state as another backend, or a test's): evaluated afresh, with the
+    /// particles put in cell order first.
     pub fn from_state(
         params: FluidParams<D>,
         fluid: FluidState<D>,
         walls: WallState<D>,
         domain: Aabb<D>,
     ) -> Self {
-        let eos = Tait::new(params.rho0, params.c0, params.gamma);
-        let cell = params.kernel.support();
-        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
-        wall_grid.build(&walls.pos);
-        let mut s = Self {
-            fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
-            wall_grid,
-            fluid,
-            walls,
-            eos,
-            params,
-            inv_rho: Vec::new(),
-            lists: Vec::new(),
-            steps_since_reorder: u32::MAX,
-        };
-        s.init_wall_sums();
+        let mut s = Self::with_grids(params, fluid, walls, u32::MAX, domain);
         s.evaluate();
         s
     }
@@ -99,6 +85,25 @@ impl<const D: usize> CpuFluid<D> {
     /// reorder phase; cell and neighbour lists are rebuilt from the saved positions (deterministic), and
     /// nothing is re-evaluated, so the next step is bit-identical to the uninterrupted run's.
     pub fn restore(
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        steps_since_reorder: u32,
+        domain: Aabb<D>,
+    ) -> Self {
+        let mut s = Self::with_grids(params, fluid, walls, steps_since_reorder, domain);
+        s.fluid_grid.build(&s.fluid.pos);
+        // Summation recomputes the same densities from the same positions; keep the saved ones anyway.
+        let rho = s.fluid.rho.clone();
+        s.neighbours_and_density();
+        s.fluid.rho = rho;
+        s.inv_rho = s.fluid.rho.iter().map(|r| 1.0 / r).collect();
+        s
+    }
+
+    /// The solver around a state: grids over `domain`, the wall grid and wall sums built, nothing
+    /// evaluated.
+    fn with_grids(
         params: FluidParams<D>,
         fluid: FluidState<D>,
         walls: WallState<D>,
@@ -121,12 +126,6 @@ impl<const D: usize> CpuFluid<D> {
             steps_since_reorder,
         };
         s.init_wall_sums();
-        s.fluid_grid.build(&s.fluid.pos);
-        // Summation recomputes the same densities from the same positions; keep the saved ones anyway.
-        let rho = s.fluid.rho.clone();
-        s.neighbours_and_density();
-        s.fluid.rho = rho;
-        s.inv_rho = s.fluid.rho.iter().map(|r| 1.0 / r).collect();
         s
     }
 
