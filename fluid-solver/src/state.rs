@@ -1,5 +1,6 @@
 //! Particle state, structure of arrays, `f32` (the layout both backends share).
 
+use sph_core::grid::permute;
 use sph_core::{Real, Vect};
 
 /// Fluid particles. Their storage order changes when the backend reorders them by cell; `id` is each
@@ -38,6 +39,18 @@ impl<const D: usize> FluidState<D> {
             id: (0..n as u32).collect(),
             neighbours: vec![0; n],
         }
+    }
+
+    /// Reorders every array so that `new[k] = old[order[k]]` (see `sph_core::grid::permute`).
+    pub fn permute(&mut self, order: &[u32]) {
+        permute(&mut self.pos, order);
+        permute(&mut self.vel, order);
+        permute(&mut self.acc, order);
+        permute(&mut self.rho, order);
+        permute(&mut self.drho, order);
+        permute(&mut self.p, order);
+        permute(&mut self.id, order);
+        permute(&mut self.neighbours, order);
     }
 
     /// Number of particles.

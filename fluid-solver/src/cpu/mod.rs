@@ -167,16 +167,7 @@ impl<const D: usize> CpuFluid<D> {
 
     /// Puts the fluid arrays in cell order (the grid's current sort).
     fn reorder(&mut self) {
-        let order = self.fluid_grid.sorted().to_vec();
-        let f = &mut self.fluid;
-        permute(&mut f.pos, &order);
-        permute(&mut f.vel, &order);
-        permute(&mut f.acc, &order);
-        permute(&mut f.rho, &order);
-        permute(&mut f.drho, &order);
-        permute(&mut f.p, &order);
-        permute(&mut f.id, &order);
-        permute(&mut f.neighbours, &order);
+        self.fluid.permute(self.fluid_grid.sorted());
         self.fluid_grid.mark_reordered();
     }
 

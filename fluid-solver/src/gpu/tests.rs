@@ -177,15 +177,7 @@ fn shuffled(n: usize) -> Vec<u32> {
 }
 
 fn shuffle_state<const D: usize>(f: &mut FluidState<D>) {
-    let order = shuffled(f.len());
-    permute(&mut f.pos, &order);
-    permute(&mut f.vel, &order);
-    permute(&mut f.acc, &order);
-    permute(&mut f.rho, &order);
-    permute(&mut f.drho, &order);
-    permute(&mut f.p, &order);
-    permute(&mut f.id, &order);
-    permute(&mut f.neighbours, &order);
+    f.permute(&shuffled(f.len()));
 }
 
 /// Sort order and cell ranges equal `CellGrid` exactly, on shuffled particles (some pushed outside
