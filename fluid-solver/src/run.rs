@@ -108,7 +108,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         .collect();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     let resumed = resume.is_some();
-    let (mut outputs, mut history_t, mut history, ls) = match resume {
+    let (mut outputs, mut history_t, mut history, mut ls) = match resume {
         None => (
             Outputs::create(out, case, source, &names)?,
             Vec::new(),
@@ -139,10 +139,6 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let out_every = case.output_interval;
     let probe_every = case.probe_interval.unwrap_or(out_every);
     let ckpt_every = case.checkpoint_interval;
-    let (mut k_out, mut k_probe, mut k_ckpt) = (ls.k_out, ls.k_probe, ls.k_ckpt);
-    let mut t = ls.t;
-    let mut steps = ls.steps;
-    let mut dt_range = ls.dt_range;
     let mut progress = Progress::new(end);
     let start = Instant::now();
     let mut step_time = 0.0f64;
@@ -159,20 +155,6 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             .min(out_every)
             .min(ckpt_every.unwrap_or(f64::INFINITY));
     let ramp = case.numerics().gravity_ramp.unwrap_or(0.0);
-    let mut last_output: Option<f64> = ls.last_output;
-    let loop_state =
-        |t, steps, k_out, k_probe, k_ckpt, dt_range, stats: StepStats, last_output| LoopState {
-            t,
-            steps,
-            k_out,
-            k_probe,
-            k_ckpt,
-            dt_range,
-            u_max_bits: stats.u_max.to_bits(),
-            a_max_bits: stats.a_max.to_bits(),
-            last_output,
-        };
-
     // SIGINT / SIGTERM end the run cleanly at the next step: a last output, the summary (status
     // "interrupted ...") and a non-zero exit, so nothing written so far is lost.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -182,70 +164,50 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let result: anyhow::Result<()> = (|| {
         loop {
             if stop.load(std::sync::atomic::Ordering::Relaxed) {
-                if last_output != Some(t) {
+                if ls.last_output != Some(ls.t) {
                     let (fluid, walls) = backend.state();
-                    outputs.write_particles(t, fluid, walls)?;
+                    outputs.write_particles(ls.t, fluid, walls)?;
                     // off the output schedule: k_out (the schedule) stays, the file count goes on
-                    last_output = Some(t);
+                    ls.last_output = Some(ls.t);
                 }
-                let ls = loop_state(
-                    t,
-                    steps,
-                    k_out,
-                    k_probe,
-                    k_ckpt,
-                    dt_range,
-                    stats,
-                    last_output,
-                );
-                save_checkpoint(&mut backend, out, &hash, &ls)?;
-                bail!("interrupted by a signal at step {steps}, t = {t:.6} s; outputs up to here are intact");
+                save_checkpoint(&mut backend, out, &hash, &ls, stats)?;
+                bail!("interrupted by a signal at step {}, t = {:.6} s; outputs up to here are intact", ls.steps, ls.t);
             }
-            let next_probe = k_probe as f64 * probe_every;
-            let next_out = k_out as f64 * out_every;
-            if t + tol >= next_probe {
+            let next_probe = ls.k_probe as f64 * probe_every;
+            let next_out = ls.k_out as f64 * out_every;
+            if ls.t + tol >= next_probe {
                 let (fluid, walls) = backend.state();
                 let values: Vec<f64> = probes
                     .iter()
                     .map(|p| p.sample(fluid, walls, params))
                     .collect();
-                outputs.write_probes(t, &values)?;
-                history_t.push(t);
+                outputs.write_probes(ls.t, &values)?;
+                history_t.push(ls.t);
                 for (h, v) in history.iter_mut().zip(&values) {
                     h.push(*v);
                 }
-                k_probe += 1;
+                ls.k_probe += 1;
             }
-            if t + tol >= next_out {
+            if ls.t + tol >= next_out {
                 let (fluid, walls) = backend.state();
-                outputs.write_particles(t, fluid, walls)?;
-                last_output = Some(t);
-                k_out += 1;
+                outputs.write_particles(ls.t, fluid, walls)?;
+                ls.last_output = Some(ls.t);
+                ls.k_out += 1;
             }
             if let Some(every) = ckpt_every {
-                if t + tol >= (k_ckpt + 1) as f64 * every {
-                    k_ckpt += 1;
-                    let ls = loop_state(
-                        t,
-                        steps,
-                        k_out,
-                        k_probe,
-                        k_ckpt,
-                        dt_range,
-                        stats,
-                        last_output,
-                    );
-                    save_checkpoint(&mut backend, out, &hash, &ls)?;
+                if ls.t + tol >= (ls.k_ckpt + 1) as f64 * every {
+                    ls.k_ckpt += 1;
+                    save_checkpoint(&mut backend, out, &hash, &ls, stats)?;
                 }
             }
-            if t + tol >= end {
+            if ls.t + tol >= end {
                 break;
             }
-            let next_event = (k_probe as f64 * probe_every)
-                .min(k_out as f64 * out_every)
+            let next_event = (ls.k_probe as f64 * probe_every)
+                .min(ls.k_out as f64 * out_every)
                 .min(
                     ckpt_every
-                        .map(|e| (k_ckpt + 1) as f64 * e)
+                        .map(|e| (ls.k_ckpt + 1) as f64 * e)
                         .unwrap_or(f64::INFINITY),
                 )
                 .min(end);
@@ -257,26 +219,26 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
                 stats.u_max,
                 stats.a_max,
             ) as f64;
-            let dt = dt_stable.min(next_event - t);
-            if ramp > 0.0 && t < ramp + dt {
-                let s = ((t + 0.5 * dt) / ramp).min(1.0);
+            let dt = dt_stable.min(next_event - ls.t);
+            if ramp > 0.0 && ls.t < ramp + dt {
+                let s = ((ls.t + 0.5 * dt) / ramp).min(1.0);
                 let factor = 0.5 * (1.0 + (std::f64::consts::PI * (s - 0.5)).sin());
                 backend.set_gravity(params.gravity * factor as Real);
             }
             let t0 = Instant::now();
             stats = backend.step(dt as Real);
             step_time += t0.elapsed().as_secs_f64();
-            steps += 1;
-            t = if (next_event - t - dt).abs() <= tol {
+            ls.steps += 1;
+            ls.t = if (next_event - ls.t - dt).abs() <= tol {
                 next_event
             } else {
-                t + dt
+                ls.t + dt
             };
-            dt_range = [dt_range[0].min(dt), dt_range[1].max(dt)];
+            ls.dt_range = [ls.dt_range[0].min(dt), ls.dt_range[1].max(dt)];
             if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
-                bail!("the fluid state became non-finite at step {steps}, t = {t:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", stats.u_max, stats.a_max);
+                bail!("the fluid state became non-finite at step {}, t = {:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", ls.steps, ls.t, stats.u_max, stats.a_max);
             }
-            progress.update(t, steps);
+            progress.update(ls.t, ls.steps);
         }
         Ok(())
     })();
@@ -339,13 +301,14 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         particle_mass: params.mass as f64,
         fluid_particles: fluid.len(),
         wall_particles: walls.len(),
-        steps,
-        simulated_time: t,
+        steps: ls.steps,
+        simulated_time: ls.t,
         wall_time_s: wall,
         step_time_s: step_time,
-        particle_steps_per_second: total * steps as f64 / step_time.max(1e-12),
-        fluid_particle_steps_per_second: fluid.len() as f64 * steps as f64 / step_time.max(1e-12),
-        dt_range,
+        particle_steps_per_second: total * ls.steps as f64 / step_time.max(1e-12),
+        fluid_particle_steps_per_second: fluid.len() as f64 * ls.steps as f64
+            / step_time.max(1e-12),
+        dt_range: ls.dt_range,
         mass_error: (inside as f64 - fluid.len() as f64) / fluid.len().max(1) as f64,
         particles_outside_domain: fluid.len() - inside,
         max_density_deviation: max_dev,
@@ -361,8 +324,8 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     tracing::info!(
         "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
         case.name,
-        steps,
-        t,
+        ls.steps,
+        ls.t,
         wall,
         summary.particle_steps_per_second,
         outputs.particle_outputs(),
@@ -371,14 +334,21 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     result.map(|_| summary)
 }
 
-/// Writes a checkpoint of `backend` and the loop state `ls` (skipped, with a warning, on a backend that
+/// Writes a checkpoint of `backend`, the loop state `ls` and the maxima `stats` that set the next step
+/// (skipped, with a warning, on a backend that
 /// cannot be checkpointed exactly yet).
 fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
     backend: &mut B,
     out: &Path,
     hash: &str,
     ls: &LoopState,
+    stats: StepStats,
 ) -> anyhow::Result<()> {
+    let ls = &LoopState {
+        u_max_bits: stats.u_max.to_bits(),
+        a_max_bits: stats.a_max.to_bits(),
+        ..ls.clone()
+    };
     let Some(phase) = backend.reorder_phase() else {
         tracing::warn!(
             "checkpoints are not supported on the {} backend yet; none written",
