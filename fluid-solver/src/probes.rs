@@ -31,21 +31,18 @@ pub enum Probe<const D: usize> {
         region: Aabb<D>,
         /// Component.
         axis: usize,
-        /// The neighbour grid's box.
-        domain: Aabb<D>,
     },
 }
 
 impl<const D: usize> Probe<D> {
-    /// From a checked spec; `domain` is the case's neighbour-grid box.
-    pub fn from_spec(spec: &ProbeSpec, domain: Aabb<D>) -> Self {
+    /// From a checked spec.
+    pub fn from_spec(spec: &ProbeSpec) -> Self {
         match spec.kind {
             ProbeKind::WallForce => {
                 let b = spec.region.as_ref().expect("checked");
                 Probe::WallForce {
                     region: Aabb::new(vect_from(&b.min), vect_from(&b.max)),
                     axis: spec.axis.map(|a| a.index()).unwrap_or(0),
-                    domain,
                 }
             }
             ProbeKind::Front => Probe::Front {
@@ -58,24 +55,45 @@ impl<const D: usize> Probe<D> {
         }
     }
 
-    /// The probe's value for `state`; NaN where it is undefined (no fluid there).
-    pub fn sample(
+    /// Every probe's value for `state`, in order. The cell list over the fluid that wall-force probes
+    /// search is built once per sample (over `domain`, the case's grid box), and only if one needs it.
+    pub fn sample_all(
+        probes: &[Self],
+        state: &FluidState<D>,
+        walls: &WallState<D>,
+        params: &FluidParams<D>,
+        domain: &Aabb<D>,
+    ) -> Vec<f64> {
+        let grid = probes
+            .iter()
+            .any(|p| matches!(p, Probe::WallForce { .. }))
+            .then(|| {
+                let mut g =
+                    CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), 2);
+                g.build(&state.pos);
+                g
+            });
+        probes
+            .iter()
+            .map(|p| p.sample(state, walls, params, grid.as_ref()))
+            .collect()
+    }
+
+    /// The probe's value for `state`; NaN where it is undefined (no fluid there). `grid` is a cell
+    /// list over `state`'s fluid positions, needed by wall-force probes only.
+    fn sample(
         &self,
         state: &FluidState<D>,
         walls: &WallState<D>,
         params: &FluidParams<D>,
+        grid: Option<&CellGrid<D>>,
     ) -> f64 {
         match self {
-            Probe::WallForce {
-                region,
-                axis,
-                domain,
-            } => {
+            Probe::WallForce { region, axis } => {
+                let grid = grid.expect("sample_all builds the grid for wall-force probes");
                 let k = params.kernel;
                 let s2 = k.support() * k.support();
                 let c = PairConsts::new(params);
-                let mut grid = CellGrid::with_reach(domain.min, domain.max, k.support(), 2);
-                grid.build(&state.pos);
                 let mut total = 0.0f64;
                 for w in 0..walls.len() {
                     let xw = walls.pos[w];

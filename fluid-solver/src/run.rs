@@ -102,10 +102,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let case = &setup.case;
     let params = &setup.params;
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs
-        .iter()
-        .map(|s| Probe::from_spec(s, setup.domain))
-        .collect();
+    let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     let resumed = resume.is_some();
     let (mut outputs, mut history_t, mut history, mut ls) = match resume {
@@ -177,10 +174,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             let next_out = ls.k_out as f64 * out_every;
             if ls.t + tol >= next_probe {
                 let (fluid, walls) = backend.state();
-                let values: Vec<f64> = probes
-                    .iter()
-                    .map(|p| p.sample(fluid, walls, params))
-                    .collect();
+                let values = Probe::sample_all(&probes, fluid, walls, params, &setup.domain);
                 outputs.write_probes(ls.t, &values)?;
                 history_t.push(ls.t);
                 for (h, v) in history.iter_mut().zip(&values) {
