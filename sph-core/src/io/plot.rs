@@ -1,10 +1,29 @@
 //! PNG plots of a probe against its reference data (plotters, bitmap backend).
+//!
+//! Text is drawn with plotters' pure-Rust `ab_glyph` path from DejaVu Sans, shipped in
+//! `sph-core/assets/fonts/` (Bitstream Vera licence beside it), so plotting needs no system font
+//! library or installed font.
 
 use std::path::Path;
+use std::sync::Once;
 
 use plotters::prelude::*;
 
 use super::reference::ReferenceSeries;
+
+/// DejaVu Sans, embedded in the binary.
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// Registers the embedded font as plotters' `sans-serif` family (once per process).
+fn register_fonts() -> Result<(), String> {
+    static REGISTER: Once = Once::new();
+    let mut result = Ok(());
+    REGISTER.call_once(|| {
+        result = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .map_err(|_| "plot: the embedded font DejaVuSans.ttf is not a valid font".to_string());
+    });
+    result
+}
 
 /// Plots the simulated series as a line and each reference as markers; writes `path` (PNG).
 pub fn plot_probe(
@@ -15,6 +34,7 @@ pub fn plot_probe(
     sim: (&[f64], &[f64]),
     refs: &[ReferenceSeries],
 ) -> Result<(), String> {
+    register_fonts()?;
     let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
     let mut t_max = sim.0.last().copied().unwrap_or(1.0);
     let (mut y_min, mut y_max) = (f64::INFINITY, f64::NEG_INFINITY);
