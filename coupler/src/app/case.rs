@@ -115,6 +115,8 @@ pub struct Resolved {
     pub fluid_args: Vec<String>,
     /// Extra solid arguments.
     pub solid_args: Vec<String>,
+    /// Whether the case has a `[fluid]` and a `[solid]` table (our solvers need theirs).
+    pub tables: [bool; 2],
 }
 
 /// Whether `a` is a whole multiple (at least 1) of `b`.
@@ -209,6 +211,7 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         solid_executable: cp.solid_executable,
         fluid_args: cp.fluid_args.unwrap_or_default(),
         solid_args: cp.solid_args.unwrap_or_default(),
+        tables: [c.fluid.is_some(), c.solid.is_some()],
     })
 }
 

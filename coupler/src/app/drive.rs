@@ -68,6 +68,36 @@ pub fn validate(o: &Options) -> Result<(Resolved, [Program; 2]), u8> {
         spawn::program(Role::Fluid, o.fluid_exe.as_deref(), &case),
         spawn::program(Role::Solid, o.solid_exe.as_deref(), &case),
     ];
+    // A table our own solver needs, missing: one error with a hint, before any participant's check
+    // (which would report the table and then every key it should hold).
+    let missing: Vec<sph_core::case::Diagnostic> = progs
+        .iter()
+        .zip(["fluid", "solid"])
+        .zip(case.tables)
+        .filter(|((p, table), present)| {
+            let ours = format!("{table}-solver");
+            !present && p.exe.file_stem().is_some_and(|s| s == ours.as_str())
+        })
+        .map(|((_, table), _)| {
+            let alone = if table == "fluid" { "solid" } else { "fluid" };
+            sph_core::case::Diagnostic::at_file(
+                table.to_string(),
+                format!(
+                    "missing table `[{table}]`: a coupled case needs `[fluid]` and `[solid]` (and \
+                     usually `[coupling]`); a case with the {alone} alone runs with \
+                     `{alone}-solver run CASE`"
+                ),
+            )
+        })
+        .collect();
+    if !missing.is_empty() {
+        let e = sph_core::case::CaseError {
+            file: o.case.clone(),
+            diagnostics: missing,
+        };
+        eprint!("{e}");
+        return Err(EXIT_CASE);
+    }
     let mut failed = false;
     for p in &progs {
         if let Err(e) = spawn::check(p, &case, Duration::from_secs_f64(case.timeout)) {
@@ -299,6 +329,10 @@ pub fn run(o: &Options) -> u8 {
     };
     // Reap anything still there (a clean run has none), then let the services go.
     spawn::terminate(&mut running, super::faults::KILL_GRACE);
+    // The pid files name processes that are gone now, however the run ended.
+    for role in ["fluid", "solid"] {
+        let _ = std::fs::remove_file(out.join(format!("{role}.pid")));
+    }
     if let Some(h) = hub.take() {
         h.cleanup_dead_nodes();
     }
@@ -309,7 +343,7 @@ pub fn run(o: &Options) -> u8 {
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    let probe_rows = merge_probes(&out).unwrap_or_else(|e| {
+    let probes = merge_probes(&out).unwrap_or_else(|e| {
         eprintln!("coupler: cannot merge probes.csv: {e}");
         None
     });
@@ -334,7 +368,7 @@ pub fn run(o: &Options) -> u8 {
         exit_codes,
         pids,
         endings,
-        probe_rows,
+        probes,
         restarted_from: restart.as_ref().map(|r| {
             serde_json::json!({
                 "window": r.window,

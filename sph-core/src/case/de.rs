@@ -31,6 +31,9 @@ pub fn deserialize<T: de::DeserializeOwned>(root: &Node, checker: &mut Checker) 
     for d in ctx.diags.into_inner() {
         checker.push(d);
     }
+    for key in ctx.placeholders.into_inner() {
+        checker.mark_placeholder(key);
+    }
     match result {
         Ok(v) => Some(v),
         Err(e) => {
@@ -47,6 +50,9 @@ pub fn deserialize<T: de::DeserializeOwned>(root: &Node, checker: &mut Checker) 
 #[derive(Default)]
 struct Ctx {
     diags: RefCell<Vec<Diagnostic>>,
+    /// Keys whose value was replaced by a placeholder (missing, wrong type, bad choice): the solver's
+    /// later range checks say nothing more about them or the keys inside them.
+    placeholders: RefCell<Vec<String>>,
 }
 
 /// The error type serde needs; real problems go to the context, this only carries the unexpected.
@@ -109,6 +115,10 @@ impl<'a> NodeDe<'a> {
         if self.silent {
             return;
         }
+        self.ctx
+            .placeholders
+            .borrow_mut()
+            .push(self.path.to_string());
         self.ctx.diags.borrow_mut().push(Diagnostic {
             key: self.path.to_string(),
             origin,
@@ -119,6 +129,10 @@ impl<'a> NodeDe<'a> {
     /// Records a missing key (if absent) or a type mismatch; returns whether it was fine.
     fn mismatch(&self, expected: &str) {
         match self.node {
+            None if expected == "a table" => self.record(
+                self.table_origin.clone(),
+                format!("missing table `[{}]` (it is required)", self.path),
+            ),
             None => self.record(
                 self.table_origin.clone(),
                 "missing key (it is required)".to_string(),

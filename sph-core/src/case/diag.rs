@@ -84,6 +84,8 @@ pub struct Checker {
     file: PathBuf,
     tree: Node,
     diags: Vec<Diagnostic>,
+    /// Keys read as placeholders (see [`Checker::mark_placeholder`]).
+    placeholders: Vec<String>,
 }
 
 impl Checker {
@@ -93,6 +95,7 @@ impl Checker {
             file: file.to_path_buf(),
             tree,
             diags: Vec::new(),
+            placeholders: Vec::new(),
         }
     }
 
@@ -112,11 +115,30 @@ impl Checker {
         }
     }
 
+    /// Marks `key` as read with a placeholder value (it was missing, of the wrong type or not one of its
+    /// choices, and that error is recorded): no later check reports on it or on a key inside it, so a
+    /// missing table is one error, not one per key it should have held.
+    pub fn mark_placeholder(&mut self, key: String) {
+        if !key.is_empty() && !self.placeholders.contains(&key) {
+            self.placeholders.push(key);
+        }
+    }
+
+    /// Whether `key` is a placeholder or lies inside one.
+    pub fn is_placeholder(&self, key: &str) -> bool {
+        self.placeholders.iter().any(|p| {
+            key == p
+                || (key.starts_with(p.as_str())
+                    && matches!(key.as_bytes().get(p.len()), Some(b'.') | Some(b'[')))
+        })
+    }
+
     /// Records that `key` is wrong, located at the key (or at its table when absent), unless an error is
-    /// already recorded for that key or one inside it (a placeholder from a type error must not produce a
-    /// second, confusing message).
+    /// already recorded for that key or one inside it, or the key was read as a placeholder or lies
+    /// inside one (a placeholder from a missing table or a type error must not produce a second,
+    /// confusing message).
     pub fn error(&mut self, key: &str, message: impl Into<String>) {
-        if self.has_error(key) {
+        if self.has_error(key) || self.is_placeholder(key) {
             return;
         }
         let origin = self.tree.locate(key);
