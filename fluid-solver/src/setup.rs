@@ -156,6 +156,76 @@ fn check_box<const D: usize>(
     Some(Aabb::new(vect_from(min), vect_from(max)))
 }
 
+/// Host memory per fluid or wall particle of the CPU backend, bytes: measured peak RSS per particle of
+/// the dam break (`docs/benchmarks.md`, "Memory"; 486 in 2D, 618 in 3D, grids included), rounded up.
+const BYTES_PER_PARTICLE: [f64; 2] = [500.0, 650.0];
+/// Bytes per cell of edge `dx` over the domain (four `u32` cell-start arrays: fluid, walls, structure,
+/// probes), for a domain much larger than its particles.
+const BYTES_PER_CELL: f64 = 16.0;
+
+/// What the case would allocate, from its boxes' lattice counts alone (before any particle exists).
+fn footprint(
+    f: &crate::case::FluidSection,
+    dim: usize,
+    layers: usize,
+) -> Vec<sph_core::budget::Item> {
+    use sph_core::budget::{box_sites, Item};
+    let dx = f.dx;
+    let mut particles = 0.0;
+    let mut lo = vec![f64::INFINITY; dim];
+    let mut hi = vec![f64::NEG_INFINITY; dim];
+    let mut extend = |min: &[f64], max: &[f64]| {
+        if min.len() == dim && max.len() == dim {
+            for d in 0..dim {
+                lo[d] = lo[d].min(min[d]);
+                hi[d] = hi[d].max(max[d]);
+            }
+        }
+    };
+    for b in &f.blocks {
+        particles += box_sites(&b.min, &b.max, dx);
+        extend(&b.min, &b.max);
+    }
+    for w in f.walls.as_deref().unwrap_or_default() {
+        match w.kind.unwrap_or(WallKind::Container) {
+            WallKind::Solid => {
+                particles += box_sites(&w.min, &w.max, dx);
+                extend(&w.min, &w.max);
+            }
+            WallKind::Container => {
+                let thick = w.layers.map(|l| l as usize).unwrap_or(layers) as f64 * dx;
+                let grow = |v: &[f64], s: f64| v.iter().map(|x| x + s * thick).collect::<Vec<_>>();
+                let (omin, omax) = (grow(&w.min, -1.0), grow(&w.max, 1.0));
+                particles += (box_sites(&omin, &omax, dx) - box_sites(&w.min, &w.max, dx)).max(0.0);
+                extend(&omin, &omax);
+            }
+        }
+    }
+    let (dmin, dmax) = match &f.domain {
+        Some(d) => (d.min.clone(), d.max.clone()),
+        None => (lo.clone(), hi.clone()),
+    };
+    let cells = if dmin.len() == dim && dmax.len() == dim && dmin.iter().all(|x| x.is_finite()) {
+        (0..dim)
+            .map(|d| ((dmax[d] - dmin[d]).abs() * 1.2 / dx).ceil().max(1.0))
+            .product()
+    } else {
+        0.0
+    };
+    vec![
+        Item {
+            what: "fluid and wall particles",
+            count: particles,
+            bytes_each: BYTES_PER_PARTICLE[(dim == 3) as usize],
+        },
+        Item {
+            what: "grid cells",
+            count: cells,
+            bytes_each: BYTES_PER_CELL,
+        },
+    ]
+}
+
 fn build<const D: usize>(
     c: FluidCase,
     case_dir: PathBuf,
@@ -167,6 +237,13 @@ fn build<const D: usize>(
     let kernel = Kernel::new(f.kernel.unwrap(), h, D);
     let default_layers = (kernel.support() / dx - 1e-4).ceil() as usize;
     let gravity: Vect<D> = vect_from(c.gravity.as_ref().unwrap());
+
+    // Size the case from its keys before generating anything: an absurd spacing is refused here, not
+    // by the allocator.
+    if !sph_core::budget::check(&mut ck, "fluid.dx", &footprint(f, D, default_layers)) {
+        ck.finish()?;
+        unreachable!("the budget check recorded its error");
+    }
 
     // Fluid blocks.
     let mut blocks: Vec<(usize, Aabb<D>)> = Vec::new();

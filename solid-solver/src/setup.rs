@@ -237,6 +237,11 @@ fn fill<const D: usize>(b: &Box3, dx: f64) -> Vec<Vector3<f64>> {
         .collect()
 }
 
+/// Host memory per solid particle, bytes, with its reference neighbour list and corrected gradients:
+/// measured peak RSS per particle (`docs/benchmarks.md`, "Memory": 1,980 in 2D, the oscillating plate,
+/// about 20 pairs per particle; 5,150 in 3D, a clamped plate, about 50 pairs), rounded up.
+const BYTES_PER_PARTICLE: [f64; 2] = [2000.0, 6000.0];
+
 fn build<const D: usize>(
     c: SolidCase,
     material: Material,
@@ -246,6 +251,22 @@ fn build<const D: usize>(
     let s = &c.solid;
     let dx = s.dx;
     let tol = 1e-6 * dx;
+
+    // Size the case from its blocks before generating anything.
+    let particles: f64 = s
+        .blocks
+        .iter()
+        .map(|b| sph_core::budget::box_sites(&b.min, &b.max, dx))
+        .sum();
+    let item = sph_core::budget::Item {
+        what: "solid particles",
+        count: particles,
+        bytes_each: BYTES_PER_PARTICLE[(D == 3) as usize],
+    };
+    if !sph_core::budget::check(&mut ck, "solid.dx", &[item]) {
+        ck.finish()?;
+        unreachable!("the budget check recorded its error");
+    }
 
     let mut boxes: Vec<(usize, Box3)> = Vec::new();
     let mut x0 = Vec::new();

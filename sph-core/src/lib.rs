@@ -5,6 +5,7 @@
 //! ([`case`]) and the output writers ([`io`]). Nothing here knows about GPUs or inter-process
 //! communication.
 
+pub mod budget;
 pub mod case;
 pub mod grid;
 pub mod io;

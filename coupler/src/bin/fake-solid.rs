@@ -185,6 +185,19 @@ fn setup(path: &Path, set: &[String]) -> Result<Setup, CaseError> {
             ),
         }
     }
+    if ok && dx > 0.0 {
+        // Positions (3 f64) and the exchanged state and forces (12 f32): 72 bytes a particle.
+        let count: f64 = blocks
+            .iter()
+            .map(|b| sph_core::budget::box_sites(&b.min, &b.max, dx))
+            .sum();
+        let item = sph_core::budget::Item {
+            what: "interface particles",
+            count,
+            bytes_each: 72.0,
+        };
+        ok &= sph_core::budget::check(&mut ck, "solid.dx", &[item]);
+    }
     let x0 = if !ok || dx <= 0.0 || blocks.is_empty() {
         Vec::new()
     } else if dim == 2 {
