@@ -68,6 +68,13 @@ fn coarse_gate_follows_the_experiment() {
         header.contains("gate_tip_dx") && header.contains("f_gate_x"),
         "{header}"
     );
+    // both sides sampled the same times: no one-sided rows
+    assert_eq!(s["probe_rows_one_sided"]["fluid_only"], 0, "{s}");
+    assert_eq!(s["probe_rows_one_sided"]["solid_only"], 0, "{s}");
+    // the pid files name processes that are gone: they go with them
+    for role in ["fluid", "solid"] {
+        assert!(!out.join(format!("{role}.pid")).exists(), "{role}.pid left");
+    }
 }
 
 /// kill -9 of the solid participant mid-run: the coupler stops the fluid, names the solid, exits
@@ -102,6 +109,9 @@ fn killed_solid_stops_the_run_cleanly() {
     assert!(err.contains("window"), "message names the window:\n{err}");
     for pid in [solid_pid, fluid_pid] {
         assert!(!alive(pid), "participant {pid} left running");
+    }
+    for role in ["fluid", "solid"] {
+        assert!(!out.join(format!("{role}.pid")).exists(), "{role}.pid left");
     }
     // the fluid's series is still a valid PVD with existing files
     assert!(!pvd_files(&out.join("fluid").join("fluid.pvd")).is_empty());

@@ -105,63 +105,74 @@ fn parse_csv(path: &Path) -> Option<Csv> {
     Some((header[1..].to_vec(), rows))
 }
 
-/// Joins `fluid/probes.csv` and `solid/probes.csv` on equal `t` into `OUT/probes.csv` (header `t`,
-/// the fluid's columns, the solid's); returns the number of rows, or None if neither file exists. A
-/// missing side contributes no columns (its rows are then all taken from the other).
-pub fn merge_probes(out: &Path) -> std::io::Result<Option<usize>> {
+/// What [`merge_probes`] wrote.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ProbeMerge {
+    /// Rows written.
+    pub rows: usize,
+    /// Rows at a time only the fluid sampled (the solid's cells left empty).
+    pub fluid_only: usize,
+    /// Rows at a time only the solid sampled (the fluid's cells left empty).
+    pub solid_only: usize,
+}
+
+/// Merges `fluid/probes.csv` and `solid/probes.csv` into `OUT/probes.csv` (header `t`, the fluid's
+/// columns, the solid's): an outer join on `t` (equal to 1e-9 relative), so every time either side
+/// sampled has its row, with empty cells where one side has no value. None if neither file exists.
+pub fn merge_probes(out: &Path) -> std::io::Result<Option<ProbeMerge>> {
     let f = parse_csv(&out.join("fluid").join("probes.csv"));
     let s = parse_csv(&out.join("solid").join("probes.csv"));
-    let (fh, fr, sh, sr) = match (f, s) {
-        (None, None) => return Ok(None),
-        (Some((fh, fr)), None) => (fh, fr, Vec::new(), None),
-        (None, Some((sh, sr))) => (Vec::new(), Vec::new(), sh, Some(sr)),
-        (Some((fh, fr)), Some((sh, sr))) => (fh, fr, sh, Some(sr)),
-    };
+    if f.is_none() && s.is_none() {
+        return Ok(None);
+    }
+    let (fh, fr) = f.unwrap_or_default();
+    let (sh, sr) = s.unwrap_or_default();
     let mut text = String::from("t");
     for h in fh.iter().chain(&sh) {
         text.push(',');
         text.push_str(h);
     }
     text.push('\n');
-    let mut rows = 0;
+    // A side's cells: its values, or as many empty cells as it has columns.
+    let blank = |n: usize| ",".repeat(n.saturating_sub(1));
+    let (fblank, sblank) = (blank(fh.len()), blank(sh.len()));
+    let mut m = ProbeMerge::default();
     let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-12);
-    match sr {
-        None => {
-            for (t, rest) in &fr {
-                text.push_str(&format!("{t:.9e},{rest}\n"));
-                rows += 1;
+    let mut push = |t: f64, fcells: &str, scells: &str| {
+        let mut line = format!("{t:.9e}");
+        for (cells, cols) in [(fcells, fh.len()), (scells, sh.len())] {
+            if cols > 0 {
+                line.push(',');
+                line.push_str(cells);
             }
         }
-        Some(sr) if fh.is_empty() && fr.is_empty() => {
-            for (t, rest) in &sr {
-                text.push_str(&format!("{t:.9e},{rest}\n"));
-                rows += 1;
+        line.push('\n');
+        text.push_str(&line);
+    };
+    let (mut i, mut j) = (0, 0);
+    while i < fr.len() || j < sr.len() {
+        let take_f = j >= sr.len() || (i < fr.len() && fr[i].0 < sr[j].0);
+        if i < fr.len() && j < sr.len() && same(fr[i].0, sr[j].0) {
+            push(fr[i].0, &fr[i].1, &sr[j].1);
+            i += 1;
+            j += 1;
+        } else if take_f {
+            push(fr[i].0, &fr[i].1, &sblank);
+            if !sh.is_empty() {
+                m.fluid_only += 1;
             }
-        }
-        Some(sr) => {
-            let mut j = 0;
-            for (t, frest) in &fr {
-                while j < sr.len() && sr[j].0 < *t && !same(sr[j].0, *t) {
-                    j += 1;
-                }
-                if j < sr.len() && same(sr[j].0, *t) {
-                    let mut line = format!("{t:.9e}");
-                    for part in [frest, &sr[j].1] {
-                        if !part.is_empty() {
-                            line.push(',');
-                            line.push_str(part);
-                        }
-                    }
-                    text.push_str(&line);
-                    text.push('\n');
-                    rows += 1;
-                    j += 1;
-                }
+            i += 1;
+        } else {
+            push(sr[j].0, &fblank, &sr[j].1);
+            if !fh.is_empty() {
+                m.solid_only += 1;
             }
+            j += 1;
         }
+        m.rows += 1;
     }
     sph_core::io::atomic::write_atomic(&out.join("probes.csv"), text.as_bytes())?;
-    Ok(Some(rows))
+    Ok(Some(m))
 }
 
 /// Everything `summary.json` records.
@@ -186,8 +197,8 @@ pub struct Summary<'a> {
     pub pids: [Option<u32>; 2],
     /// How each ended, in words.
     pub endings: [String; 2],
-    /// Merged probe rows (None: no probe file).
-    pub probe_rows: Option<usize>,
+    /// The merged probe file's rows (None: no probe file).
+    pub probes: Option<ProbeMerge>,
     /// A restart's `{window, time, checkpoint, run_id}` (None: a fresh run).
     pub restarted_from: Option<Value>,
 }
@@ -214,7 +225,11 @@ pub fn write_summary(out: &Path, s: &Summary<'_>) -> std::io::Result<()> {
         "exit_codes": { "fluid": s.exit_codes[0], "solid": s.exit_codes[1] },
         "endings": { "fluid": s.endings[0], "solid": s.endings[1] },
         "pids": { "fluid": s.pids[0], "solid": s.pids[1] },
-        "probe_rows": s.probe_rows,
+        "probe_rows": s.probes.map(|m| m.rows),
+        "probe_rows_one_sided": s.probes.map(|m| json!({
+            "fluid_only": m.fluid_only,
+            "solid_only": m.solid_only,
+        })),
         "restarted_from": s.restarted_from,
         "probe_errors": merge_probe_errors(fluid.as_ref(), solid.as_ref()),
         "fluid": fluid,
@@ -229,7 +244,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn probes_join_on_t() {
+    fn probes_outer_join_on_t() {
         let dir = tempfile::tempdir().unwrap();
         let o = dir.path();
         std::fs::create_dir_all(o.join("fluid")).unwrap();
@@ -239,17 +254,42 @@ mod tests {
             "t,a,b\n0.000000000e0,1,2\n1.000000000e-3,3,4\n2.000000000e-3,5,6\n",
         )
         .unwrap();
+        // The solid lacks t = 2e-3 (its last row is cut short) and has t = 1.5e-3 alone.
         std::fs::write(
             o.join("solid/probes.csv"),
-            "t,fx\n0.000000000e0,7\n1.000000000e-3,8\n2.0e-3,9,\n",
+            "t,fx\n0.000000000e0,7\n1.0000000000001e-3,8\n1.5e-3,10\n2.0e-3,9,\n",
         )
         .unwrap();
-        assert_eq!(merge_probes(o).unwrap(), Some(2));
+        let m = merge_probes(o).unwrap().unwrap();
+        assert_eq!(
+            m,
+            ProbeMerge {
+                rows: 4,
+                fluid_only: 1,
+                solid_only: 1
+            }
+        );
         let text = std::fs::read_to_string(o.join("probes.csv")).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "t,a,b,fx");
         assert!(lines[1].ends_with(",1,2,7"), "{text}");
         assert!(lines[2].ends_with(",3,4,8"), "{text}");
-        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[3], "1.500000000e-3,,,10", "{text}");
+        assert_eq!(lines[4], "2.000000000e-3,5,6,", "{text}");
+        assert_eq!(lines.len(), 5);
+        // Every row has the header's column count.
+        assert!(lines.iter().all(|l| l.split(',').count() == 4), "{text}");
+    }
+
+    #[test]
+    fn probes_one_side_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let o = dir.path();
+        std::fs::create_dir_all(o.join("solid")).unwrap();
+        std::fs::write(o.join("solid/probes.csv"), "t,fx\n0.0,7\n1.0e-3,8\n").unwrap();
+        let m = merge_probes(o).unwrap().unwrap();
+        assert_eq!((m.rows, m.fluid_only, m.solid_only), (2, 0, 0));
+        let text = std::fs::read_to_string(o.join("probes.csv")).unwrap();
+        assert_eq!(text, "t,fx\n0.000000000e0,7\n1.000000000e-3,8\n");
     }
 }
