@@ -1,4 +1,4 @@
-//! Spillway's weakly-compressible SPH fluid solver (physics in `shared/docs/physics.md`, "Fluid").
+//! Spillway's weakly-compressible SPH fluid solver (physics in `docs/physics.md`, "Fluid").
 //!
 //! * [`case`]: the case-file schema; [`setup`]: checking it and building the particles.
 //! * [`physics`]: the formulas shared by the backends (EOS, time step, resolved parameters).

@@ -204,7 +204,7 @@ pub mod defaults {
     pub const H_FACTOR_3D: f64 = 1.2;
     /// Monaghan `alpha_s`.
     pub const ALPHA: f64 = 0.1;
-    /// Time-step coefficient (physics.md: `dt_s = 0.3 h/(c_s + u_max)`).
+    /// Time-step coefficient (docs/physics.md: `dt_s = cfl h/(c_s + u_max)`, cfl default 0.3).
     pub const CFL: f64 = 0.3;
     /// Rotation-extraction iterations.
     pub const MAX_ITER: u32 = 20;

@@ -1,5 +1,5 @@
 //! Spillway's elastic solid solver: total-Lagrangian SPH with corotated linear elasticity (physics in
-//! `shared/docs/physics.md`, "Solid").
+//! `docs/physics.md`, "Solid").
 //!
 //! * [`case`]: the `[solid]` case schema and defaults; [`material`]: the elastic moduli, checked.
 //! * [`setup`]: from a case file to checked particles; [`rotation`]: Mueller et al. 2016 rotation

@@ -1,4 +1,4 @@
-//! The oscillating cantilever plate of Gray, Monaghan & Swift 2001 (shared/reference/README.md section
+//! The oscillating cantilever plate of Gray, Monaghan & Swift 2001 (cases/reference/README.md section
 //! 2), run by the real binary: the first-mode period within 5% of Euler-Bernoulli's 0.254 s and the first
 //! amplitude within 10% of `v0/omega` (`v0` the probe particle's initial speed), and the output contract.
 
