@@ -20,5 +20,6 @@ pub use error::InterfaceError;
 pub use hub::{check_hellos, leftover_services, new_run_id, Hellos, Hub, ReceivedHello};
 pub use participant::Participant;
 pub use protocol::{
-    ids_hash, Command, Hello, Plan, Role, Scheme, StatusMessage, Timings, PROTOCOL_VERSION,
+    ids_hash, Command, Hello, Plan, Role, Scheme, StatusMessage, Timings, GEOMETRY_TAG,
+    PROTOCOL_VERSION,
 };

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use crate::error::InterfaceError;
 use crate::protocol::{
     data_header, data_service, service_name, wake_service, Command, ControlMessage, Hello, Plan,
-    Role, StatusMessage, Timings, PROTOCOL_VERSION,
+    Role, StatusMessage, Timings, GEOMETRY_TAG, PROTOCOL_VERSION,
 };
 use crate::transport::{DataRx, DataTx, Link, MsgRx, MsgTx, Ring, Wake};
 
@@ -183,8 +183,40 @@ impl Participant {
     /// interface particle: position xyz, velocity xyz, acceleration xyz, z = 0 in 2D; fluid: 3 f32 per
     /// particle: force xyz, N). Zero-copy: loan, write, send.
     pub fn write(&mut self, tag: u64, data: &[f32]) -> Result<(), InterfaceError> {
+        self.write_array(tag, data, self.expected_len(self.role))
+    }
+
+    /// The solid's geometry, once, right after `open` and before its first state: the volume of each
+    /// interface particle (m^3; m^2 per metre of depth in 2D), in interface order, tagged
+    /// [`GEOMETRY_TAG`] (`docs/interface.md`, "Geometry"). The fluid gives each structure particle its
+    /// own volume from it, so the two sides need not share a spacing.
+    pub fn write_volumes(&mut self, volumes: &[f32]) -> Result<(), InterfaceError> {
+        if self.role != Role::Solid {
+            return Err(InterfaceError::Protocol(
+                "only the solid sends the interface's volumes".into(),
+            ));
+        }
+        self.write_array(GEOMETRY_TAG, volumes, self.plan.interface_count as usize)
+    }
+
+    /// The fluid's side of [`Participant::write_volumes`]: waits for the solid's volumes (one f32 per
+    /// interface particle, each finite), right after `open` and before reading the first state.
+    pub fn read_volumes(&mut self, out: &mut Vec<f32>) -> Result<(), InterfaceError> {
+        if self.role != Role::Fluid {
+            return Err(InterfaceError::Protocol(
+                "only the fluid reads the interface's volumes".into(),
+            ));
+        }
+        self.read_array(GEOMETRY_TAG, out, self.plan.interface_count as usize)
+    }
+
+    fn write_array(
+        &mut self,
+        tag: u64,
+        data: &[f32],
+        expected: usize,
+    ) -> Result<(), InterfaceError> {
         let t0 = Instant::now();
-        let expected = self.expected_len(self.role);
         if data.len() != expected {
             return Err(InterfaceError::Protocol(format!(
                 "the {} writes {} values tagged {tag}, the plan says {expected} ({} interface particles x {})",
@@ -206,9 +238,21 @@ impl Participant {
     /// -> `CouplerGone`, a sample with another tag or wrong length -> `Protocol`, any non-finite value
     /// -> `NonFinite`.
     pub fn read(&mut self, tag: u64, out: &mut Vec<f32>) -> Result<(), InterfaceError> {
+        self.read_array(tag, out, self.expected_len(self.role.peer()))
+    }
+
+    fn read_array(
+        &mut self,
+        tag: u64,
+        out: &mut Vec<f32>,
+        expected: usize,
+    ) -> Result<(), InterfaceError> {
         let peer = self.role.peer();
-        let expected = self.expected_len(peer);
-        let what = format!("the {peer}'s array tagged {tag}");
+        let what = if tag == GEOMETRY_TAG {
+            format!("the {peer}'s interface volumes")
+        } else {
+            format!("the {peer}'s array tagged {tag}")
+        };
         let mut copy_s = 0.0;
         let result = self.wait(&what, |p| {
             if let Some(reason) = &p.stop {

@@ -26,8 +26,12 @@
 //!   (see below), the iteration inside the window (always 0 for the explicit schemes), the element count
 //!   and the writer's role code ([`Role::code`]). A reader takes a sample only if the tag is the one it
 //!   expects and the count equals the plan's size, so stale data can never pass for fresh.
+//! * Geometry (protocol version 2): right after `open`, before its first state, the solid writes the
+//!   volume of each interface particle (one f32 each, m^3, m^2 per metre of depth in 2D, in id order)
+//!   tagged [`GEOMETRY_TAG`]; the fluid reads it right after its own `open`, before its first state.
 //! * Tags (window `n` spans `[n dt_w, (n + 1) dt_w]`):
-//!   - the solid writes its state tagged 0 right after `open`, then after window `n` tagged `n + 1`;
+//!   - the solid writes its state tagged 0 right after `open` (and its geometry), then after window `n`
+//!     tagged `n + 1`;
 //!     the fluid reads tag `n` at the start of window `n`;
 //!   - `serial-explicit`: the fluid writes its forces tagged `n` after window `n`; the solid reads tag
 //!     `n` in window `n` (so it steps with the forces the fluid computed against its state `n`);
@@ -48,13 +52,19 @@
 //! `WindowDone(n)` after the window, and `Finished` at the end. The coupler may send `Stop` at any time;
 //! a participant that fails sends `Error` (best effort).
 //!
-//! Room for an implicit scheme (not implemented): control kinds 5 `Save(n)`, 6 `Restore(n)` and 7
-//! `Iterate(n, k)` are reserved, and the data header's iteration field would carry `k`.
+//! Control kind 5 is `Save(n)` (a clean shutdown's checkpoint). Room for an implicit scheme (not
+//! implemented): control kinds 6 `Restore(n)` and 7 `Iterate(n, k)` are reserved, and the data
+//! header's iteration field would carry `k`.
 
 use crate::error::InterfaceError;
 
-/// The protocol version this library speaks; a hello with another version is refused.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// The protocol version this library speaks; a hello with another version is refused. Version 2 added
+/// the solid's geometry sample ([`GEOMETRY_TAG`]: the interface particles' volumes).
+pub const PROTOCOL_VERSION: u32 = 2;
+
+/// The tag of the solid's one geometry sample, sent right after `open` before its first state: one f32
+/// per interface particle, its volume (m^3; m^2 per metre of depth in 2D), in interface order.
+pub const GEOMETRY_TAG: u64 = u64::MAX;
 
 /// f32 per interface particle in the solid -> fluid array (position, velocity, acceleration).
 pub const SOLID_FLOATS_PER_PARTICLE: usize = 9;

@@ -144,6 +144,8 @@ fn drive<const D: usize>(
         .map_or_else(|| solid.u_max(), |l| f64::from_bits(l.u_max_bits));
     let mut last_output = ls.as_ref().and_then(|l| l.last_output);
     let result: anyhow::Result<()> = (|| {
+        // Each interface particle's own volume (the fluid needs no assumption about this lattice).
+        iface.write_volumes(&vec![solid.volume() as f32; ids.len()])?;
         pack_state(&solid, ids, &mut packed);
         iface.write(first, &packed)?;
         let mut sample = |solid: &Solid<D>, rec: &mut Record, t: f64| -> anyhow::Result<()> {

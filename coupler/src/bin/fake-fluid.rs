@@ -146,6 +146,9 @@ fn participate(
     let mut windows = 0u64;
     let parallel = plan.scheme == Scheme::ParallelExplicit;
     let result = (|| -> Result<&'static str, InterfaceError> {
+        // The solid's geometry (volumes): a spring force needs none, but the protocol sends it first.
+        let mut volumes = Vec::new();
+        p.read_volumes(&mut volumes)?;
         if parallel {
             // Forces of the initial state (no displacement yet), or of the restored one.
             p.write(w0, &forces)?;

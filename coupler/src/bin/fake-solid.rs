@@ -92,6 +92,8 @@ type Case = FakeCase<SolidPart, FakeSolidSection, IgnoredAny>;
 /// The checked setup.
 struct Setup {
     dim: usize,
+    /// Each particle's volume `dx^dim` (m^3; m^2 in 2D), sent at the handshake.
+    volume: f64,
     x0: Vec<[f64; 3]>,
     motion: Motion,
     amplitude: [f64; 3],
@@ -214,6 +216,7 @@ fn setup(path: &Path, set: &[String]) -> Result<Setup, CaseError> {
     ck.finish()?;
     Ok(Setup {
         dim,
+        volume: dx.powi(dim as i32),
         x0,
         motion,
         amplitude,
@@ -307,6 +310,7 @@ fn participate(
     let mut windows = 0u64;
     let result = (|| -> Result<&'static str, InterfaceError> {
         // At the start, or at the restart's boundary: the state tagged with the first window.
+        p.write_volumes(&vec![s.volume as f32; s.x0.len()])?;
         s.state(w0 as f64 * dt, &mut state);
         p.write(w0, &state)?;
         windows = w0;
