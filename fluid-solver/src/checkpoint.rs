@@ -235,6 +235,7 @@ pub fn read<const D: usize>(
         p: f32s("walls.p")?,
         wall_sum: f32s("walls.wall_sum")?,
         vel_visc: v("walls.vel_visc")?,
+        mass_scale: None,
     };
     let ok = [
         fluid.vel.len(),

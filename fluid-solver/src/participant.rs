@@ -106,6 +106,10 @@ fn drive<const D: usize>(
     };
     let mut buf = Vec::new();
     iface
+        .read_volumes(&mut buf)
+        .context("reading the solid's interface volumes")?;
+    let scale = mass_scales::<D>(params, &buf)?;
+    iface
         .read(first, &mut buf)
         .context("reading the solid's state at the first window")?;
     let mut base = unpack::<D>(&buf, n_s)?;
@@ -117,6 +121,7 @@ fn drive<const D: usize>(
                 setup.fluid.clone(),
                 setup.walls.clone(),
                 &base,
+                &scale,
                 setup.domain,
             );
             let outputs = Outputs::create(out, case, source, &names)?;
@@ -138,6 +143,7 @@ fn drive<const D: usize>(
                 r.fluid,
                 r.walls,
                 n_s,
+                &scale,
                 r.steps_since_reorder,
                 setup.domain,
             );
@@ -376,6 +382,55 @@ fn write_output<const D: usize>(
     ls.last_output = Some(t);
     ls.k_out += 1;
     Ok(())
+}
+
+/// Each structure particle's mass over the fluid's, `V_s / dx^d`, from the solid's volumes; 1 exactly
+/// where a volume equals the fluid's `dx^d` to 1e-5 (one lattice for both sides, sent in f32).
+/// Refuses what the fluid cannot honour: a non-positive volume, a solid coarser than the fluid (its
+/// particles would leave gaps the fluid leaks through), and the summation/EOS structure pressure
+/// (`structure_pressure = "paper"`) with unequal spacings (a structure particle's summation density
+/// over a lattice not the fluid's is not `rho0` at rest).
+pub fn mass_scales<const D: usize>(
+    params: &crate::physics::params::FluidParams<D>,
+    volumes: &[f32],
+) -> anyhow::Result<Vec<Real>> {
+    let v_f = (params.dx as f64).powi(D as i32);
+    let mut out = Vec::with_capacity(volumes.len());
+    for (k, &v) in volumes.iter().enumerate() {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("the solid sent interface particle {k} with volume {v} (must be positive)");
+        }
+        let s = v as f64 / v_f;
+        if s > 1.0 + 1e-5 {
+            bail!(
+                "the solid's interface particle {k} has volume {v:.4e} m^{D}, more than the fluid's \
+                 dx^{D} = {v_f:.4e}: the solid must be no coarser than the fluid (solid.dx <= fluid.dx)"
+            );
+        }
+        out.push(if (s - 1.0).abs() <= 1e-5 {
+            1.0
+        } else {
+            s as Real
+        });
+    }
+    if params.structure_pressure == crate::case::StructurePressure::Paper
+        && out.iter().any(|&s| s != 1.0)
+    {
+        bail!(
+            "fluid.numerics.structure_pressure = \"paper\" (summation density and EOS on the \
+             structure) needs the solid at the fluid's spacing (solid.dx = fluid.dx); with unequal \
+             spacings use \"adami\" (the default)"
+        );
+    }
+    if let Some(&s) = out.iter().find(|&&s| s != 1.0) {
+        let ratio = s.powf(-1.0 / D as Real);
+        tracing::info!(
+            "structure particles: volume {:.4} of the fluid's (spacing ratio fluid/solid {:.3})",
+            s,
+            ratio
+        );
+    }
+    Ok(out)
 }
 
 /// The solid's interface array as structure motion (z dropped in 2D).

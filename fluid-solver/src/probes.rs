@@ -111,7 +111,13 @@ impl<const D: usize> Probe<D> {
                                 r,
                                 k.grad_factor(r.norm()),
                                 (state.vel[i], rho, state.p[i], 1.0 / rho),
-                                (walls.vel[w], walls.vel_visc[w], walls.rho[w], walls.p[w]),
+                                (
+                                    walls.vel[w],
+                                    walls.vel_visc[w],
+                                    walls.rho[w],
+                                    walls.p[w],
+                                    walls.scale(w),
+                                ),
                             );
                         }
                     });

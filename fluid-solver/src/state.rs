@@ -84,6 +84,11 @@ pub struct WallState<const D: usize> {
     pub wall_sum: Vec<Real>,
     /// The velocity the viscous terms see (`v_w`, or `2 v_w - v~_w` for no-slip).
     pub vel_visc: Vec<Vect<D>>,
+    /// Each wall particle's mass over the fluid's particle mass: `None` when every wall particle
+    /// carries the fluid's mass (fixed walls; structure particles at the fluid's spacing). A structure
+    /// particle of volume `V_s` has `V_s / dx^d` (the fluid's lattice-sum mass scaled to its volume).
+    /// Not part of a checkpoint: the solid resends the volumes at every handshake.
+    pub mass_scale: Option<Vec<Real>>,
 }
 
 impl<const D: usize> WallState<D> {
@@ -99,6 +104,16 @@ impl<const D: usize> WallState<D> {
             p: vec![0.0; n],
             wall_sum: vec![0.0; n],
             vel_visc: vec![Vect::<D>::zeros(); n],
+            mass_scale: None,
+        }
+    }
+
+    /// Wall particle `j`'s mass over the fluid's particle mass (see `mass_scale`).
+    #[inline(always)]
+    pub fn scale(&self, j: usize) -> Real {
+        match &self.mass_scale {
+            Some(s) => s[j],
+            None => 1.0,
         }
     }
 

@@ -54,7 +54,7 @@ impl<const D: usize> CpuFluid<D> {
                     }
                     for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
                         let j = j as usize;
-                        dr += m * (vi - w.vel[j]).dot(&((xi - w.pos[j]) * gf));
+                        dr += m * w.scale(j) * (vi - w.vel[j]).dot(&((xi - w.pos[j]) * gf));
                     }
                     *out = dr;
                 }

@@ -50,11 +50,13 @@ impl Scratch {
     }
 }
 
-/// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`; returns `sum W`.
+/// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`; returns `sum W`,
+/// each term times the neighbour's mass scale when `scale` is given (walls of unequal mass).
 #[inline(always)]
 fn gather<const D: usize>(
     grid: &CellGrid<D>,
     pos: &[Vect<D>],
+    scale: Option<&[Real]>,
     xi: &Vect<D>,
     skip: usize,
     k: &Kernel,
@@ -62,6 +64,7 @@ fn gather<const D: usize>(
     list: &mut ChunkLists,
     scratch: &mut Scratch,
 ) -> Real {
+    let weight = |j: usize| scale.map_or(1.0, |s| s[j]);
     let bj = &mut *scratch.j;
     let br = &mut *scratch.r2;
     let mut n = 0usize;
@@ -81,7 +84,7 @@ fn gather<const D: usize>(
             let r2 = (xi - pos[j]).norm_squared();
             if r2 < s2 && j != skip {
                 let r = r2.sqrt();
-                sum += k.w(r);
+                sum += k.w(r) * weight(j);
                 list.j.push(j as u32);
                 list.gf.push(k.grad_factor(r));
             }
@@ -90,7 +93,7 @@ fn gather<const D: usize>(
     }
     for m in 0..n {
         let r = br[m].sqrt();
-        sum += k.w(r);
+        sum += k.w(r) * weight(bj[m] as usize);
         list.j.push(bj[m]);
         list.gf.push(k.grad_factor(r));
     }
@@ -107,6 +110,7 @@ impl<const D: usize> CpuFluid<D> {
         let method = self.params.density;
         let n = self.fluid.len();
         let (pos, wpos) = (&self.fluid.pos, &self.walls.pos);
+        let wscale = self.walls.mass_scale.as_deref();
         let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
         self.lists
             .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
@@ -124,9 +128,19 @@ impl<const D: usize> CpuFluid<D> {
                 for (kk, rho) in rho_c.iter_mut().enumerate() {
                     let i = c * CHUNK + kk;
                     let xi = pos[i];
-                    let sum_f = gather(fg, pos, &xi, i, &k, s2, list, &mut scratch);
+                    let sum_f = gather(fg, pos, None, &xi, i, &k, s2, list, &mut scratch);
                     list.offs.push(list.j.len() as u32);
-                    let sum_w = gather(wg, wpos, &xi, usize::MAX, &k, s2, list, &mut scratch);
+                    let sum_w = gather(
+                        wg,
+                        wpos,
+                        wscale,
+                        &xi,
+                        usize::MAX,
+                        &k,
+                        s2,
+                        list,
+                        &mut scratch,
+                    );
                     list.offs.push(list.j.len() as u32);
                     let r = m * (sum_f + sum_w);
                     match method {
@@ -140,21 +154,33 @@ impl<const D: usize> CpuFluid<D> {
 
     /// The wall-wall part of each wall particle's summation density (walls are fixed: computed once).
     pub(crate) fn init_wall_sums(&mut self) {
-        self.walls.wall_sum = wall_sums(&self.params.kernel, &self.wall_grid, &self.walls.pos);
+        self.walls.wall_sum = wall_sums(
+            &self.params.kernel,
+            &self.wall_grid,
+            &self.walls.pos,
+            self.walls.mass_scale.as_deref(),
+        );
     }
 }
 
-/// `sum_k W(x_w - x_k)` over the wall candidates of each wall particle (self included); shared with
-/// the GPU backend, which computes it on the host once too.
+/// `sum_k s_k W(x_w - x_k)` over the wall candidates of each wall particle (self included), `s_k` the
+/// mass scale (1 without `scale`); shared with the GPU backend, which computes it on the host once too.
 pub(crate) fn wall_sums<const D: usize>(
     k: &Kernel,
     wg: &CellGrid<D>,
     wpos: &[Vect<D>],
+    scale: Option<&[Real]>,
 ) -> Vec<Real> {
     wpos.par_iter()
         .map(|xi| {
             let mut sum = 0.0;
-            wg.for_each_candidate(xi, |j| sum += k.w((xi - wpos[j]).norm()));
+            wg.for_each_candidate(xi, |j| {
+                let w = k.w((xi - wpos[j]).norm());
+                sum += match scale {
+                    Some(s) => w * s[j],
+                    None => w,
+                };
+            });
             sum
         })
         .collect()

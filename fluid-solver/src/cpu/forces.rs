@@ -38,8 +38,10 @@ impl PairConsts {
 }
 
 /// Adds to `a` the acceleration of fluid particle `i` due to wall particle `w` (pressure, artificial
-/// viscosity, laminar viscosity with the wall's `vel_visc`); `r = x_i - x_w`, `gf = W'(|r|)/|r|`. The
-/// wall feels `-m_i` times it (the fluid-on-structure force of physics.md, so momentum is conserved).
+/// viscosity, laminar viscosity with the wall's `vel_visc`); `r = x_i - x_w`, `gf = W'(|r|)/|r|`,
+/// `sw` the wall particle's mass over the fluid's (1 but for structure particles of another volume:
+/// every term is linear in the neighbour's mass). The wall feels `-m_i` times it (the
+/// fluid-on-structure force of docs/physics.md, so momentum is conserved).
 #[inline(always)]
 pub(crate) fn wall_pair<const D: usize>(
     a: &mut Vect<D>,
@@ -47,7 +49,7 @@ pub(crate) fn wall_pair<const D: usize>(
     r: Vect<D>,
     gf: Real,
     (vi, rhoi, pi, inv_rhoi): (Vect<D>, Real, Real, Real),
-    (vw, vw_visc, rhow, pw): (Vect<D>, Vect<D>, Real, Real),
+    (vw, vw_visc, rhow, pw, sw): (Vect<D>, Vect<D>, Real, Real, Real),
 ) {
     let r2 = r.norm_squared();
     let grad = r * gf;
@@ -55,8 +57,8 @@ pub(crate) fn wall_pair<const D: usize>(
     let inv_sum = 1.0 / (rhoi + rhow);
     let inv_r2e = 1.0 / (r2 + c.eta2);
     let scal = -c.m * (pi + pw) * inv_rhoi / rhow + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-    *a += grad * scal;
-    *a += (vi - vw_visc) * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+    *a += grad * (scal * sw);
+    *a += (vi - vw_visc) * (c.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
 }
 
 impl<const D: usize> CpuFluid<D> {
@@ -113,7 +115,7 @@ impl<const D: usize> CpuFluid<D> {
                             xi - w.pos[j],
                             gf,
                             (vi, rhoi, pi, inv_rhoi),
-                            (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j]),
+                            (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j], w.scale(j)),
                         );
                     }
                     acc_c[kk] = a + g;

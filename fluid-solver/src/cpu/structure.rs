@@ -4,10 +4,12 @@
 //! density, EOS or Adami pressure (with their own acceleration `a_w`), no-slip velocity. Because they
 //! move, the wall cell list and the wall-wall density sums are rebuilt whenever they are set.
 //!
-//! Mass and density: on the fluid side a structure particle is a wall particle, so it carries the
-//! fluid's particle mass `m = rho0 dx^d / lattice sum` and the fluid's reference density, whatever the
-//! solid's own density (physics.md: `m_s = rho0_f V_s`; the coupled case requires the solid's spacing to
-//! equal the fluid's, so `V_s = dx^d`).
+//! Mass and density: on the fluid side a structure particle is a wall particle of the fluid's
+//! reference density, whatever the solid's own density, with the mass of its own volume `V_s` (sent by
+//! the solid at the handshake): `m_s = m V_s / dx^d`, `m` the fluid's lattice-sum particle mass
+//! (docs/physics.md: `m_s = rho0_f V_s`), so `m_s = m` where the solid has the fluid's spacing and the
+//! two sides need not share one. Every structure term (density sums, momentum, viscosity, the force
+//! returned) is linear in `m_s`; the Adami pressure takes no mass.
 //!
 //! The force on each is the fluid's pressure and viscous force `f_s = -sum_f m (a_f from s)`: exactly
 //! the opposite of what the wall terms of the momentum equation give the fluid, so momentum is conserved
@@ -16,7 +18,7 @@
 use rayon::prelude::*;
 use sph_core::grid::permute;
 use sph_core::lattice::Aabb;
-use sph_core::Vect;
+use sph_core::{Real, Vect};
 
 use super::{wall_pair, CpuFluid, PairConsts};
 use crate::physics::params::FluidParams;
@@ -45,14 +47,29 @@ impl<const D: usize> StructureMotion<D> {
     }
 }
 
+/// The walls' mass scales: 1 for the `start` fixed walls, `scale` for the `n` structure particles
+/// after them; `None` (all 1) when `scale` is empty or all ones.
+fn structure_scale(start: usize, n: usize, scale: &[Real]) -> Option<Vec<Real>> {
+    if scale.iter().all(|&s| s == 1.0) {
+        return None;
+    }
+    assert_eq!(scale.len(), n, "one mass scale per structure particle");
+    let mut all = vec![1.0; start];
+    all.extend_from_slice(scale);
+    Some(all)
+}
+
 impl<const D: usize> CpuFluid<D> {
     /// A solver for fluid particles at rest at `fluid`, fixed walls at `walls` and moving structure
     /// particles with the initial `motion`; evaluated at t = 0.
+    ///
+    /// `mass_scale` holds each structure particle's `V_s / dx^d` (empty: all 1, the fluid's spacing).
     pub fn with_structure(
         params: FluidParams<D>,
         fluid: Vec<Vect<D>>,
         walls: Vec<Vect<D>>,
         motion: &StructureMotion<D>,
+        mass_scale: &[Real],
         domain: Aabb<D>,
     ) -> Self {
         let mut grid = sph_core::grid::CellGrid::with_reach(
@@ -68,6 +85,7 @@ impl<const D: usize> CpuFluid<D> {
         walls.extend_from_slice(&motion.pos);
         let rho0 = params.rho0;
         let mut ws = WallState::fixed(walls, rho0);
+        ws.mass_scale = structure_scale(start, motion.len(), mass_scale);
         ws.vel[start..].copy_from_slice(&motion.vel);
         ws.acc[start..].copy_from_slice(&motion.acc);
         ws.vel_visc[start..].copy_from_slice(&motion.vel);
@@ -84,16 +102,20 @@ impl<const D: usize> CpuFluid<D> {
     }
 
     /// Resumes a coupled run exactly from a checkpointed state whose last `n_structure` wall particles
-    /// are the structure (as [`CpuFluid::restore`]).
+    /// are the structure (as [`CpuFluid::restore`]), their mass scales `mass_scale` (as
+    /// [`CpuFluid::with_structure`]).
     pub fn restore_with_structure(
         params: FluidParams<D>,
         fluid: FluidState<D>,
         walls: WallState<D>,
         n_structure: usize,
+        mass_scale: &[Real],
         steps_since_reorder: u32,
         domain: Aabb<D>,
     ) -> Self {
         let start = walls.len() - n_structure;
+        let mut walls = walls;
+        walls.mass_scale = structure_scale(start, n_structure, mass_scale);
         let mut s = Self::restore(params, fluid, walls, steps_since_reorder, domain);
         s.structure_start = start;
         s
@@ -147,7 +169,7 @@ impl<const D: usize> CpuFluid<D> {
                             r,
                             k.grad_factor(r2.sqrt()),
                             (f.vel[i], rho, f.p[i], 1.0 / rho),
-                            (w.vel[s], w.vel_visc[s], w.rho[s], w.p[s]),
+                            (w.vel[s], w.vel_visc[s], w.rho[s], w.p[s], w.scale(s)),
                         );
                     }
                 });
@@ -213,7 +235,7 @@ mod tests {
                 acc: vec![Vect::<2>::new(2.0, 0.0); n],
             };
             let domain = fluid_box.union(&sbox).grown(0.1);
-            let s = CpuFluid::with_structure(p.clone(), fluid, Vec::new(), &motion, domain);
+            let s = CpuFluid::with_structure(p.clone(), fluid, Vec::new(), &motion, &[], domain);
             assert_eq!(s.structure_count(), n);
             let mut forces = Vec::new();
             s.structure_forces(&mut forces);
@@ -224,6 +246,57 @@ mod tests {
             assert!(
                 (on_fluid + on_structure).norm() < 1e-4 * scale,
                 "{sp:?}: fluid {on_fluid}, structure {on_structure}, scale {scale}"
+            );
+        }
+    }
+
+    /// The same at unequal spacings: a structure lattice `ratio` times finer than the fluid's, each
+    /// particle with its own volume (mass scale `1 / ratio^2`), for ratios 1, 2 and 3: the force
+    /// returned is the exact opposite (to f32 round-off) of the structure terms in the fluid's momentum
+    /// equation. (The load itself differs between ratios here, by 45% from 1 to 2 and 8% from 2 to 3:
+    /// this squeezed, moving cloud sits 0.9 dx off the wall, where the wall sums are a coarse
+    /// quadrature of the kernel's tail; the load at rest is checked in `tests/coupled_resting_plate.rs`.)
+    #[test]
+    fn interface_forces_conserve_momentum_at_any_spacing_ratio() {
+        let p = params(StructurePressure::Adami);
+        let fluid_box = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
+        let fluid: Vec<Vect<2>> = fill_box(&fluid_box, p.dx)
+            .into_iter()
+            .map(|x| x * 0.98)
+            .collect();
+        let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
+        let domain = fluid_box.union(&sbox).grown(0.1);
+        for ratio in [1u32, 2, 3] {
+            let spos = fill_box(&sbox, p.dx / ratio as Real);
+            let n = spos.len();
+            let motion = StructureMotion {
+                pos: spos,
+                vel: vec![Vect::<2>::new(-0.3, 0.1); n],
+                acc: vec![Vect::<2>::new(2.0, 0.0); n],
+            };
+            let scale = vec![1.0 / (ratio * ratio) as Real; n];
+            let s = CpuFluid::with_structure(
+                p.clone(),
+                fluid.clone(),
+                Vec::new(),
+                &motion,
+                &scale,
+                domain,
+            );
+            let mut forces = Vec::new();
+            s.structure_forces(&mut forces);
+            let on_fluid: Vect<2> = s.fluid.acc.iter().map(|a| (a - p.gravity) * p.mass).sum();
+            let on_structure: Vect<2> = forces.iter().sum();
+            let scale_sum: Real = forces.iter().map(|f| f.norm()).sum();
+            let err = (on_fluid + on_structure).norm() / scale_sum;
+            eprintln!(
+                "ratio {ratio}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
+                on_structure[0],
+                on_structure[1]
+            );
+            assert!(
+                err < 1e-4,
+                "ratio {ratio}: fluid {on_fluid}, structure {on_structure}"
             );
         }
     }
@@ -248,6 +321,7 @@ mod tests {
             fill_box(&fluid_box, p.dx),
             Vec::new(),
             &motion,
+            &[],
             domain,
         );
         let mut f = Vec::new();

@@ -240,7 +240,7 @@ impl<const D: usize> GpuFluid<D> {
         let cell = k.support();
         let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
         wall_grid.build(&walls.pos);
-        walls.wall_sum = crate::cpu::wall_sums(&k, &wall_grid, &walls.pos);
+        walls.wall_sum = crate::cpu::wall_sums(&k, &wall_grid, &walls.pos, None);
         let dims = wall_grid.dims();
         let ncells = wall_grid.num_cells();
         let mut scan_sizes = vec![ncells + 1];
