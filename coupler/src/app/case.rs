@@ -117,6 +117,9 @@ pub struct Resolved {
     pub solid_args: Vec<String>,
     /// Whether the case has a `[fluid]` and a `[solid]` table (our solvers need theirs).
     pub tables: [bool; 2],
+    /// `fluid.dx` and `solid.dx` as the case (with overrides) gives them, for the report (the
+    /// participants check them).
+    pub spacings: [Option<f64>; 2],
 }
 
 /// Whether `a` is a whole multiple (at least 1) of `b`.
@@ -187,6 +190,7 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         }
     }
     ck.finish()?;
+    let spacings = spacings(&loaded.text, overrides);
     let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
     Ok(Resolved {
         dir: abs
@@ -212,6 +216,24 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         fluid_args: cp.fluid_args.unwrap_or_default(),
         solid_args: cp.solid_args.unwrap_or_default(),
         tables: [c.fluid.is_some(), c.solid.is_some()],
+        spacings,
+    })
+}
+
+/// `fluid.dx` and `solid.dx` of the case text with the overrides applied (None where absent or not a
+/// number).
+fn spacings(text: &str, overrides: &[String]) -> [Option<f64>; 2] {
+    use sph_core::case::node::{apply_override, parse_document, Value};
+    let Ok(mut root) = parse_document(text) else {
+        return [None, None];
+    };
+    for ov in overrides {
+        let _ = apply_override(&mut root, ov);
+    }
+    ["fluid.dx", "solid.dx"].map(|k| match root.get(k).map(|n| &n.value) {
+        Some(Value::Float(v)) => Some(*v),
+        Some(Value::Int(v)) => Some(*v as f64),
+        _ => None,
     })
 }
 

@@ -124,6 +124,17 @@ pub fn check(o: &Options) -> u8 {
                 progs[0].exe.display(),
                 progs[1].exe.display()
             );
+            if let [Some(f), Some(s)] = case.spacings {
+                eprintln!(
+                    "coupler: spacings: fluid.dx = {f} m, solid.dx = {s} m, ratio fluid/solid {:.3}{}",
+                    f / s,
+                    if s > f * (1.0 + 1e-9) {
+                        " (the fluid refuses a solid coarser than itself at the handshake)"
+                    } else {
+                        ""
+                    }
+                );
+            }
             0
         }
         Err(code) => code,

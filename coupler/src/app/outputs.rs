@@ -222,6 +222,14 @@ pub fn write_summary(out: &Path, s: &Summary<'_>) -> std::io::Result<()> {
         "wall_time_s": s.wall_s,
         "window_loop_s": s.window_loop_s,
         "interface_count": s.plan.map(|p| p.interface_count),
+        "spacings": {
+            "fluid_dx": s.case.spacings[0],
+            "solid_dx": s.case.spacings[1],
+            "ratio": match s.case.spacings {
+                [Some(f), Some(s)] => Some(f / s),
+                _ => None,
+            },
+        },
         "exit_codes": { "fluid": s.exit_codes[0], "solid": s.exit_codes[1] },
         "endings": { "fluid": s.endings[0], "solid": s.endings[1] },
         "pids": { "fluid": s.pids[0], "solid": s.pids[1] },
