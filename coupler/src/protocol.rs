@@ -30,8 +30,8 @@
 //!   volume of each interface particle (one f32 each, m^3, m^2 per metre of depth in 2D, in id order)
 //!   tagged [`GEOMETRY_TAG`]; the fluid reads it right after its own `open`, before its first state.
 //! * Tags (window `n` spans `[n dt_w, (n + 1) dt_w]`):
-//!   - the solid writes its state tagged 0 right after `open` (and its geometry), then after window `n`
-//!     tagged `n + 1`;
+//!   - right after `open` the solid writes its geometry, then its state tagged `first_window` (0 on
+//!     a fresh run), then after window `n` tagged `n + 1`;
 //!     the fluid reads tag `n` at the start of window `n`;
 //!   - `serial-explicit`: the fluid writes its forces tagged `n` after window `n`; the solid reads tag
 //!     `n` in window `n` (so it steps with the forces the fluid computed against its state `n`);

@@ -4,7 +4,8 @@
 //! reference configuration has fewer solid particles within `radius` of it than a full lattice of the
 //! same spacing would (so there is a surface within `radius`). The participant takes `radius` as twice
 //! the solid's kernel support, which covers the fluid's support whenever the fluid's smoothing length
-//! is at most twice the solid's (the coupled cases use one spacing and one `h_factor` for both).
+//! is at most twice the solid's: with one `h_factor` for both, up to a spacing ratio fluid/solid of 2
+//! (a thinner body, such as the rubber gate, has every particle on the interface anyway).
 //! Interface particles are listed by stable id (their index in the solid), in increasing order.
 
 use std::collections::HashMap;
