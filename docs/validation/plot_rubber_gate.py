@@ -25,6 +25,8 @@ def read_ref(name):
 def read_run(d):
     with open(Path(d) / "probes.csv") as f:
         rows = list(csv.DictReader(f))
+    # The merged file is an outer join: a row the solid did not sample has empty gate cells.
+    rows = [r for r in rows if r["gate_tip_dx"] and r["gate_tip_dy"]]
     t = [float(r["t"]) for r in rows]
     return t, [float(r["gate_tip_dx"]) for r in rows], [float(r["gate_tip_dy"]) for r in rows]
 
