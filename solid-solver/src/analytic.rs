@@ -30,6 +30,22 @@ pub fn gravity_deflection(m: &Material, g: f64, length: f64, thickness: f64, x: 
     q * x * x * (6.0 * l * l - 4.0 * l * x + x * x) / (24.0 * m.plane_strain_modulus() * i)
 }
 
+/// Static deflection magnitude of a plate clamped at both ends, span `length`, under its own weight, at
+/// `x` from one clamp: `w(x) = q x^2 (L - x)^2 / (24 E' I)`, `q = rho g H`, `I = H^3 / 12`;
+/// `q L^4 / (384 E' I)` at mid-span. m.
+pub fn clamped_gravity_deflection(
+    m: &Material,
+    g: f64,
+    length: f64,
+    thickness: f64,
+    x: f64,
+) -> f64 {
+    let q = m.density * g * thickness;
+    let i = thickness.powi(3) / 12.0;
+    let l = length;
+    q * x * x * (l - x) * (l - x) / (24.0 * m.plane_strain_modulus() * i)
+}
+
 /// Period and first amplitude of an oscillating series that starts at zero.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Oscillation {

@@ -85,6 +85,10 @@ pub struct SolidNumerics {
     /// Mass-proportional damping coefficient `c`, 1/s: `dv/dt -= c v` (default 0). For quasi-static cases
     /// (dynamic relaxation); it does not change the static solution.
     pub damping: Option<f64>,
+    /// Hourglass control coefficient `alpha_hg` (Ganzenmueller 2015), default 0 (off): a pair force
+    /// against the part of each pair's displacement the particles' deformation gradients do not
+    /// predict, which zero-energy modes leave unresisted.
+    pub hourglass: Option<f64>,
 }
 
 /// `[solid.initial_velocity]`.
@@ -194,6 +198,10 @@ pub enum AnalyticKind {
     /// (`q = rho |g| H`, `I = H^3/12`, x from the clamp; `q L^4/(8 E' I)` at the tip), taken at the probe
     /// particle's reference x, with the sign of gravity. The summary compares the final value.
     CantileverGravity,
+    /// Static deflection of a plate clamped at both ends (span `L` from `clamp_x`) under the case's
+    /// gravity, `w(x) = q x^2 (L - x)^2 / (24 E' I)` (`q L^4 / (384 E' I)` at mid-span), at the probe
+    /// particle's reference x, with the sign of gravity. The summary compares the final value.
+    ClampedGravity,
 }
 
 /// Defaults, in one place.
@@ -245,6 +253,7 @@ impl SolidSection {
         n.cfl.get_or_insert(defaults::CFL);
         n.max_iter.get_or_insert(defaults::MAX_ITER);
         n.damping.get_or_insert(0.0);
+        n.hourglass.get_or_insert(0.0);
         if let Some(iv) = &mut self.initial_velocity {
             if iv.kind == InitialVelocityKind::CantileverMode {
                 iv.k_l.get_or_insert(defaults::K_L);

@@ -9,7 +9,9 @@ use sph_core::io::reference::ReferenceSeries;
 use sph_core::kernel::Kernel;
 use sph_core::Real;
 
-use crate::analytic::{first_mode_omega, gravity_deflection, mode_shape};
+use crate::analytic::{
+    clamped_gravity_deflection, first_mode_omega, gravity_deflection, mode_shape,
+};
 use crate::case::{AnalyticKind, BoxSpec, InitialVelocityKind, SolidCase, SolidProbeKind};
 use crate::material::Material;
 use crate::solver::{Solid, SolidParams};
@@ -185,6 +187,9 @@ fn check_scalars(c: &SolidCase, ck: &mut Checker) -> Option<Material> {
         }
         if let Some(v) = n.damping {
             ck.non_negative("solid.numerics.damping", v, "1/s");
+        }
+        if let Some(v) = n.hourglass {
+            ck.in_range("solid.numerics.hourglass", v, 0.0, 1000.0, false);
         }
     }
     if s.blocks.is_empty() && !ck.has_error("solid.blocks") {
@@ -391,6 +396,7 @@ fn build<const D: usize>(
         cfl: n.cfl.unwrap(),
         max_iter: n.max_iter.unwrap(),
         damping: n.damping.unwrap(),
+        hourglass: n.hourglass.unwrap(),
         kernel_correction: n.kernel_correction.unwrap(),
         gravity: Vector3::from_fn(|d, _| if d < D { g[d] } else { 0.0 }),
     };
@@ -452,18 +458,23 @@ fn build<const D: usize>(
                             amplitude: vel[particle][component] / omega,
                         }
                     }
-                    AnalyticKind::CantileverGravity => {
+                    AnalyticKind::CantileverGravity | AnalyticKind::ClampedGravity => {
                         let gv = params.gravity[component];
                         let x = x0[particle][0] - a.clamp_x.unwrap_or(0.0);
                         if p.kind != SolidProbeKind::Displacement {
                             ck.error(
                                 &format!("{akey}.kind"),
-                                "cantilever-gravity compares a displacement probe",
+                                "a static gravity reference compares a displacement probe",
                             );
                         }
+                        let deflection = if a.kind == AnalyticKind::CantileverGravity {
+                            gravity_deflection
+                        } else {
+                            clamped_gravity_deflection
+                        };
                         ResolvedAnalytic::Static {
                             value: gv.signum()
-                                * gravity_deflection(
+                                * deflection(
                                     &material,
                                     gv.abs(),
                                     a.length,

@@ -35,6 +35,8 @@ pub struct SolidParams {
     pub max_iter: u32,
     /// Mass-proportional damping, 1/s.
     pub damping: f64,
+    /// Hourglass control coefficient `alpha_hg` (0: off).
+    pub hourglass: f64,
     /// Kernel gradient correction on.
     pub kernel_correction: bool,
     /// Gravity, m/s^2 (z = 0 in 2D).
@@ -171,6 +173,8 @@ pub struct Solid<const D: usize> {
     pr: Vec<SMatrix<f64, D, D>>,
     /// `B_i = sum_j V_j X_ji (x) gW_ij` (z entry padded with 1 in 2D): `F_i` at rest.
     b_ref: Vec<Matrix3<f64>>,
+    /// `F_i` of the last evaluation (kept for the hourglass control only; empty without it).
+    fdef: Vec<Matrix3<f64>>,
     volume: f64,
     mass: f64,
     rot_max: u32,
@@ -254,6 +258,7 @@ impl<const D: usize> Solid<D> {
             start,
             nbrs,
             b_ref,
+            fdef: Vec::new(),
             pr: vec![SMatrix::zeros(); n],
             volume,
             mass,
@@ -437,12 +442,14 @@ impl<const D: usize> Solid<D> {
         let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
         let max_iter = p.max_iter;
         let v = self.volume;
+        let keep_f = p.hourglass > 0.0;
         let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        self.corot
+        let fdef: Vec<Matrix3<f64>> = self
+            .corot
             .par_iter_mut()
             .zip(self.pr.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (c, pr))| {
+            .filter_map(|(i, (c, pr))| {
                 let f = deformation_gradient::<D>(
                     pos,
                     &nbrs[start[i] as usize..start[i + 1] as usize],
@@ -451,7 +458,10 @@ impl<const D: usize> Solid<D> {
                 );
                 c.iterations = extract_rotation(&f, &mut c.q, max_iter);
                 (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
-            });
+                keep_f.then_some(f)
+            })
+            .collect();
+        self.fdef = fdef;
         let (mut mx, mut sum, mut at_limit) = (0u32, 0u64, false);
         for c in &self.corot {
             mx = mx.max(c.iterations);
@@ -471,12 +481,14 @@ impl<const D: usize> Solid<D> {
         let p = &self.params;
         let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
         let v = self.volume;
+        let keep_f = p.hourglass > 0.0;
         let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        self.corot
+        let fdef: Vec<Matrix3<f64>> = self
+            .corot
             .par_iter_mut()
             .zip(self.pr.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (c, pr))| {
+            .filter_map(|(i, (c, pr))| {
                 let f = deformation_gradient::<D>(
                     pos,
                     &nbrs[start[i] as usize..start[i + 1] as usize],
@@ -484,7 +496,10 @@ impl<const D: usize> Solid<D> {
                     v,
                 );
                 (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
-            });
+                keep_f.then_some(f)
+            })
+            .collect();
+        self.fdef = fdef;
     }
 
     /// Elastic force on particle `i` from the current stresses (K-12), N; with `visc > 0` also the
@@ -497,9 +512,23 @@ impl<const D: usize> Solid<D> {
         let kernel = &self.params.kernel;
         let mut f = SVector::<f64, D>::zeros();
         let mut av = Vector3::zeros();
+        let mut hg = Vector3::zeros();
+        let hourglass = !self.fdef.is_empty();
         for nb in list {
             let j = nb.j as usize;
             f += pri * nb.g_ij - self.pr[j] * nb.g_ji;
+            if hourglass {
+                // Ganzenmueller 2015: eps = (F_i + F_j) X_ij - 2 x_ij is what the pair's displacement
+                // misses of the linear prediction; its component along x_ij is resisted with the
+                // stiffness E V_i V_j W(X_ij) / X_ij^2 (antisymmetric in i, j: conserves momentum).
+                let big_x = self.x0[i] - self.x0[j];
+                let x = xi - self.pos[j];
+                let (r0, r) = (big_x.norm(), x.norm());
+                let eps = (self.fdef[i] + self.fdef[j]) * big_x - 2.0 * x;
+                let delta = eps.dot(&x) / r;
+                let w0 = kernel.w(r0 as Real) as f64;
+                hg += x * (w0 / (r0 * r0) * delta / r);
+            }
             if visc > 0.0 {
                 let r = xi - self.pos[j];
                 let vr = (vi - self.vel[j]).dot(&r);
@@ -512,7 +541,8 @@ impl<const D: usize> Solid<D> {
                 }
             }
         }
-        (pad3(&f) * (self.volume * self.volume), av)
+        let hg = hg * (0.5 * self.params.hourglass * self.params.material.youngs_modulus);
+        ((pad3(&f) + hg) * (self.volume * self.volume), av)
     }
 
     /// Evaluates the stresses and returns the elastic force of every particle, N (clamped ones
@@ -733,6 +763,7 @@ mod tests {
             max_iter: 20,
             damping: 0.0,
             kernel_correction: true,
+            hourglass: 0.0,
             gravity: Vector3::zeros(),
         }
     }
@@ -831,6 +862,70 @@ mod tests {
                 assert!(sum.norm() < 1e-12 * abs, "{} vs {abs}", sum.norm());
             }
         }
+    }
+
+    /// The hourglass control (Ganzenmueller 2015) adds nothing under any affine map `x = A X + b` (the
+    /// corrected `F` is `A` exactly, so `(F_i + F_j) X_ij = 2 x_ij`) and keeps the forces summing to zero
+    /// for a random deformation (each pair's force is antisymmetric), 2D and 3D.
+    #[test]
+    fn hourglass_control_is_affine_exact_and_conserves_momentum() {
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut s2 = block::<2>([20, 6, 1], 0.01, true);
+        let mut s3 = block::<3>([8, 6, 5], 0.01, true);
+        s2.params.hourglass = 10.0;
+        s3.params.hourglass = 10.0;
+        let mut a = stretch(3);
+        a[(0, 1)] = 0.02;
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.7).into_inner();
+        for m in [r * a, r] {
+            let mut m2 = m;
+            m2[(2, 2)] = 1.0;
+            m2[(0, 2)] = 0.0;
+            m2[(1, 2)] = 0.0;
+            m2[(2, 0)] = 0.0;
+            m2[(2, 1)] = 0.0;
+            let with = forces_after(&mut s2, m2);
+            s2.params.hourglass = 0.0;
+            let without = forces_after(&mut s2, m2);
+            s2.params.hourglass = 10.0;
+            let d: f64 = with
+                .iter()
+                .zip(&without)
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            let scale = max_norm(&without).max(max_norm(&forces_after(&mut s2, stretch(2))));
+            assert!(
+                d < 1e-9 * scale,
+                "2D affine: hourglass adds {d:e} (scale {scale:e})"
+            );
+        }
+        for x in s2.positions_mut() {
+            *x += Vector3::new(rnd(), rnd(), 0.0) * 0.002;
+        }
+        for x in s3.positions_mut() {
+            *x += Vector3::new(rnd(), rnd(), rnd()) * 0.002;
+        }
+        let (f2, f3) = (s2.elastic_forces(), s3.elastic_forces());
+        for f in [&f2, &f3] {
+            let sum: Vector3<f64> = f.iter().sum();
+            let abs: f64 = f.iter().map(|v| v.norm()).sum();
+            assert!(sum.norm() < 1e-12 * abs, "{} vs {abs}", sum.norm());
+        }
+        // ... and it does act on a non-affine deformation.
+        s2.params.hourglass = 0.0;
+        let plain = s2.elastic_forces();
+        let d: f64 = f2
+            .iter()
+            .zip(&plain)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(d > 1e-2 * max_norm(&plain), "hourglass force {d:e}");
     }
 
     /// A uniform stretch `x = (I + e) X` gives the analytic stress `P = 2 G e + lambda tr(e) I` at every
