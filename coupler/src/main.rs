@@ -68,6 +68,17 @@ enum Cmd {
         #[arg(long)]
         solid_exe: Option<PathBuf>,
     },
+    /// Put run folders side by side (coupled or standalone outputs): participants, time split, errors
+    /// against references, overlay plots per probe and pairwise RMS differences; writes compare.md,
+    /// compare.json and <probe>.png into --out (default results/compare).
+    Compare {
+        /// Run output folders (`coupler run`, `fluid-solver run` or `solid-solver run` outputs).
+        #[arg(required = true, num_args = 1..)]
+        runs: Vec<PathBuf>,
+        /// Output folder of the report.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measure the interface's round-trip cost per time window: coupled runs of `fake-solid` and
     /// `fake-fluid` (beside the coupler) on generated 2D cases; prints a markdown table.
     Bench {
@@ -134,6 +145,7 @@ fn main() -> ExitCode {
             out: None,
             restart: None,
         }),
+        Cmd::Compare { runs, out } => app::compare::compare(&runs, out.as_deref()),
         Cmd::Bench {
             particles,
             windows,

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod case;
 pub mod checkpoint;
+pub mod compare;
 pub mod drive;
 pub mod faults;
 pub mod outputs;

@@ -100,6 +100,69 @@ pub fn plot_probe(
     Ok(())
 }
 
+/// Plots several series `(label, t, v)` as lines of different colours on one chart; writes `path`
+/// (PNG). For comparing runs (`coupler compare`).
+pub fn plot_series(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    series: &[(String, &[f64], &[f64])],
+) -> Result<(), String> {
+    register_fonts()?;
+    let err = |e: &dyn std::fmt::Display| format!("plot {}: {e}", path.display());
+    let (mut t_max, mut y_min, mut y_max) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for (_, t, v) in series {
+        t_max = t.iter().copied().fold(t_max, f64::max);
+        for x in v.iter() {
+            y_min = y_min.min(*x);
+            y_max = y_max.max(*x);
+        }
+    }
+    if !y_min.is_finite() || !y_max.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    if t_max <= 0.0 {
+        t_max = 1.0;
+    }
+    let pad = ((y_max - y_min) * 0.05).max(1e-12);
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max * 1.02, (y_min - pad)..(y_max + pad))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| err(&e))?;
+    let colours = [BLUE, RED, BLACK, GREEN, MAGENTA, CYAN];
+    for (k, (label, t, v)) in series.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().copied().zip(v.iter().copied()),
+                c.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 /// Writes `dir/<probe>.png`, the probe `(t, v)` against `refs`, when there is something to compare;
 /// a plotting failure is logged, never fatal (the numbers are in `summary.json`).
 pub fn plot_probe_file(
