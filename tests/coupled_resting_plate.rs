@@ -7,11 +7,15 @@
 //! this resolution (+2.7% in the fluid-only tank: the fluid's near-floor offset, not the interface's);
 //! the figures are printed.
 
-use std::process::Command;
+use std::path::Path;
 
 use sph_core::io::vtu::read_f32_array;
 use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
-use spillway_tests::{binary, pvd_files, read_probes, read_summary};
+use spillway_tests::{binary, pvd_files, read_probes, read_summary, run_ok};
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temporary path")
+}
 
 const DX_F: f64 = 0.005;
 /// Water column, m.
@@ -97,18 +101,7 @@ fn fluid_only_pressure() -> f64 {
     let file = dir.path().join("alone.toml");
     std::fs::write(&file, text + &walls).unwrap();
     let out = dir.path().join("out");
-    let o = Command::new(binary("fluid-solver"))
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "fluid-only run failed:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    run_ok("fluid-solver", &["run", path(&file), "--out", path(&out)]);
     let (header, rows) = read_probes(&out);
     let c = header.iter().position(|h| h == "p_bottom").unwrap();
     let tail: Vec<f64> = rows.iter().filter(|r| r[0] >= 0.7).map(|r| r[c]).collect();
@@ -120,18 +113,7 @@ fn run(ratio: u32) {
     let file = dir.path().join("case.toml");
     std::fs::write(&file, case(DX_F / ratio as f64)).unwrap();
     let out = dir.path().join("out");
-    let o = Command::new(binary("coupler"))
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "ratio {ratio}: coupled run failed:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    run_ok("coupler", &["run", path(&file), "--out", path(&out)]);
     // The water's weight per metre of depth: N particles of the fluid's lattice-sum mass.
     let fs = read_summary(&out.join("fluid"));
     let n = fs["fluid_particles"].as_u64().expect("fluid_particles") as f64;

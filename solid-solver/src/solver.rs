@@ -786,6 +786,16 @@ mod tests {
         Solid::<D>::new(p, x0, vec![Vector3::zeros(); len], vec![false; len])
     }
 
+    /// A reproducible uniform generator on [-0.5, 0.5) (a 64-bit LCG).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
     fn max_norm(f: &[Vector3<f64>]) -> f64 {
         f.iter().map(|v| v.norm()).fold(0.0, f64::max)
     }
@@ -839,13 +849,7 @@ mod tests {
     /// K-12 is antisymmetric in each pair.
     #[test]
     fn elastic_forces_sum_to_zero() {
-        let mut seed = 99u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = uniform(99);
         for correction in [true, false] {
             let mut s2 = block::<2>([20, 6, 1], 0.01, correction);
             let mut s3 = block::<3>([8, 6, 5], 0.01, correction);
@@ -869,13 +873,7 @@ mod tests {
     /// for a random deformation (each pair's force is antisymmetric), 2D and 3D.
     #[test]
     fn hourglass_control_is_affine_exact_and_conserves_momentum() {
-        let mut seed = 7u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = uniform(7);
         let mut s2 = block::<2>([20, 6, 1], 0.01, true);
         let mut s3 = block::<3>([8, 6, 5], 0.01, true);
         s2.params.hourglass = 10.0;

@@ -212,61 +212,32 @@ mod tests {
         }
     }
 
-    /// Newton's third law across the interface (physics.md: "the fluid particle feels the opposite
-    /// force"): with no fixed walls, the fluid's total momentum rate less gravity plus the force on
-    /// the structure vanishes, for a compressed, moving fluid against a moving, accelerating
-    /// structure, with either structure pressure.
+    /// Newton's third law across the interface (docs/physics.md: "the fluid particle feels the
+    /// opposite force"): with no fixed walls, the fluid's total momentum rate less gravity plus the
+    /// force on the structure vanishes (to f32 round-off), for a compressed, moving fluid against a
+    /// moving, accelerating structure: with either structure pressure at the fluid's spacing, and with
+    /// the Adami pressure for a structure lattice `ratio` = 2 and 3 times finer, each particle with its
+    /// own volume (mass scale `1 / ratio^2`). (The load itself differs between ratios here, by 45% from
+    /// 1 to 2 and 8% from 2 to 3: this squeezed cloud sits 0.9 dx off the wall, where the wall sums are
+    /// a coarse quadrature of the kernel's tail; the load at rest is checked in
+    /// `tests/coupled_resting_plate.rs`.)
     #[test]
     fn interface_forces_conserve_momentum() {
-        for sp in [StructurePressure::Adami, StructurePressure::Paper] {
+        let fluid_box = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
+        let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
+        let domain = fluid_box.union(&sbox).grown(0.1);
+        for (sp, ratio) in [
+            (StructurePressure::Adami, 1u32),
+            (StructurePressure::Paper, 1),
+            (StructurePressure::Adami, 2),
+            (StructurePressure::Adami, 3),
+        ] {
             let p = params(sp);
-            let fluid_box = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
             // squeeze the fluid a little so it has pressure
             let fluid: Vec<Vect<2>> = fill_box(&fluid_box, p.dx)
                 .into_iter()
                 .map(|x| x * 0.98)
                 .collect();
-            let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
-            let spos = fill_box(&sbox, p.dx);
-            let n = spos.len();
-            let motion = StructureMotion {
-                pos: spos,
-                vel: vec![Vect::<2>::new(-0.3, 0.1); n],
-                acc: vec![Vect::<2>::new(2.0, 0.0); n],
-            };
-            let domain = fluid_box.union(&sbox).grown(0.1);
-            let s = CpuFluid::with_structure(p.clone(), fluid, Vec::new(), &motion, &[], domain);
-            assert_eq!(s.structure_count(), n);
-            let mut forces = Vec::new();
-            s.structure_forces(&mut forces);
-            let on_fluid: Vect<2> = s.fluid.acc.iter().map(|a| (a - p.gravity) * p.mass).sum();
-            let on_structure: Vect<2> = forces.iter().sum();
-            let scale: Real = forces.iter().map(|f| f.norm()).sum();
-            assert!(on_structure.norm() > 1.0, "the structure feels the fluid");
-            assert!(
-                (on_fluid + on_structure).norm() < 1e-4 * scale,
-                "{sp:?}: fluid {on_fluid}, structure {on_structure}, scale {scale}"
-            );
-        }
-    }
-
-    /// The same at unequal spacings: a structure lattice `ratio` times finer than the fluid's, each
-    /// particle with its own volume (mass scale `1 / ratio^2`), for ratios 1, 2 and 3: the force
-    /// returned is the exact opposite (to f32 round-off) of the structure terms in the fluid's momentum
-    /// equation. (The load itself differs between ratios here, by 45% from 1 to 2 and 8% from 2 to 3:
-    /// this squeezed, moving cloud sits 0.9 dx off the wall, where the wall sums are a coarse
-    /// quadrature of the kernel's tail; the load at rest is checked in `tests/coupled_resting_plate.rs`.)
-    #[test]
-    fn interface_forces_conserve_momentum_at_any_spacing_ratio() {
-        let p = params(StructurePressure::Adami);
-        let fluid_box = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
-        let fluid: Vec<Vect<2>> = fill_box(&fluid_box, p.dx)
-            .into_iter()
-            .map(|x| x * 0.98)
-            .collect();
-        let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
-        let domain = fluid_box.union(&sbox).grown(0.1);
-        for ratio in [1u32, 2, 3] {
             let spos = fill_box(&sbox, p.dx / ratio as Real);
             let n = spos.len();
             let motion = StructureMotion {
@@ -275,28 +246,22 @@ mod tests {
                 acc: vec![Vect::<2>::new(2.0, 0.0); n],
             };
             let scale = vec![1.0 / (ratio * ratio) as Real; n];
-            let s = CpuFluid::with_structure(
-                p.clone(),
-                fluid.clone(),
-                Vec::new(),
-                &motion,
-                &scale,
-                domain,
-            );
+            let s = CpuFluid::with_structure(p.clone(), fluid, Vec::new(), &motion, &scale, domain);
+            assert_eq!(s.structure_count(), n);
             let mut forces = Vec::new();
             s.structure_forces(&mut forces);
             let on_fluid: Vect<2> = s.fluid.acc.iter().map(|a| (a - p.gravity) * p.mass).sum();
             let on_structure: Vect<2> = forces.iter().sum();
-            let scale_sum: Real = forces.iter().map(|f| f.norm()).sum();
-            let err = (on_fluid + on_structure).norm() / scale_sum;
+            let total: Real = forces.iter().map(|f| f.norm()).sum();
+            let err = (on_fluid + on_structure).norm() / total;
             eprintln!(
-                "ratio {ratio}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
-                on_structure[0],
-                on_structure[1]
+                "{sp:?}, ratio {ratio}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
+                on_structure[0], on_structure[1]
             );
+            assert!(on_structure.norm() > 1.0, "the structure feels the fluid");
             assert!(
                 err < 1e-4,
-                "ratio {ratio}: fluid {on_fluid}, structure {on_structure}"
+                "{sp:?}, ratio {ratio}: fluid {on_fluid}, structure {on_structure}"
             );
         }
     }
