@@ -231,3 +231,23 @@ fn a_missing_table_does_not_cascade_in_the_solvers() {
         "missing [solid], unknown `fluid`:\n{err}"
     );
 }
+
+/// Both solvers, as participants, accept the whole coupled case, the fakes' sections included
+/// (`docs/interface.md`: every participant ignores the other sections).
+#[test]
+fn participants_ignore_the_fakes_sections() {
+    let c = case("rubber_gate_2d.toml");
+    for bin in ["fluid-solver", "solid-solver"] {
+        let o = Command::new(binary(bin))
+            .args(["check", c.to_str().unwrap(), "--participant"])
+            .args(["--set", "fake_fluid.stiffness=1.0"])
+            .args(["--set", "fake_solid.motion=\"fixed\""])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{bin}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}

@@ -47,7 +47,7 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<AnySetup, CaseError>
 
 /// The sections of a coupled case that belong to the other participants and the coupler: a fluid
 /// participant reads the shared header and `[fluid]` only.
-pub const OTHER_SECTIONS: &[&str] = &["solid", "coupling", "fake_solid"];
+pub const OTHER_SECTIONS: &[&str] = &["solid", "coupling", "fake_solid", "fake_fluid"];
 
 /// As [`prepare`], ignoring the top-level keys in `ignore` (see [`OTHER_SECTIONS`]).
 pub fn prepare_ignoring(

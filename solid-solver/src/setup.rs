@@ -127,7 +127,7 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<AnySetup, CaseError>
 
 /// The sections of a coupled case that belong to the fluid and the coupler: a solid participant reads
 /// the shared header and `[solid]` only.
-pub const OTHER_SECTIONS: &[&str] = &["fluid", "coupling"];
+pub const OTHER_SECTIONS: &[&str] = &["fluid", "coupling", "fake_solid", "fake_fluid"];
 
 /// As [`prepare`], ignoring the top-level keys in `ignore` (see [`OTHER_SECTIONS`]).
 pub fn prepare_ignoring(
