@@ -1,0 +1,240 @@
+#!/usr/bin/env bash
+# Coupled tests of the Python participant kit against the real fluid-solver, run from the repository
+# root with the venv's Python in SPILLWAY_PYTHON:
+#
+#   SPILLWAY_PYTHON=/tmp/pyvenv/bin/python participants/python/test_coupled.sh
+#
+# (a) the plate held still: fake-solid (motion = "fixed") and the Python gate (motion = "fixed") on the
+#     same case; the fluid's probes (OUT/fluid/probes.csv) must agree to 1e-6 relative (they should be
+#     byte-identical);
+# (b) the gate on a spring (spawned through the case's coupling.solid_executable): the run completes, the
+#     gate turns the way the water pushes it;
+# (c) a restart: the spring case to half its time with checkpoints, then --restart latest to the end,
+#     gives (b)'s OUT/probes.csv;
+# (d) `check` refuses a bad case with its errors, and accepts the cases;
+# (0), first: the module's self-test of the wire format.
+# Uses the binaries in target/release as they are (COUPLER_BIN to use others). Prints `N passed, M
+# failed` last and exits non-zero on any failure.
+set -u
+
+root="$(pwd)"
+kit="$root/participants/python"
+cases="$kit/cases"
+bin="${COUPLER_BIN:-$root/target/release}"
+py="${SPILLWAY_PYTHON:-python3}"
+export SPILLWAY_PYTHON="$py"
+passed=0
+failed=0
+start=$(date +%s.%N)
+
+pass() { passed=$((passed + 1)); echo "PASS $1"; }
+fail() { failed=$((failed + 1)); echo "FAIL $1"; [ -n "${2:-}" ] && echo "$2" | sed 's/^/    /'; }
+
+finish() {
+    local secs
+    secs=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
+    echo "($secs s)"
+    echo "$passed passed, $failed failed"
+    [ "$failed" -eq 0 ]
+    exit
+}
+
+if [ ! -f "$kit/spillway_participant.py" ] || [ ! -x "$bin/coupler" ]; then
+    fail "setup: run from the repository root with $bin/coupler built"
+    finish
+fi
+if ! "$py" -c 'import iceoryx2' 2>/dev/null; then
+    fail "setup: $py cannot import iceoryx2 (set SPILLWAY_PYTHON to the venv's python)"
+    finish
+fi
+for exe in fluid-solver fake-solid; do
+    if [ ! -x "$bin/$exe" ]; then
+        fail "setup: $bin/$exe is missing"
+        finish
+    fi
+done
+
+tmp="$(mktemp -d "${TMPDIR:-/tmp}/spillway-py-test.XXXXXX")"
+trap 'rm -rf "$tmp"' EXIT
+
+# run NAME OUT ARGS...: coupler run, log in $tmp/NAME.log; returns the coupler's exit code
+run() {
+    local name="$1"
+    shift
+    timeout 120 "$bin/coupler" run "$@" >"$tmp/$name.log" 2>&1
+}
+
+# json FILE EXPR: prints EXPR evaluated with d = the JSON of FILE
+json() {
+    "$py" -c 'import json, sys; d = json.load(open(sys.argv[1])); print(eval(sys.argv[2]))' "$1" "$2"
+}
+
+# leftover RUN_ID: the iceoryx2 services of the run still there (none expected)
+leftover() {
+    "$py" - "$1" <<'EOF'
+import sys, iceoryx2 as iox2
+iox2.set_log_level(iox2.LogLevel.Error)
+names = []
+for s in iox2.Service.list(iox2.config.global_config(), iox2.ServiceType.Ipc):
+    n = s.name().to_string()
+    if f"spillway/{sys.argv[1]}/" in n:
+        names.append(n)
+print(" ".join(names))
+EOF
+}
+
+check_completed() { # LABEL OUT LOG
+    local status
+    status=$(json "$2/summary.json" 'd["status"]' 2>/dev/null)
+    if [ "$status" = "completed" ]; then
+        pass "$1: the coupler's summary.json status is completed"
+    else
+        fail "$1: status ${status:-<no summary.json>}" "$(grep -v '%  window' "$3" | tail -n 8)"
+    fi
+    local left
+    left=$(leftover "$(json "$2/summary.json" 'd["run_id"]' 2>/dev/null)" 2>&1)
+    if [ -z "$left" ]; then
+        pass "$1: no iceoryx2 service of the run left behind"
+    else
+        fail "$1: services left behind" "$left"
+    fi
+}
+
+# --- (0) the wire format (ids hash test vectors, message sizes, round trips) -----------------------
+
+if out=$("$py" -B "$kit/spillway_participant.py" 2>&1); then
+    pass "(0) $out"
+else
+    fail "(0) the module's self-test" "$out"
+fi
+
+# --- (a) fake-solid and the Python gate, both fixed: the fluid sees the same plate -------------------
+
+plate="$cases/plate_fixed_2d.toml"
+run fake_fixed "$plate" --solid-exe "$bin/fake-solid" --out "$tmp/fake_fixed"
+rc_fake=$?
+run gate_fixed "$plate" --solid-exe "$kit/rigid-gate" --out "$tmp/gate_fixed"
+rc_gate=$?
+if [ $rc_fake -eq 0 ] && [ $rc_gate -eq 0 ]; then
+    pass "(a) both fixed-plate runs exit 0"
+else
+    fail "(a) fixed-plate runs: fake-solid exit $rc_fake, rigid-gate exit $rc_gate" \
+        "$(grep -v '%  window' "$tmp/gate_fixed.log" | tail -n 8)"
+fi
+check_completed "(a) python gate" "$tmp/gate_fixed" "$tmp/gate_fixed.log"
+cmp_out=$("$py" - "$tmp/fake_fixed/fluid/probes.csv" "$tmp/gate_fixed/fluid/probes.csv" <<'EOF'
+import sys
+a, b = (open(p).read().splitlines() for p in sys.argv[1:3])
+if len(a) < 3 or a[0] != b[0] or len(a) != len(b):
+    print(f"different shapes: {len(a)} and {len(b)} lines, headers {a[:1]} / {b[:1]}")
+    sys.exit(1)
+worst = 0.0
+for ra, rb in zip(a[1:], b[1:]):
+    for x, y in zip(map(float, ra.split(",")), map(float, rb.split(","))):
+        rel = abs(x - y) / max(abs(x), abs(y), 1e-30)
+        worst = max(worst, rel)
+same = "byte-identical" if a == b else "not byte-identical"
+print(f"{len(a) - 1} rows x {len(a[0].split(','))} columns, max relative difference {worst:.3g}, {same}")
+sys.exit(0 if worst <= 1e-6 else 1)
+EOF
+)
+if [ $? -eq 0 ]; then
+    pass "(a) fluid probes agree: $cmp_out"
+else
+    fail "(a) fluid probes differ" "$cmp_out"
+fi
+# the solid's side: the total fluid force each one read is the same too
+forces=$("$py" - "$tmp/fake_fixed/solid/probes.csv" "$tmp/gate_fixed/solid/probes.csv" <<'EOF'
+import csv, sys
+fa = list(csv.DictReader(open(sys.argv[1])))
+fb = list(csv.DictReader(open(sys.argv[2])))
+ok = len(fa) == len(fb) > 0 and all(
+    ra["t"] == rb["t"] and ra["force_x"] == rb["gate_force_x"] and ra["force_y"] == rb["gate_force_y"]
+    for ra, rb in zip(fa, fb))
+print(f"{len(fa)} / {len(fb)} rows")
+sys.exit(0 if ok else 1)
+EOF
+)
+if [ $? -eq 0 ]; then
+    pass "(a) the fluid forces the two solids read are identical ($forces)"
+else
+    fail "(a) the fluid forces the two solids read differ" "$forces"
+fi
+
+# --- (b) the spring gate ---------------------------------------------------------------------------
+
+spring="$cases/gate_spring_2d.toml"
+run spring "$spring" --out "$tmp/spring"   # the solid from coupling.solid_executable
+rc=$?
+if [ $rc -eq 0 ]; then
+    pass "(b) spring gate run exits 0"
+else
+    fail "(b) spring gate run exits $rc" "$(grep -v '%  window' "$tmp/spring.log" | tail -n 8)"
+fi
+check_completed "(b) spring gate" "$tmp/spring" "$tmp/spring.log"
+turn=$("$py" - "$tmp/spring/solid/probes.csv" "$tmp/spring/solid/summary.json" <<'EOF'
+import csv, json, math, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+s = json.load(open(sys.argv[2]))
+angle = float(rows[-1]["gate_angle"])
+moments = [float(r["gate_moment"]) for r in rows]
+fx = [float(r["gate_force_x"]) for r in rows]
+mean_m = sum(moments) / len(moments)
+mean_fx = sum(fx) / len(fx)
+# the lower edge's horizontal displacement: 0.15 m below the hinge
+tip_dx = 0.15 * math.sin(angle)
+print(f"t = {rows[-1]['t']}: angle {angle:.4g} rad (lower edge dx {1e3 * tip_dx:.2f} mm), mean fluid "
+      f"moment {mean_m:.4g} N m/m, mean fluid force x {mean_fx:.4g} N/m, solid status {s['status']}")
+# the water (on the -x side) pushes +x; about a hinge above, that turns the gate counter-clockwise
+ok = (s["status"] == "completed" and mean_fx > 0 and mean_m > 0 and angle > 0 and tip_dx > 1e-3
+      and len(rows) == 26)
+sys.exit(0 if ok else 1)
+EOF
+)
+if [ $? -eq 0 ]; then
+    pass "(b) the gate turns the way the water pushes: $turn"
+else
+    fail "(b) the gate's motion" "$turn"
+fi
+
+# --- (c) restart: half with checkpoints, then --restart latest ----------------------------------------
+
+run half "$spring" --out "$tmp/restart" --end-time 0.024 --checkpoint-every 0.01
+rc1=$?
+run rest "$spring" --out "$tmp/restart" --restart latest
+rc2=$?
+if [ $rc1 -eq 0 ] && [ $rc2 -eq 0 ] && [ -f "$tmp/restart/solid/checkpoints/solid_w0000000200.ckpt" ]; then
+    from=$(json "$tmp/restart/summary.json" 'd["restarted_from"]["window"]' 2>/dev/null)
+    if cmp -s "$tmp/spring/probes.csv" "$tmp/restart/probes.csv" && [ "$from" = "200" ]; then
+        pass "(c) restarted from window $from: OUT/probes.csv byte-identical to the uninterrupted run"
+    else
+        fail "(c) the restarted run (from ${from:-?}) differs from the uninterrupted one" \
+            "$(diff "$tmp/spring/probes.csv" "$tmp/restart/probes.csv" | head -n 6)"
+    fi
+else
+    fail "(c) restart runs: exit $rc1 then $rc2" "$(grep -v '%  window' "$tmp/rest.log" | tail -n 8)"
+fi
+
+# --- (d) check -------------------------------------------------------------------------------------
+
+if out=$("$kit/rigid-gate" check "$spring" --participant 2>&1); then
+    pass "(d) check accepts the spring case: $out"
+else
+    fail "(d) check refuses the spring case" "$out"
+fi
+out=$("$kit/rigid-gate" check "$spring" --participant --set solid.python_gate.stiffness=-1 \
+    --set solid.python_gate.hinges=1 2>&1)
+rc=$?
+if [ $rc -ne 0 ] && echo "$out" | grep -q 'solid.python_gate.stiffness' \
+    && echo "$out" | grep -q 'solid.python_gate.hinges'; then
+    pass "(d) check refuses a bad override with every error (exit $rc)"
+else
+    fail "(d) check of a bad case: exit $rc" "$out"
+fi
+if out=$("$bin/coupler" check "$plate" --solid-exe "$kit/rigid-gate" 2>&1); then
+    pass "(d) coupler check accepts the fixed case with the Python gate"
+else
+    fail "(d) coupler check refuses the fixed case" "$out"
+fi
+
+finish
