@@ -97,8 +97,8 @@ fn participant(p: &Value) -> Value {
         "particles": particles,
         "wall_particles": p.get("wall_particles").cloned().unwrap_or(Value::Null),
         "compute_s": p.pointer("/coupling/compute_s").or_else(|| p.get("step_time_s")).cloned().unwrap_or(Value::Null),
-        "wait_s": p.pointer("/coupling/wait_s").cloned().unwrap_or(Value::Null),
-        "exchange_s": p.pointer("/coupling/exchange_s").cloned().unwrap_or(Value::Null),
+        "wait_s": p.pointer("/coupling/wait_s").or_else(|| p.pointer("/timings/wait_s")).cloned().unwrap_or(Value::Null),
+        "exchange_s": p.pointer("/coupling/exchange_s").or_else(|| p.pointer("/timings/exchange_s")).cloned().unwrap_or(Value::Null),
     })
 }
 
