@@ -3,9 +3,12 @@
 //! own volume). At rest the tank must carry the water's whole weight (momentum conservation across the
 //! interface: the force the fluid returns is the opposite of what the structure does to it) to 0.5%,
 //! the pressure under the column is that of the same tank as fixed walls in a fluid-only run (the
-//! other solver) within 2%, and no particle leaks. Against `rho g depth` both read about 3% high at
-//! this resolution (+2.7% in the fluid-only tank: the fluid's near-floor offset, not the interface's);
-//! the figures are printed.
+//! other solver) within 2%, and no particle leaks. Against `rho g depth` both read about 3% high
+//! (+2.5% in the fluid-only tank), at any resolution: on the initial lattice at h = 1.3 dx the SPH
+//! pressure gradient of the symmetric momentum form is `sum_j V_j x_ij (x) grad W_ij` = 0.964 of the
+//! exact one (with the lattice-sum mass that makes the density exactly rho0), so equilibrium needs a
+//! 3.7% steeper pressure field; the weight it carries is exact (momentum conservation). That is the
+//! fluid's discretisation, not the interface's; the figures are printed.
 
 use std::path::Path;
 
