@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
+use sph_core::io::reference::interpolate;
 
 /// Probe columns by name: (t, v).
 type Columns = BTreeMap<String, (Vec<f64>, Vec<f64>)>;
@@ -136,33 +137,12 @@ fn describe(r: &Run) -> Value {
     })
 }
 
-/// `b` at time `t` by linear interpolation (None outside its span).
-fn interp(t: f64, bt: &[f64], bv: &[f64]) -> Option<f64> {
-    if bt.is_empty() || t < bt[0] - 1e-12 || t > bt[bt.len() - 1] + 1e-12 {
-        return None;
-    }
-    let k = bt.partition_point(|&x| x < t);
-    if k == 0 {
-        return Some(bv[0]);
-    }
-    if k >= bt.len() {
-        return Some(bv[bt.len() - 1]);
-    }
-    // A sample at (to round-off) the same time is taken as it is.
-    if (bt[k] - t).abs() <= 1e-12 * t.abs().max(1e-12) {
-        return Some(bv[k]);
-    }
-    let (t0, t1) = (bt[k - 1], bt[k]);
-    let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-    Some(bv[k - 1] + w * (bv[k] - bv[k - 1]))
-}
-
 /// RMS and largest difference of `b` against `a` at `a`'s times within their common span, and how many
 /// points entered.
 pub fn difference(a: (&[f64], &[f64]), b: (&[f64], &[f64])) -> Option<(f64, f64, usize)> {
     let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
     for (t, va) in a.0.iter().zip(a.1) {
-        if let Some(vb) = interp(*t, b.0, b.1) {
+        if let Some(vb) = interpolate(b.0, b.1, *t) {
             let d = va - vb;
             sum += d * d;
             max = max.max(d.abs());

@@ -191,7 +191,8 @@ impl ReferenceSeries {
     }
 }
 
-/// Linear interpolation of `(t, v)` at `x`; `None` outside `[t_first, t_last]`.
+/// Linear interpolation of `(t, v)` at `x`; `None` outside `[t_first, t_last]`. A sample at `x` (to
+/// round-off) is returned as it is.
 pub fn interpolate(t: &[f64], v: &[f64], x: f64) -> Option<f64> {
     if t.is_empty() || x < t[0] - 1e-12 || x > t[t.len() - 1] + 1e-12 {
         return None;
@@ -202,6 +203,9 @@ pub fn interpolate(t: &[f64], v: &[f64], x: f64) -> Option<f64> {
     }
     if k >= t.len() {
         return Some(v[t.len() - 1]);
+    }
+    if (t[k] - x).abs() <= 1e-12 * x.abs().max(1e-12) {
+        return Some(v[k]);
     }
     let (t0, t1) = (t[k - 1], t[k]);
     let w = if t1 > t0 { (x - t0) / (t1 - t0) } else { 1.0 };
