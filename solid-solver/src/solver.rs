@@ -438,30 +438,8 @@ impl<const D: usize> Solid<D> {
 
     /// Evaluates `F`, `R`, `F*`, `eps` and `P` of every particle (K-7..K-11) from the current positions.
     pub fn update_stress(&mut self) {
-        let p = &self.params;
-        let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
-        let max_iter = p.max_iter;
-        let v = self.volume;
-        let keep_f = p.hourglass > 0.0;
-        let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        let fdef: Vec<Matrix3<f64>> = self
-            .corot
-            .par_iter_mut()
-            .zip(self.pr.par_iter_mut())
-            .enumerate()
-            .filter_map(|(i, (c, pr))| {
-                let f = deformation_gradient::<D>(
-                    pos,
-                    &nbrs[start[i] as usize..start[i + 1] as usize],
-                    i,
-                    v,
-                );
-                c.iterations = extract_rotation(&f, &mut c.q, max_iter);
-                (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
-                keep_f.then_some(f)
-            })
-            .collect();
-        self.fdef = fdef;
+        let max_iter = self.params.max_iter;
+        self.stress_pass(Some(max_iter));
         let (mut mx, mut sum, mut at_limit) = (0u32, 0u64, false);
         for c in &self.corot {
             mx = mx.max(c.iterations);
@@ -478,12 +456,18 @@ impl<const D: usize> Solid<D> {
     /// current rotations `q`, without extracting the rotations again (and without counting): after a
     /// restore, this gives exactly the stresses of the evaluation the rotations came from.
     fn refresh_stress(&mut self) {
+        self.stress_pass(None);
+    }
+
+    /// The per-particle pass of both: `F` from the positions, the rotation extracted with up to
+    /// `extract` iterations (or the current one kept), the stress; `F` kept for the hourglass control.
+    fn stress_pass(&mut self, extract: Option<u32>) {
         let p = &self.params;
         let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
         let v = self.volume;
         let keep_f = p.hourglass > 0.0;
         let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        let fdef: Vec<Matrix3<f64>> = self
+        self.fdef = self
             .corot
             .par_iter_mut()
             .zip(self.pr.par_iter_mut())
@@ -495,11 +479,13 @@ impl<const D: usize> Solid<D> {
                     i,
                     v,
                 );
+                if let Some(max_iter) = extract {
+                    c.iterations = extract_rotation(&f, &mut c.q, max_iter);
+                }
                 (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
                 keep_f.then_some(f)
             })
             .collect();
-        self.fdef = fdef;
     }
 
     /// Elastic force on particle `i` from the current stresses (K-12), N; with `visc > 0` also the
@@ -868,9 +854,10 @@ mod tests {
         }
     }
 
-    /// The hourglass control (Ganzenmueller 2015) adds nothing under any affine map `x = A X + b` (the
-    /// corrected `F` is `A` exactly, so `(F_i + F_j) X_ij = 2 x_ij`) and keeps the forces summing to zero
-    /// for a random deformation (each pair's force is antisymmetric), 2D and 3D.
+    /// The hourglass control (Ganzenmueller 2015) adds nothing under an affine map `x = A X + b` (the
+    /// corrected `F` is `A` exactly, so `(F_i + F_j) X_ij = 2 x_ij`; checked in 2D), keeps the forces
+    /// summing to zero for a random deformation (each pair's force is antisymmetric; 2D and 3D), and
+    /// does act on that deformation.
     #[test]
     fn hourglass_control_is_affine_exact_and_conserves_momentum() {
         let mut rnd = uniform(7);

@@ -126,11 +126,7 @@ impl Checker {
 
     /// Whether `key` is a placeholder or lies inside one.
     pub fn is_placeholder(&self, key: &str) -> bool {
-        self.placeholders.iter().any(|p| {
-            key == p
-                || (key.starts_with(p.as_str())
-                    && matches!(key.as_bytes().get(p.len()), Some(b'.') | Some(b'[')))
-        })
+        self.placeholders.iter().any(|p| within(key, p))
     }
 
     /// Records that `key` is wrong, located at the key (or at its table when absent), unless an error is
@@ -151,11 +147,7 @@ impl Checker {
 
     /// Whether an error is already recorded for `key` or a key inside it.
     pub fn has_error(&self, key: &str) -> bool {
-        self.diags.iter().any(|d| {
-            d.key == key
-                || (d.key.starts_with(key)
-                    && matches!(d.key.as_bytes().get(key.len()), Some(b'.') | Some(b'[')))
-        })
+        self.diags.iter().any(|d| within(&d.key, key))
     }
 
     /// Number of errors so far.
@@ -237,6 +229,13 @@ impl Checker {
             })
         }
     }
+}
+
+/// Whether `key` is `outer` or a key inside it (`outer.x`, `outer[0]`).
+fn within(key: &str, outer: &str) -> bool {
+    key == outer
+        || (key.starts_with(outer)
+            && matches!(key.as_bytes().get(outer.len()), Some(b'.') | Some(b'[')))
 }
 
 /// The keys every case file starts with (shared by the fluid, the solid and the coupled case), checked
