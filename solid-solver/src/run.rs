@@ -418,12 +418,12 @@ fn write_output<const D: usize>(
 
 /// Outputs continued by a restart: the probe file, the series, and the probe samples kept (times, then
 /// values per probe).
-pub(crate) type Resumed = (ProbeCsv, PvdSeries, Vec<f64>, Vec<Vec<f64>>);
+pub type Resumed = (ProbeCsv, PvdSeries, Vec<f64>, Vec<Vec<f64>>);
 
 /// Continues the outputs of `out` at time `t`: `solid.pvd` and `probes.csv` keep their entries up to
 /// `t` (later ones, from after the checkpoint, are dropped), `case.toml` is rewritten. Returns the
 /// probe samples kept, for the summary.
-pub(crate) fn resume_outputs<const D: usize>(
+pub fn resume_outputs<const D: usize>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
@@ -442,8 +442,12 @@ pub(crate) fn resume_outputs<const D: usize>(
 /// Writes `out/case.toml`: the case as run, defaults filled in.
 fn write_case<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> anyhow::Result<()> {
     let toml = toml::to_string_pretty(&setup.case).context("serialising the resolved case")?;
+    let solver = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "solid-solver".into());
     let header = format!(
-        "# The case as run by solid-solver {}, defaults filled in.\n# Source: {}\n\n",
+        "# The case as run by {solver} {}, defaults filled in.\n# Source: {}\n\n",
         env!("CARGO_PKG_VERSION"),
         source.display()
     );
@@ -452,7 +456,7 @@ fn write_case<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> an
 }
 
 /// Creates `out` and `out/solid`, writes `case.toml`, and opens `probes.csv` and `solid.pvd`.
-pub(crate) fn open_outputs<const D: usize>(
+pub fn open_outputs<const D: usize>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
@@ -467,7 +471,7 @@ pub(crate) fn open_outputs<const D: usize>(
 }
 
 /// What a stepping loop recorded, for its summary.
-pub(crate) struct Record {
+pub struct Record {
     /// Probe sample times, s.
     pub history_t: Vec<f64>,
     /// Probe values, per probe.
@@ -502,48 +506,17 @@ pub(crate) fn write_summary<const D: usize>(
     let (steps, t, step_time) = (rec.steps, rec.t, rec.step_time);
     let wall = rec.start.elapsed().as_secs_f64();
     let backend = format!("cpu (rayon, {} threads)", rayon::current_num_threads());
-    let mut analytic = BTreeMap::new();
-    let mut probe_errors = BTreeMap::new();
-    let specs = case.solid.probes.as_deref().unwrap_or_default();
-    for (k, probe) in setup.probes.iter().enumerate() {
-        let mut refs: Vec<ReferenceSeries> = setup.references[k].clone();
-        let mut compare: Vec<ErrorStats> = errors_against(
-            specs[k].references.as_deref().unwrap_or_default(),
-            &refs,
-            history_t,
-            &history[k],
-        );
-        if let Some(a) = probe.analytic {
-            let (series, cmp) = compare_analytic(a, history_t, &history[k]);
-            compare.push(series.errors(history_t, &history[k]));
-            // Plotted as markers: about 120 of them are enough to show the curve.
-            let every = (series.t.len() / 120).max(1);
-            let pick = |v: &[f64]| v.iter().step_by(every).copied().collect::<Vec<f64>>();
-            refs.push(ReferenceSeries {
-                t: pick(&series.t),
-                v: pick(&series.v),
-                compared: series.compared.iter().step_by(every).copied().collect(),
-                ..series
-            });
-            analytic.insert(probe.name.clone(), cmp);
-        }
-        if !compare.is_empty() {
-            probe_errors.insert(probe.name.clone(), compare);
-        }
-        let unit = match probe.kind {
-            crate::case::SolidProbeKind::Displacement => "m",
-            crate::case::SolidProbeKind::Velocity => "m/s",
-        };
-        plot_probe_file(
-            out,
-            &case.name,
-            &probe.name,
-            unit,
-            history_t,
-            &history[k],
-            &refs,
-        );
-    }
+    let probes: Vec<ProbeInfo<'_>> = setup
+        .probes
+        .iter()
+        .map(|p| ProbeInfo {
+            name: &p.name,
+            kind: p.kind,
+            analytic: p.analytic,
+        })
+        .collect();
+    let (analytic, probe_errors) =
+        compare_probes(case, &probes, &setup.references, out, history_t, history);
     let summary = Summary {
         case: case.name.clone(),
         status,
@@ -582,6 +555,77 @@ pub(crate) fn write_summary<const D: usize>(
         out.display()
     );
     Ok(summary)
+}
+
+/// What [`compare_probes`] needs of a probe.
+pub struct ProbeInfo<'a> {
+    /// Column name.
+    pub name: &'a str,
+    /// What it measures.
+    pub kind: crate::case::SolidProbeKind,
+    /// Its analytic reference, resolved where it samples.
+    pub analytic: Option<ResolvedAnalytic>,
+}
+
+/// Analytic comparisons by probe.
+pub type AnalyticMap = BTreeMap<String, AnalyticComparison>;
+/// Error statistics against every reference, by probe.
+pub type ErrorMap = BTreeMap<String, Vec<ErrorStats>>;
+
+/// Compares each probe's series (`t`, `history[k]`) with its references (`references[k]`, the files of
+/// `case`'s probe `k`) and its analytic reference, and plots it into `out/<probe>.png`: the summary's
+/// `analytic` and `probe_errors`. Shared by both solid solvers.
+pub fn compare_probes(
+    case: &crate::case::SolidCase,
+    probes: &[ProbeInfo<'_>],
+    references: &[Vec<ReferenceSeries>],
+    out: &Path,
+    history_t: &[f64],
+    history: &[Vec<f64>],
+) -> (AnalyticMap, ErrorMap) {
+    let mut analytic = BTreeMap::new();
+    let mut probe_errors = BTreeMap::new();
+    let specs = case.solid.probes.as_deref().unwrap_or_default();
+    for (k, probe) in probes.iter().enumerate() {
+        let mut refs: Vec<ReferenceSeries> = references[k].clone();
+        let mut compare: Vec<ErrorStats> = errors_against(
+            specs[k].references.as_deref().unwrap_or_default(),
+            &refs,
+            history_t,
+            &history[k],
+        );
+        if let Some(a) = probe.analytic {
+            let (series, cmp) = compare_analytic(a, history_t, &history[k]);
+            compare.push(series.errors(history_t, &history[k]));
+            // Plotted as markers: about 120 of them are enough to show the curve.
+            let every = (series.t.len() / 120).max(1);
+            let pick = |v: &[f64]| v.iter().step_by(every).copied().collect::<Vec<f64>>();
+            refs.push(ReferenceSeries {
+                t: pick(&series.t),
+                v: pick(&series.v),
+                compared: series.compared.iter().step_by(every).copied().collect(),
+                ..series
+            });
+            analytic.insert(probe.name.to_string(), cmp);
+        }
+        if !compare.is_empty() {
+            probe_errors.insert(probe.name.to_string(), compare);
+        }
+        let unit = match probe.kind {
+            crate::case::SolidProbeKind::Displacement => "m",
+            crate::case::SolidProbeKind::Velocity => "m/s",
+        };
+        plot_probe_file(
+            out,
+            &case.name,
+            probe.name,
+            unit,
+            history_t,
+            &history[k],
+            &refs,
+        );
+    }
+    (analytic, probe_errors)
 }
 
 /// The analytic series at the probe's sample times (for the plot and the error) and the comparison.

@@ -135,6 +135,18 @@ pub fn prepare_ignoring(
     overrides: &[String],
     ignore: &[&str],
 ) -> Result<AnySetup, CaseError> {
+    prepare_with(path, overrides, ignore, &mut |_, _, _| {})
+}
+
+/// As [`prepare_ignoring`], with `extra` run on the case (defaults filled), its material and the
+/// checker once the scalar keys are valid, so that another solid solver reading the same `[solid]`
+/// (`fem-solid`) reports its own problems with the others, located, all at once.
+pub fn prepare_with(
+    path: &Path,
+    overrides: &[String],
+    ignore: &[&str],
+    extra: &mut dyn FnMut(&SolidCase, &Material, &mut Checker),
+) -> Result<AnySetup, CaseError> {
     let loaded = case::load_ignoring::<SolidCase>(path, overrides, ignore)?;
     let mut ck = loaded.checker;
     let mut c = loaded.case;
@@ -146,6 +158,7 @@ pub fn prepare_ignoring(
     }
     let material = material.expect("checked");
     c.fill_defaults();
+    extra(&c, &material, &mut ck);
     let dir = loaded.dir;
     if dim == 2 {
         build::<2>(c, material, dir, ck).map(AnySetup::D2)
@@ -198,7 +211,8 @@ fn check_scalars(c: &SolidCase, ck: &mut Checker) -> Option<Material> {
     material
 }
 
-fn check_box<const D: usize>(ck: &mut Checker, key: &str, b: &BoxSpec) -> Option<Box3> {
+/// Checks box `b` (at `key`) of a `D`-dimensional case; `None` (with the error recorded) if it is bad.
+pub fn check_box<const D: usize>(ck: &mut Checker, key: &str, b: &BoxSpec) -> Option<Box3> {
     let a = ck.vector(&format!("{key}.min"), &b.min, D);
     let c = ck.vector(&format!("{key}.max"), &b.max, D);
     if !(a && c) {
@@ -226,7 +240,7 @@ fn sites(len: f64, dx: f64) -> usize {
 }
 
 /// Lattice points `min + (i + 1/2) dx` filling `b` (x fastest), z = 0 in 2D.
-fn fill<const D: usize>(b: &Box3, dx: f64) -> Vec<Vector3<f64>> {
+pub fn fill<const D: usize>(b: &Box3, dx: f64) -> Vec<Vector3<f64>> {
     let n: Vec<usize> = (0..D).map(|d| sites(b.max[d] - b.min[d], dx)).collect();
     let total: usize = n.iter().product();
     (0..total)
@@ -336,8 +350,9 @@ fn build<const D: usize>(
                     None => ck.error(&format!("{key}.value"), "kind = \"uniform\" needs `value`"),
                     Some(v) => {
                         if ck.vector(&format!("{key}.value"), v, D) {
-                            let u = Vector3::from_fn(|d, _| if d < D { v[d] } else { 0.0 });
-                            vel.iter_mut().for_each(|x| *x = u);
+                            for (x, v) in x0.iter().zip(vel.iter_mut()) {
+                                *v = initial_velocity_at(iv, &material, D, x);
+                            }
                         }
                     }
                 }
@@ -367,15 +382,10 @@ fn build<const D: usize>(
                 }
                 let k_l = iv.k_l.unwrap_or(crate::case::defaults::K_L);
                 ck.positive(&format!("{key}.k_l"), k_l, "1");
-                if let (Some(x_c), Some(l), Some(v_f)) = (iv.clamp_x, iv.length, iv.v_f) {
-                    if l > 0.0 {
-                        let c0 = material.bulk_sound_speed();
-                        let f_l = mode_shape(l, l, k_l);
+                if let (Some(_), Some(l), Some(_)) = (iv.clamp_x, iv.length, iv.v_f) {
+                    if l > 0.0 && k_l > 0.0 {
                         for (x, v) in x0.iter().zip(vel.iter_mut()) {
-                            let s = x[0] - x_c;
-                            if s > 0.0 {
-                                v[1] = v_f * c0 * mode_shape(s, l, k_l) / f_l;
-                            }
+                            *v = initial_velocity_at(iv, &material, D, x);
                         }
                     }
                 }
@@ -444,46 +454,22 @@ fn build<const D: usize>(
             let ok = ck.positive(&format!("{akey}.length"), a.length, "m")
                 & ck.positive(&format!("{akey}.thickness"), a.thickness, "m");
             if ok && component < D && !x0.is_empty() {
-                analytic = Some(match a.kind {
-                    AnalyticKind::FreeVibration => {
-                        let omega = first_mode_omega(&material, a.length, a.thickness);
-                        if p.kind != SolidProbeKind::Displacement {
-                            ck.error(
-                                &format!("{akey}.kind"),
-                                "free-vibration compares a displacement probe",
-                            );
-                        }
-                        ResolvedAnalytic::FreeVibration {
-                            omega,
-                            amplitude: vel[particle][component] / omega,
-                        }
-                    }
-                    AnalyticKind::CantileverGravity | AnalyticKind::ClampedGravity => {
-                        let gv = params.gravity[component];
-                        let x = x0[particle][0] - a.clamp_x.unwrap_or(0.0);
-                        if p.kind != SolidProbeKind::Displacement {
-                            ck.error(
-                                &format!("{akey}.kind"),
-                                "a static gravity reference compares a displacement probe",
-                            );
-                        }
-                        let deflection = if a.kind == AnalyticKind::CantileverGravity {
-                            gravity_deflection
-                        } else {
-                            clamped_gravity_deflection
-                        };
-                        ResolvedAnalytic::Static {
-                            value: gv.signum()
-                                * deflection(
-                                    &material,
-                                    gv.abs(),
-                                    a.length,
-                                    a.thickness,
-                                    x.clamp(0.0, a.length),
-                                ),
-                        }
-                    }
-                });
+                if p.kind != SolidProbeKind::Displacement {
+                    let what = if a.kind == AnalyticKind::FreeVibration {
+                        "free-vibration compares a displacement probe"
+                    } else {
+                        "a static gravity reference compares a displacement probe"
+                    };
+                    ck.error(&format!("{akey}.kind"), what);
+                }
+                analytic = Some(resolve_analytic(
+                    a,
+                    &material,
+                    &params.gravity,
+                    component,
+                    &x0[particle],
+                    vel[particle][component],
+                ));
             }
         }
         let mut series = Vec::new();
@@ -509,6 +495,9 @@ fn build<const D: usize>(
         });
     }
     ck.finish()?;
+    if s.fem.is_some() {
+        tracing::info!("[solid.fem] is fem-solid's; the SPH solid does not use it");
+    }
     Ok(Setup {
         case: c,
         case_dir,
@@ -519,4 +508,82 @@ fn build<const D: usize>(
         probes,
         references,
     })
+}
+
+/// The velocity `[solid.initial_velocity]` (checked) gives a point at reference position `x` that is not
+/// clamped: `value` (uniform), or the cantilever mode `v_y = V_f c0 f(x - clamp_x)/f(L)`, zero for
+/// `x <= clamp_x`.
+pub fn initial_velocity_at(
+    iv: &crate::case::InitialVelocity,
+    material: &Material,
+    dim: usize,
+    x: &Vector3<f64>,
+) -> Vector3<f64> {
+    match iv.kind {
+        InitialVelocityKind::Uniform => {
+            let v = iv.value.as_deref().unwrap_or_default();
+            Vector3::from_fn(|d, _| {
+                if d < dim {
+                    v.get(d).copied().unwrap_or(0.0)
+                } else {
+                    0.0
+                }
+            })
+        }
+        InitialVelocityKind::CantileverMode => {
+            let (x_c, l, v_f) = (
+                iv.clamp_x.unwrap_or(0.0),
+                iv.length.unwrap_or(0.0),
+                iv.v_f.unwrap_or(0.0),
+            );
+            let k_l = iv.k_l.unwrap_or(crate::case::defaults::K_L);
+            let mut v = Vector3::zeros();
+            let s = x[0] - x_c;
+            if s > 0.0 && l > 0.0 {
+                let c0 = material.bulk_sound_speed();
+                v[1] = v_f * c0 * mode_shape(s, l, k_l) / mode_shape(l, l, k_l);
+            }
+            v
+        }
+    }
+}
+
+/// The analytic reference `a` of a displacement probe sampled at reference position `x` (component
+/// `component`, initial velocity component `v0` there), for the case's `gravity`.
+pub fn resolve_analytic(
+    a: &crate::case::Analytic,
+    material: &Material,
+    gravity: &Vector3<f64>,
+    component: usize,
+    x: &Vector3<f64>,
+    v0: f64,
+) -> ResolvedAnalytic {
+    match a.kind {
+        AnalyticKind::FreeVibration => {
+            let omega = first_mode_omega(material, a.length, a.thickness);
+            ResolvedAnalytic::FreeVibration {
+                omega,
+                amplitude: v0 / omega,
+            }
+        }
+        AnalyticKind::CantileverGravity | AnalyticKind::ClampedGravity => {
+            let gv = gravity[component];
+            let s = x[0] - a.clamp_x.unwrap_or(0.0);
+            let deflection = if a.kind == AnalyticKind::CantileverGravity {
+                gravity_deflection
+            } else {
+                clamped_gravity_deflection
+            };
+            ResolvedAnalytic::Static {
+                value: gv.signum()
+                    * deflection(
+                        material,
+                        gv.abs(),
+                        a.length,
+                        a.thickness,
+                        s.clamp(0.0, a.length),
+                    ),
+            }
+        }
+    }
 }

@@ -15,9 +15,40 @@ pub enum Field<'a> {
     UInt(&'a str, &'a [u32]),
 }
 
+/// Cells of a mesh: VTK connectivity, offsets (the end of each cell's list) and cell types.
+pub struct Cells<'a> {
+    /// Point indices of every cell, one after the other.
+    pub connectivity: &'a [u64],
+    /// End of each cell's run in `connectivity`.
+    pub offsets: &'a [u64],
+    /// VTK cell type of each (9 quad, 12 hexahedron, 1 vertex).
+    pub types: &'a [u8],
+}
+
 /// Writes a particle set to `path`.
 pub fn write_vtu(path: &Path, points: &[[f32; 3]], fields: &[Field<'_>]) -> std::io::Result<()> {
+    let n = points.len() as u64;
+    let conn: Vec<u64> = (0..n).collect();
+    let offs: Vec<u64> = (1..=n).collect();
+    let types = vec![1u8; n as usize]; // VTK_VERTEX
+    let cells = Cells {
+        connectivity: &conn,
+        offsets: &offs,
+        types: &types,
+    };
+    write_vtu_mesh(path, points, &cells, fields, &[])
+}
+
+/// Writes a mesh to `path`: points with `point_fields`, `cells` with `cell_fields`.
+pub fn write_vtu_mesh(
+    path: &Path,
+    points: &[[f32; 3]],
+    cells: &Cells<'_>,
+    point_fields: &[Field<'_>],
+    cell_fields: &[Field<'_>],
+) -> std::io::Result<()> {
     let n = points.len();
+    let nc = cells.types.len();
     let mut xml = String::new();
     let mut blob: Vec<u8> = Vec::new();
     let append = |bytes: &[u8], blob: &mut Vec<u8>| -> usize {
@@ -29,35 +60,40 @@ pub fn write_vtu(path: &Path, points: &[[f32; 3]], fields: &[Field<'_>]) -> std:
     let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
     xml.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n");
     xml.push_str(&format!(
-        "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"
+        "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{nc}\">\n"
     ));
-    for field in fields {
-        let (name, ty, comps, bytes) = match field {
-            Field::Scalar(name, v) => (name, "Float32", 1, f32_bytes(v)),
-            Field::Vector(name, v) => (name, "Float32", 3, f32_bytes(v.as_flattened())),
-            Field::UInt(name, v) => (
-                name,
-                "UInt32",
-                1,
-                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ),
-        };
-        let off = append(&bytes, &mut blob);
-        xml.push_str(&format!(
-            "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{off}\"/>\n"
-        ));
+    for (tag, fields) in [("PointData", point_fields), ("CellData", cell_fields)] {
+        if fields.is_empty() && tag == "CellData" {
+            continue;
+        }
+        xml.push_str(&format!("<{tag}>\n"));
+        for field in fields {
+            let (name, ty, comps, bytes) = match field {
+                Field::Scalar(name, v) => (name, "Float32", 1, f32_bytes(v)),
+                Field::Vector(name, v) => (name, "Float32", 3, f32_bytes(v.as_flattened())),
+                Field::UInt(name, v) => (
+                    name,
+                    "UInt32",
+                    1,
+                    v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                ),
+            };
+            let off = append(&bytes, &mut blob);
+            xml.push_str(&format!(
+                "<DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{off}\"/>\n"
+            ));
+        }
+        xml.push_str(&format!("</{tag}>\n"));
     }
-    xml.push_str("</PointData>\n<Points>\n");
+    xml.push_str("<Points>\n");
     let off = append(&f32_bytes(points.as_flattened()), &mut blob);
     xml.push_str(&format!(
         "<DataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{off}\"/>\n</Points>\n<Cells>\n"
     ));
-    let conn: Vec<u8> = (0..n as u64).flat_map(|i| i.to_le_bytes()).collect();
-    let off_c = append(&conn, &mut blob);
-    let offs: Vec<u8> = (1..=n as u64).flat_map(|i| i.to_le_bytes()).collect();
-    let off_o = append(&offs, &mut blob);
-    let types = vec![1u8; n]; // VTK_VERTEX
-    let off_t = append(&types, &mut blob);
+    let u64_bytes = |v: &[u64]| v.iter().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>();
+    let off_c = append(&u64_bytes(cells.connectivity), &mut blob);
+    let off_o = append(&u64_bytes(cells.offsets), &mut blob);
+    let off_t = append(cells.types, &mut blob);
     xml.push_str(&format!(
         "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"{off_c}\"/>\n\
          <DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"{off_o}\"/>\n\

@@ -1,0 +1,24 @@
+//! Spillway's finite-element elastic solid (`fem-solid`): a second solid solver beside the SPH one,
+//! reading the same `[solid]` table (plus `[solid.fem]`) and speaking the same participant interface, so
+//! that any solid or coupled case runs with either (physics in `docs/physics.md`, "Finite-element
+//! solid").
+//!
+//! * [`element`]: tensor-product Lagrange elements (Q4/Q9, hex8/hex27) and Gauss rules.
+//! * [`mesh`]: structured meshes of the blocks, shared nodes, clamps, point location.
+//! * [`constitutive`]: corotated linear and Saint Venant-Kirchhoff laws with their tangents.
+//! * [`solver`]: total-Lagrangian assembly, implicit Newmark, Newton on faer's sparse LU.
+//! * [`interface`]: the points exchanged with the fluid, shape-function interpolation and force spreading.
+//! * [`setup`]: from a case file to a checked mesh; [`output`]: the mesh as VTU cells;
+//!   [`run`]: the standalone loop and summary; [`participant`]: one side of a coupled run;
+//!   [`bench`]: steps per second and the time split.
+
+pub mod bench;
+pub mod constitutive;
+pub mod element;
+pub mod interface;
+pub mod mesh;
+pub mod output;
+pub mod participant;
+pub mod run;
+pub mod setup;
+pub mod solver;

@@ -1,0 +1,264 @@
+//! `fem-solid`: run, check or benchmark a solid case with finite elements, or take part in a coupled run.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use fem_solid::bench::bench_case;
+use fem_solid::participant::run_participant;
+use fem_solid::run::{out_dir, run};
+use fem_solid::setup::{prepare, AnyFem, FemSetup};
+use solid_solver::setup::OTHER_SECTIONS;
+
+#[derive(Parser)]
+#[command(
+    name = "fem-solid",
+    version,
+    about = "Spillway's finite-element elastic solid (implicit, total Lagrangian)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case to its end time.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output folder (default `results/<case name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override `end_time`, s.
+        #[arg(long, allow_negative_numbers = true)]
+        end_time: Option<f64>,
+        /// Override any case key by its dotted path, e.g. `--set solid.fem.element_size=0.005`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Check a case and print what it resolves to (mesh, dofs, material, time step).
+    Check {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Override any case key by its dotted path.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Check the solid's part of a coupled case (the header and `[solid]`).
+        #[arg(long)]
+        participant: bool,
+    },
+    /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
+    Participant {
+        /// The coupled case file (TOML).
+        case: PathBuf,
+        /// The coupled run's id.
+        #[arg(long)]
+        run_id: String,
+        /// Output folder of the solid's side.
+        #[arg(long)]
+        out: PathBuf,
+        /// Override any case key by its dotted path.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// A checkpoint to continue from (refused: no checkpoints in this version).
+        #[arg(long, value_name = "PATH")]
+        restart: Option<PathBuf>,
+    },
+    /// Measure implicit steps per second at several element sizes.
+    Bench {
+        /// Case to scale.
+        #[arg(long, default_value = "cases/oscillating_plate_2d.toml")]
+        case: PathBuf,
+        /// Element sizes, m (comma separated).
+        #[arg(long, value_delimiter = ',', default_value = "0.01,0.005,0.0025")]
+        sizes: Vec<f64>,
+        /// Override any case key.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Timed steps per size.
+        #[arg(long, default_value_t = 100)]
+        steps: u64,
+        /// Untimed steps first.
+        #[arg(long, default_value_t = 5)]
+        warmup: u64,
+        /// Also write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_target(false)
+        .init();
+    faer::set_global_parallelism(faer::Par::Seq);
+    let cli = Cli::parse();
+    let fail = |e: anyhow::Error| {
+        eprintln!("error: {e:#}");
+        ExitCode::FAILURE
+    };
+    match cli.command {
+        Command::Run {
+            case,
+            out,
+            end_time,
+            mut set,
+        } => {
+            if let Some(t) = end_time {
+                set.push(format!("end_time={t}"));
+            }
+            let setup = match prepare(&case, &set, &[]) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprint!("{e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let r = match &setup {
+                AnyFem::D2(s) => run(s, &case, &out_dir(&out, s)).map(|_| ()),
+                AnyFem::D3(s) => run(s, &case, &out_dir(&out, s)).map(|_| ()),
+            };
+            r.map_or_else(fail, |_| ExitCode::SUCCESS)
+        }
+        Command::Participant {
+            case,
+            run_id,
+            out,
+            set,
+            restart,
+        } => {
+            let setup = match prepare(&case, &set, OTHER_SECTIONS) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprint!("{e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let r = match &setup {
+                AnyFem::D2(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
+                AnyFem::D3(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
+            };
+            r.map_or_else(fail, |_| ExitCode::SUCCESS)
+        }
+        Command::Check {
+            case,
+            set,
+            participant,
+        } => match prepare(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
+            Ok(AnyFem::D2(s)) => print_check(&case, &s, participant),
+            Ok(AnyFem::D3(s)) => print_check(&case, &s, participant),
+            Err(e) => {
+                eprint!("{e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Bench {
+            case,
+            sizes,
+            set,
+            steps,
+            warmup,
+            json,
+        } => {
+            let mut rows = Vec::new();
+            println!("| case | dim | order | element size [m] | elements | free dofs | dt [s] | steps/s | Newton/step | threads |");
+            println!("|---|---|---|---|---|---|---|---|---|---|");
+            for h in sizes {
+                match bench_case(&case, h, &set, warmup, steps) {
+                    Ok(r) => {
+                        println!(
+                            "| {} | {} | {} | {:.3e} | {} | {} | {:.2e} | {:.1} | {:.2} | {} |",
+                            r.case,
+                            r.dimension,
+                            r.order,
+                            r.element_size,
+                            r.elements,
+                            r.free_dofs,
+                            r.time_step,
+                            r.steps_per_second,
+                            r.newton_mean,
+                            r.threads
+                        );
+                        rows.push(r);
+                    }
+                    Err(e) => return fail(e),
+                }
+            }
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&rows).expect("rows serialise");
+                if let Err(e) = std::fs::write(&path, text) {
+                    eprintln!("error: cannot write {}: {e}", path.display());
+                    return ExitCode::FAILURE;
+                }
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn print_check<const D: usize>(
+    path: &std::path::Path,
+    s: &FemSetup<D>,
+    participant: bool,
+) -> ExitCode {
+    let m = &s.mesh;
+    let f = &s.fem;
+    println!(
+        "{}: case `{}` is valid for fem-solid",
+        path.display(),
+        s.base.case.name
+    );
+    println!("  dimension          {D}");
+    println!(
+        "  mesh               {} elements of order {} ({} nodes, {} clamped), element size {} m",
+        m.elements.len(),
+        f.order.unwrap(),
+        m.nodes.len(),
+        m.fixed.iter().filter(|x| **x).count(),
+        f.element_size.unwrap()
+    );
+    println!("  law                {:?}", f.law.unwrap());
+    let mat = &s.base.params.material;
+    println!(
+        "  material           rho {} kg/m^3, E {:.4e} Pa, nu {:.4}",
+        mat.density, mat.youngs_modulus, mat.poisson_ratio
+    );
+    println!(
+        "  Newmark            beta {}, gamma {}; standalone step {} s",
+        f.newmark_beta.unwrap(),
+        f.newmark_gamma.unwrap(),
+        f.time_step.unwrap()
+    );
+    if participant {
+        match s.interface_points() {
+            Ok((p, _)) => println!(
+                "  interface          {} points at spacing {} m",
+                p.len(),
+                f.interface_spacing.unwrap()
+            ),
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                return ExitCode::from(2);
+            }
+        }
+    } else if let Err(e) = s.schedule() {
+        eprintln!("{}: error: {e}", path.display());
+        return ExitCode::from(2);
+    }
+    for p in &s.probes {
+        println!(
+            "  probe {:<12} at {:?}",
+            p.name,
+            &p.at.x0[0].as_slice()[..D]
+        );
+    }
+    for k in &s.not_applying {
+        println!("  not applying       {k} (the SPH solid's)");
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,273 @@
+//! Structured meshes of the case's blocks: each block side is split into equal elements, the nodes of
+//! blocks that touch are shared (merged by position), and nodes inside a clamp box are fixed.
+
+use std::collections::HashMap;
+
+use nalgebra::Vector3;
+
+use crate::element::RefElement;
+
+/// One element: an axis-aligned box and its nodes in the reference element's local order.
+#[derive(Clone, Debug)]
+pub struct Element {
+    /// Global node indices, local order (x fastest).
+    pub nodes: Vec<u32>,
+    /// Lower corner, m.
+    pub min: Vector3<f64>,
+    /// Side lengths, m (z = 1 in 2D).
+    pub size: Vector3<f64>,
+}
+
+/// A block's element grid, for locating points.
+#[derive(Clone, Debug)]
+struct BlockGrid {
+    min: Vector3<f64>,
+    max: Vector3<f64>,
+    n: [usize; 3],
+    first: usize,
+}
+
+/// The mesh.
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    /// 2 or 3.
+    pub dim: usize,
+    /// The reference element.
+    pub re: RefElement,
+    /// Reference node positions (z = 0 in 2D).
+    pub nodes: Vec<Vector3<f64>>,
+    /// Elements.
+    pub elements: Vec<Element>,
+    /// Fixed (clamped) nodes.
+    pub fixed: Vec<bool>,
+    blocks: Vec<BlockGrid>,
+}
+
+/// Elements along a side of length `len` for target size `h`: `round(len / h)`, at least 1.
+pub fn divisions(len: f64, h: f64) -> usize {
+    ((len / h).round() as usize).max(1)
+}
+
+impl Mesh {
+    /// Meshes `blocks` (lower, upper corners; z ignored in 2D) with elements of about `h` and order
+    /// `order`, and fixes the nodes inside any of `clamps` (boundary included).
+    pub fn build(
+        dim: usize,
+        order: usize,
+        h: f64,
+        blocks: &[(Vector3<f64>, Vector3<f64>)],
+        clamps: &[(Vector3<f64>, Vector3<f64>)],
+    ) -> Self {
+        let re = RefElement::new(dim, order);
+        let mut nodes: Vec<Vector3<f64>> = Vec::new();
+        let mut index: HashMap<[i64; 3], u32> = HashMap::new();
+        let mut elements = Vec::new();
+        let mut grids = Vec::new();
+        let smallest = blocks
+            .iter()
+            .flat_map(|(a, b)| {
+                (0..dim).map(move |d| (b[d] - a[d]) / divisions(b[d] - a[d], h) as f64)
+            })
+            .fold(f64::INFINITY, f64::min);
+        let q = 1e-6 * smallest / order as f64;
+        let key = |x: &Vector3<f64>| {
+            [
+                (x[0] / q).round() as i64,
+                (x[1] / q).round() as i64,
+                (x[2] / q).round() as i64,
+            ]
+        };
+        for (lo, hi) in blocks {
+            let mut n = [1usize; 3];
+            let mut size = Vector3::new(1.0, 1.0, 1.0);
+            for d in 0..dim {
+                n[d] = divisions(hi[d] - lo[d], h);
+                size[d] = (hi[d] - lo[d]) / n[d] as f64;
+            }
+            grids.push(BlockGrid {
+                min: *lo,
+                max: *hi,
+                n,
+                first: elements.len(),
+            });
+            // node lattice of the block: order * n + 1 per direction
+            let m: Vec<usize> = (0..3)
+                .map(|d| if d < dim { order * n[d] + 1 } else { 1 })
+                .collect();
+            let mut local = vec![0u32; m[0] * m[1] * m[2]];
+            for k in 0..m[2] {
+                for j in 0..m[1] {
+                    for i in 0..m[0] {
+                        let mut x = Vector3::zeros();
+                        let ijk = [i, j, k];
+                        for d in 0..dim {
+                            x[d] = if ijk[d] == m[d] - 1 {
+                                hi[d]
+                            } else {
+                                lo[d] + ijk[d] as f64 * size[d] / order as f64
+                            };
+                        }
+                        let id = *index.entry(key(&x)).or_insert_with(|| {
+                            nodes.push(x);
+                            (nodes.len() - 1) as u32
+                        });
+                        local[i + m[0] * (j + m[1] * k)] = id;
+                    }
+                }
+            }
+            for ek in 0..n[2] {
+                for ej in 0..n[1] {
+                    for ei in 0..n[0] {
+                        let e = [ei, ej, ek];
+                        let conn = (0..re.nodes)
+                            .map(|l| {
+                                let li = re.node_index(l);
+                                let g: Vec<usize> = (0..3)
+                                    .map(|d| if d < dim { order * e[d] + li[d] } else { 0 })
+                                    .collect();
+                                local[g[0] + m[0] * (g[1] + m[1] * g[2])]
+                            })
+                            .collect();
+                        let mut min = Vector3::zeros();
+                        for d in 0..dim {
+                            min[d] = lo[d] + e[d] as f64 * size[d];
+                        }
+                        elements.push(Element {
+                            nodes: conn,
+                            min,
+                            size,
+                        });
+                    }
+                }
+            }
+        }
+        let tol = 1e-6 * smallest;
+        let fixed = nodes
+            .iter()
+            .map(|x| {
+                clamps
+                    .iter()
+                    .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol))
+            })
+            .collect();
+        Self {
+            dim,
+            re,
+            nodes,
+            elements,
+            fixed,
+            blocks: grids,
+        }
+    }
+
+    /// The element holding reference point `x` (the first block's, on a shared face) and the point's
+    /// reference coordinates in it; `None` outside the body (beyond a relative tolerance of 1e-9).
+    pub fn locate(&self, x: &Vector3<f64>) -> Option<(usize, [f64; 3])> {
+        for g in &self.blocks {
+            let tol = 1e-9 * (g.max - g.min).norm();
+            if !(0..self.dim).all(|d| x[d] >= g.min[d] - tol && x[d] <= g.max[d] + tol) {
+                continue;
+            }
+            let mut e = [0usize; 3];
+            let mut xi = [0.0; 3];
+            for d in 0..self.dim {
+                let h = (g.max[d] - g.min[d]) / g.n[d] as f64;
+                let s = ((x[d] - g.min[d]) / h).clamp(0.0, g.n[d] as f64);
+                e[d] = (s.floor() as usize).min(g.n[d] - 1);
+                xi[d] = 2.0 * (s - e[d] as f64) - 1.0;
+            }
+            let idx = g.first + e[0] + g.n[0] * (e[1] + g.n[1] * e[2]);
+            return Some((idx, xi));
+        }
+        None
+    }
+
+    /// The smallest element side, m.
+    pub fn min_size(&self) -> f64 {
+        self.elements
+            .iter()
+            .map(|e| {
+                (0..self.dim)
+                    .map(|d| e.size[d])
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Linear sub-cells of the node lattice (each element split into `order^dim` quads or hexes), as
+    /// VTK connectivity in VTK's corner order, with the element each came from and its centre's
+    /// reference coordinates there.
+    pub fn sub_cells(&self) -> Vec<([u32; 8], usize, [f64; 3])> {
+        let p = self.re.order;
+        let m = p + 1;
+        let mut out = Vec::new();
+        let corners2 = [[0, 0], [1, 0], [1, 1], [0, 1]];
+        let corners3 = [
+            [0, 0, 0],
+            [1, 0, 0],
+            [1, 1, 0],
+            [0, 1, 0],
+            [0, 0, 1],
+            [1, 0, 1],
+            [1, 1, 1],
+            [0, 1, 1],
+        ];
+        for (ei, e) in self.elements.iter().enumerate() {
+            let kz = if self.dim == 3 { p } else { 1 };
+            for sk in 0..kz {
+                for sj in 0..p {
+                    for si in 0..p {
+                        let mut c = [0u32; 8];
+                        let s = [si, sj, sk];
+                        let lid =
+                            |o: [usize; 3]| (s[0] + o[0]) + m * ((s[1] + o[1]) + m * (s[2] + o[2]));
+                        if self.dim == 2 {
+                            for (q, o) in corners2.iter().enumerate() {
+                                c[q] = e.nodes[lid([o[0], o[1], 0])];
+                            }
+                        } else {
+                            for (q, o) in corners3.iter().enumerate() {
+                                c[q] = e.nodes[lid(*o)];
+                            }
+                        }
+                        let mut xi = [0.0; 3];
+                        for d in 0..self.dim {
+                            xi[d] = -1.0 + (2.0 * s[d] as f64 + 1.0) / p as f64;
+                        }
+                        out.push((c, ei, xi));
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two touching blocks share their common nodes: 2 x 1 and 1 x 1 Q9 elements side by side give
+    /// (2*3 + 1) x 3 nodes, and points are found in the right element.
+    #[test]
+    fn touching_blocks_share_nodes() {
+        let b = [
+            (Vector3::new(0.0, 0.0, 0.0), Vector3::new(2.0, 1.0, 0.0)),
+            (Vector3::new(2.0, 0.0, 0.0), Vector3::new(3.0, 1.0, 0.0)),
+        ];
+        let m = Mesh::build(
+            2,
+            2,
+            1.0,
+            &b,
+            &[(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0))],
+        );
+        assert_eq!(m.elements.len(), 3);
+        assert_eq!(m.nodes.len(), 7 * 3);
+        assert_eq!(m.fixed.iter().filter(|f| **f).count(), 3);
+        let (e, xi) = m.locate(&Vector3::new(2.5, 0.25, 0.0)).unwrap();
+        assert_eq!(e, 2);
+        assert!((xi[0] - 0.0).abs() < 1e-12 && (xi[1] + 0.5).abs() < 1e-12);
+        assert!(m.locate(&Vector3::new(3.5, 0.5, 0.0)).is_none());
+    }
+}

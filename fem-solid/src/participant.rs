@@ -1,0 +1,175 @@
+//! The finite-element solid as the solid participant of a coupled run (`fem-solid participant`), the
+//! same contract as the SPH solid's (`docs/interface.md`): after the plan it sends each interface point's
+//! volume, then its state at `t_0` tagged 0; window `n`: read the fluid's forces on the points tagged
+//! `n`, spread them to the nodes, take the plan's sub-steps (one implicit step by default: the solid
+//! reports no stability limit below the run's end time) and send the points' positions, velocities and
+//! accelerations at `t_{n+1}` tagged `n + 1`.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use coupler::{Command, Hello, Participant, Role};
+
+use crate::run::{build_solid, log_setup, Recorder};
+use crate::setup::FemSetup;
+
+/// How long to wait for the coupler's plan after the hello.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Runs the solid side of coupled run `run_id`, writing into `out`.
+pub fn run_participant<const D: usize>(
+    s: &FemSetup<D>,
+    source: &Path,
+    out: &Path,
+    run_id: &str,
+    restart: Option<&Path>,
+) -> anyhow::Result<()> {
+    if let Some(c) = restart {
+        bail!(
+            "--restart {}: fem-solid does not write or read checkpoints in this version",
+            c.display()
+        );
+    }
+    let (points, volume) = s.interface_points()?;
+    let ids: Vec<u32> = (0..points.len() as u32).collect();
+    let hello = Hello {
+        role: Role::Solid,
+        dimension: D as u32,
+        interface_count: points.len() as u32,
+        ids_hash: coupler::ids_hash(ids.iter().copied()),
+        // implicit: no stability limit; one step per window unless the case sets coupling.substeps
+        stable_dt: s.base.case.end_time,
+        pid: std::process::id(),
+    };
+    Participant::take_part(run_id, hello, OPEN_TIMEOUT, |iface, plan| {
+        drive(s, &points, volume, source, out, iface, plan)
+    })
+}
+
+fn drive<const D: usize>(
+    s: &FemSetup<D>,
+    points: &crate::interface::PointSet,
+    volume: f64,
+    source: &Path,
+    out: &Path,
+    iface: &mut Participant,
+    plan: &coupler::Plan,
+) -> anyhow::Result<()> {
+    if plan.first_window != 0 {
+        bail!(
+            "the coupler's plan continues from window {}; fem-solid cannot restart a coupled run in this version",
+            plan.first_window
+        );
+    }
+    let mut solid = build_solid(s)?;
+    log_setup(s, &solid);
+    let dt_w = plan.time_window;
+    let k = plan.substeps.max(1);
+    let dt = dt_w / k as f64;
+    tracing::info!(
+        "{}: finite-element solid participant, {} interface points (spacing {} m), window {:.4e} s = {} implicit step(s)",
+        s.base.case.name,
+        points.len(),
+        s.fem.interface_spacing.unwrap(),
+        dt_w,
+        k
+    );
+    let mut rec = Recorder::open(s, source, out)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
+    }
+    let mut packed = Vec::new();
+    let mut forces = Vec::new();
+    let mut newton_max = 0u32;
+    let result: anyhow::Result<()> = (|| {
+        iface.write_volumes(&vec![volume as f32; points.len()])?;
+        points.pack_state(&solid, &mut packed);
+        iface.write(0, &packed)?;
+        rec.sample(s, &solid, 0.0)?;
+        rec.output(out, &solid, 0.0)?;
+        for n in 0..plan.windows {
+            match iface.begin_window(n)? {
+                Command::Go => {}
+                Command::Stop { reason } => {
+                    bail!("stopped by the coupler before window {n}: {reason}")
+                }
+                Command::Save { window } => bail!(
+                    "the coupler asks for a checkpoint of window {window}; fem-solid does not write checkpoints in this version (remove coupling.checkpoint_interval)"
+                ),
+            }
+            iface.read(n, &mut forces)?;
+            if forces.len() != 3 * points.len() {
+                bail!(
+                    "the fluid sent {} floats for {} interface points (expected {})",
+                    forces.len(),
+                    points.len(),
+                    3 * points.len()
+                );
+            }
+            points.spread(&mut solid, &forces);
+            let t0 = Instant::now();
+            for _ in 0..k {
+                let st = solid
+                    .step(dt)
+                    .with_context(|| format!("window {n}, t = {:.6} s", n as f64 * dt_w))?;
+                newton_max = newton_max.max(st.newton_iterations);
+                rec.steps += 1;
+            }
+            rec.step_time += t0.elapsed().as_secs_f64();
+            let done = n + 1;
+            rec.t = done as f64 * dt_w;
+            points.pack_state(&solid, &mut packed);
+            iface.write(done, &packed)?;
+            if done % plan.probe_every == 0 {
+                let t = rec.t;
+                rec.sample(s, &solid, t)?;
+            }
+            if done % plan.output_every == 0 || done == plan.windows {
+                let t = rec.t;
+                rec.output(out, &solid, t)?;
+            }
+            iface.end_window(n, s.base.case.end_time)?;
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                bail!(
+                    "interrupted by a signal after window {n}, t = {:.6} s",
+                    rec.t
+                );
+            }
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let t = rec.t;
+        let _ = rec.output(out, &solid, t);
+    }
+    let status = match &result {
+        Ok(()) => "completed".to_string(),
+        Err(e) if stop.load(std::sync::atomic::Ordering::Relaxed) => format!("interrupted: {e:#}"),
+        Err(e) => format!("failed: {e:#}"),
+    };
+    let t = iface.timings();
+    let coupling = serde_json::json!({
+        "role": "solid",
+        "solver": "fem-solid",
+        "scheme": plan.scheme,
+        "time_window": dt_w,
+        "substeps": k,
+        "windows": t.windows,
+        "interface_particles": points.len(),
+        "compute_s": rec.step_time,
+        "wait_s": t.wait_s,
+        "exchange_s": t.exchange_s,
+        "newton_max": newton_max,
+    });
+    let summary = rec.summary(s, &solid, out, dt, status, Some(coupling));
+    match (result, summary) {
+        (Ok(()), _) => Ok(()),
+        (Err(e), Err(w)) => {
+            tracing::error!("{w:#}");
+            Err(e)
+        }
+        (Err(e), Ok(_)) => Err(e),
+    }
+}

@@ -1,0 +1,415 @@
+//! From a case file to a ready finite-element run. The `[solid]` table is the SPH solid's, checked by
+//! the same code (`solid_solver::setup`), so one case file serves both solvers; `[solid.fem]` adds the
+//! mesh, element, law and time integration, checked here, with every problem located and reported
+//! with the others.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use solid_solver::case::{FemLaw, FemSection, SolidCase, SolidProbeKind};
+use solid_solver::material::Material;
+use solid_solver::setup::{
+    fill, initial_velocity_at, prepare_with, resolve_analytic, AnySetup, ResolvedAnalytic, Setup,
+};
+use sph_core::case::{CaseError, Checker};
+
+use crate::constitutive::Law;
+use crate::interface::PointSet;
+use crate::mesh::Mesh;
+use crate::solver::FemParams;
+
+/// Defaults of `[solid.fem]`.
+pub mod defaults {
+    /// Element order.
+    pub const ORDER: u32 = 2;
+    /// Newmark beta (average acceleration).
+    pub const BETA: f64 = 0.25;
+    /// Newmark gamma.
+    pub const GAMMA: f64 = 0.5;
+    /// Newton tolerance relative to the smallest element side.
+    pub const NEWTON_TOLERANCE: f64 = 1e-8;
+    /// Newton iterations.
+    pub const MAX_NEWTON: u32 = 25;
+}
+
+/// Host memory per mesh node, bytes: pattern, values and the LU factors of the tangent (measured peak
+/// RSS of `fem-solid bench`, rounded up generously: 3D factors fill in much more).
+const BYTES_PER_NODE: [f64; 2] = [4000.0, 40000.0];
+
+/// `[solid.fem]` with its defaults filled for case `c` (`dim` 2 or 3).
+pub fn filled(c: &SolidCase) -> FemSection {
+    let dim = c.dimension as usize;
+    let mut f = c.solid.fem.clone().unwrap_or_default();
+    f.order.get_or_insert(defaults::ORDER);
+    f.element_size.get_or_insert_with(|| {
+        c.solid
+            .blocks
+            .iter()
+            .flat_map(|b| {
+                (0..dim.min(b.min.len()).min(b.max.len())).map(move |d| b.max[d] - b.min[d])
+            })
+            .fold(f64::INFINITY, f64::min)
+            / 2.0
+    });
+    f.law.get_or_insert(FemLaw::Corotated);
+    let probe = c.probe_interval.unwrap_or(c.output_interval);
+    f.time_step.get_or_insert(probe.min(c.output_interval));
+    f.newmark_beta.get_or_insert(defaults::BETA);
+    f.newmark_gamma.get_or_insert(defaults::GAMMA);
+    f.newton_tolerance.get_or_insert(defaults::NEWTON_TOLERANCE);
+    f.max_newton_iterations.get_or_insert(defaults::MAX_NEWTON);
+    f.interface_spacing.get_or_insert(c.solid.dx);
+    f
+}
+
+/// A probe located in the mesh.
+#[derive(Clone, Debug)]
+pub struct FemProbe {
+    /// Column name.
+    pub name: String,
+    /// What it measures.
+    pub kind: SolidProbeKind,
+    /// Component.
+    pub component: usize,
+    /// Where it samples (one point).
+    pub at: PointSet,
+    /// Analytic reference at the probe's point.
+    pub analytic: Option<ResolvedAnalytic>,
+}
+
+/// A checked finite-element case.
+pub struct FemSetup<const D: usize> {
+    /// The `[solid]` case as the SPH solid's setup checked it (case with defaults, probes' references,
+    /// material, gravity); its particles are the lattice the interface points come from.
+    pub base: Setup<D>,
+    /// `[solid.fem]`, defaults filled.
+    pub fem: FemSection,
+    /// The mesh.
+    pub mesh: Mesh,
+    /// Initial nodal velocities, `node * D + d`.
+    pub v0: Vec<f64>,
+    /// Parameters.
+    pub params: FemParams,
+    /// Probes.
+    pub probes: Vec<FemProbe>,
+    /// Keys of the SPH solid given in the case that do not apply here (logged).
+    pub not_applying: Vec<String>,
+}
+
+/// A setup of either dimension.
+pub enum AnyFem {
+    /// 2D
+    D2(FemSetup<2>),
+    /// 3D
+    D3(FemSetup<3>),
+}
+
+/// What the check hook builds.
+struct Built {
+    mesh: Mesh,
+    probes: Vec<FemProbe>,
+    v0: Vec<f64>,
+}
+
+/// Loads and checks `path` (top-level keys in `ignore` left to other participants), meshes the blocks.
+pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
+    let mut built: Option<Built> = None;
+    let mut hook = |c: &SolidCase, m: &Material, ck: &mut Checker| {
+        built = check_and_mesh(c, m, ck);
+    };
+    let base = prepare_with(path, overrides, ignore, &mut hook)?;
+    let built = built.expect("the hook ran and the case is valid");
+    let not_applying = sph_keys_given(path, overrides);
+    Ok(match base {
+        AnySetup::D2(b) => AnyFem::D2(finish(b, built, not_applying)),
+        AnySetup::D3(b) => AnyFem::D3(finish(b, built, not_applying)),
+    })
+}
+
+fn finish<const D: usize>(base: Setup<D>, b: Built, not_applying: Vec<String>) -> FemSetup<D> {
+    let fem = filled(&base.case);
+    let m = base.params.material;
+    let params = FemParams {
+        law: Law {
+            kind: fem.law.unwrap(),
+            lambda: m.lambda(),
+            mu: m.shear_modulus,
+        },
+        density: m.density,
+        gravity: base.params.gravity,
+        damping: base.params.damping,
+        beta: fem.newmark_beta.unwrap(),
+        gamma: fem.newmark_gamma.unwrap(),
+        newton_tolerance: fem.newton_tolerance.unwrap(),
+        max_newton_iterations: fem.max_newton_iterations.unwrap(),
+    };
+    FemSetup {
+        base,
+        fem,
+        mesh: b.mesh,
+        v0: b.v0,
+        params,
+        probes: b.probes,
+        not_applying,
+    }
+}
+
+/// The SPH solid's numerical keys the case gives (they are left alone and listed in the log).
+fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    let Ok(v) = text.parse::<toml::Table>() else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    if let Some(s) = v.get("solid").and_then(|s| s.as_table()) {
+        for k in ["h_factor", "kernel"] {
+            if s.contains_key(k) {
+                out.push(format!("solid.{k}"));
+            }
+        }
+        if let Some(n) = s.get("numerics").and_then(|n| n.as_table()) {
+            for k in n.keys().filter(|k| k.as_str() != "damping") {
+                out.push(format!("solid.numerics.{k}"));
+            }
+        }
+    }
+    for o in overrides {
+        let key = o.split('=').next().unwrap_or("").trim();
+        let sph = key == "solid.h_factor"
+            || key == "solid.kernel"
+            || (key.starts_with("solid.numerics.") && key != "solid.numerics.damping");
+        if sph && !out.iter().any(|k| k == key) {
+            out.push(key.to_string());
+        }
+    }
+    out
+}
+
+fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Option<Built> {
+    let dim = c.dimension as usize;
+    let s = &c.solid;
+    if let Some(f) = &s.fem {
+        if let Some(o) = f.order {
+            if !(o == 1 || o == 2) {
+                ck.error("solid.fem.order", format!("must be 1 or 2, got {o}"));
+            }
+        }
+        if let Some(v) = f.element_size {
+            ck.positive("solid.fem.element_size", v, "m");
+        }
+        if let Some(v) = f.time_step {
+            ck.positive("solid.fem.time_step", v, "s");
+        }
+        if let Some(v) = f.newmark_beta {
+            ck.in_range("solid.fem.newmark_beta", v, 0.0, 0.5, false);
+            if v == 0.0 {
+                ck.error(
+                    "solid.fem.newmark_beta",
+                    "must exceed 0 (beta = 0 is explicit)",
+                );
+            }
+        }
+        if let Some(v) = f.newmark_gamma {
+            ck.in_range("solid.fem.newmark_gamma", v, 0.5, 1.0, false);
+        }
+        if let (Some(b), Some(g)) = (f.newmark_beta, f.newmark_gamma) {
+            if b < 0.25 * (0.5 + g).powi(2) - 1e-12 && b > 0.0 && (0.5..=1.0).contains(&g) {
+                ck.error(
+                    "solid.fem.newmark_beta",
+                    format!(
+                        "beta = {b} with gamma = {g} is only conditionally stable; unconditional stability needs beta >= (1/2 + gamma)^2 / 4 = {:.4}",
+                        0.25 * (0.5 + g).powi(2)
+                    ),
+                );
+            }
+        }
+        if let Some(v) = f.newton_tolerance {
+            ck.in_range("solid.fem.newton_tolerance", v, 0.0, 1e-3, false);
+            if v == 0.0 {
+                ck.error("solid.fem.newton_tolerance", "must exceed 0");
+            }
+        }
+        if f.max_newton_iterations == Some(0) {
+            ck.error("solid.fem.max_newton_iterations", "must be at least 1");
+        }
+        if let Some(v) = f.interface_spacing {
+            ck.positive("solid.fem.interface_spacing", v, "m");
+        }
+    }
+    if !ck.is_empty() || !(dim == 2 || dim == 3) {
+        return None;
+    }
+    let f = filled(c);
+    let h = f.element_size.unwrap();
+    let order = f.order.unwrap() as usize;
+    let to3 = |v: &[f64]| {
+        Vector3::from_fn(|d, _| {
+            if d < dim {
+                v.get(d).copied().unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        })
+    };
+    let ok_box = |b: &solid_solver::case::BoxSpec| {
+        b.min.len() == dim && b.max.len() == dim && (0..dim).all(|d| b.min[d] < b.max[d])
+    };
+    if !s.blocks.iter().all(ok_box) || !s.clamps.as_deref().unwrap_or_default().iter().all(ok_box) {
+        return None; // the SPH solid's checks report the bad box
+    }
+    // Size the mesh before building it.
+    let nodes: f64 = s
+        .blocks
+        .iter()
+        .map(|b| {
+            (0..dim)
+                .map(|d| (order * crate::mesh::divisions(b.max[d] - b.min[d], h) + 1) as f64)
+                .product::<f64>()
+        })
+        .sum();
+    let item = sph_core::budget::Item {
+        what: "finite-element nodes",
+        count: nodes,
+        bytes_each: BYTES_PER_NODE[(dim == 3) as usize],
+    };
+    if !sph_core::budget::check(ck, "solid.fem.element_size", &[item]) {
+        return None;
+    }
+    let blocks: Vec<_> = s
+        .blocks
+        .iter()
+        .map(|b| (to3(&b.min), to3(&b.max)))
+        .collect();
+    let clamps: Vec<_> = s
+        .clamps
+        .as_deref()
+        .unwrap_or_default()
+        .iter()
+        .map(|b| (to3(&b.min), to3(&b.max)))
+        .collect();
+    let mesh = Mesh::build(dim, order, h, &blocks, &clamps);
+    let tol = 1e-6 * mesh.min_size();
+    for (i, (a, b)) in clamps.iter().enumerate() {
+        let any = mesh
+            .nodes
+            .iter()
+            .any(|x| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
+        if !any {
+            ck.error(
+                &format!("solid.clamps[{i}]"),
+                format!("holds no node of the finite-element mesh (element size {h} m)"),
+            );
+        }
+    }
+    if mesh.fixed.iter().all(|f| *f) {
+        ck.error(
+            "solid.clamps",
+            "clamps every node of the mesh: nothing can move",
+        );
+    }
+    // Initial velocity at the nodes.
+    let mut v0 = vec![0.0; mesh.nodes.len() * dim];
+    if let Some(iv) = &s.initial_velocity {
+        for (n, x) in mesh.nodes.iter().enumerate() {
+            let v = initial_velocity_at(iv, material, dim, x);
+            for d in 0..dim {
+                v0[n * dim + d] = v[d];
+            }
+        }
+    }
+    let g = c.gravity.as_deref().unwrap_or_default();
+    let gravity = to3(g);
+    let mut probes = Vec::new();
+    for (k, p) in s.probes.as_deref().unwrap_or_default().iter().enumerate() {
+        let key = format!("solid.probes[{k}].point");
+        if p.point.len() != dim {
+            return None;
+        }
+        let x = to3(&p.point);
+        let Ok(at) = PointSet::locate(&mesh, vec![x]) else {
+            ck.error(
+                &key,
+                format!("{:?} lies outside the solid's blocks", &p.point),
+            );
+            continue;
+        };
+        let component = p.component.index();
+        let v_at = if mesh.locate(&x).is_some() {
+            let clamped = clamps
+                .iter()
+                .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
+            match (&s.initial_velocity, clamped) {
+                (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
+                _ => Vector3::zeros(),
+            }
+        } else {
+            Vector3::zeros()
+        };
+        let analytic = p.analytic.as_ref().filter(|_| component < dim).map(|a| {
+            resolve_analytic(a, material, &gravity, component, &x, v_at[component.min(2)])
+        });
+        probes.push(FemProbe {
+            name: p.name.clone(),
+            kind: p.kind,
+            component,
+            at,
+            analytic,
+        });
+    }
+    Some(Built { mesh, probes, v0 })
+}
+
+impl<const D: usize> FemSetup<D> {
+    /// The interface points: the lattice of the blocks at `interface_spacing` (the SPH solid's particles
+    /// when it equals `solid.dx`), those within `2 * 2 h` of the surface (`h = h_factor * spacing`, as
+    /// the SPH solid picks its interface particles), each with the volume `spacing^D`.
+    pub fn interface_points(&self) -> anyhow::Result<(PointSet, f64)> {
+        let sp = self.fem.interface_spacing.unwrap();
+        let s = &self.base.case.solid;
+        let x0: Vec<Vector3<f64>> = if sp == s.dx {
+            self.base.x0.clone()
+        } else {
+            let mut pts = Vec::new();
+            for b in &s.blocks {
+                let bx = solid_solver::setup::Box3 {
+                    min: Vector3::from_fn(|d, _| if d < D { b.min[d] } else { f64::NEG_INFINITY }),
+                    max: Vector3::from_fn(|d, _| if d < D { b.max[d] } else { f64::INFINITY }),
+                };
+                pts.extend(fill::<D>(&bx, sp));
+            }
+            pts
+        };
+        let radius = 2.0 * 2.0 * s.h_factor.unwrap_or(1.3) * sp;
+        let ids = solid_solver::interface::surface_particles(&x0, D, sp, radius);
+        let pts: Vec<Vector3<f64>> = ids.iter().map(|&i| x0[i as usize]).collect();
+        let set = PointSet::locate(&self.mesh, pts)
+            .map_err(|k| anyhow::anyhow!("interface point {k} lies outside the mesh"))?;
+        Ok((set, sp.powi(D as i32)))
+    }
+
+    /// Steps per probe sample and per output of a standalone run, or the key that is not a whole
+    /// multiple of the time step.
+    pub fn schedule(&self) -> Result<(u64, u64), String> {
+        let dt = self.fem.time_step.unwrap();
+        let c = &self.base.case;
+        let whole = |every: f64, key: &str| -> Result<u64, String> {
+            let k = (every / dt).round();
+            if k < 1.0 || (k * dt - every).abs() > 1e-6 * every {
+                Err(format!(
+                    "{key} = {every} s is not a whole multiple of solid.fem.time_step = {dt} s"
+                ))
+            } else {
+                Ok(k as u64)
+            }
+        };
+        Ok((
+            whole(
+                c.probe_interval.unwrap_or(c.output_interval),
+                "probe_interval",
+            )?,
+            whole(c.output_interval, "output_interval")?,
+        ))
+    }
+}

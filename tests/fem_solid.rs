@@ -1,0 +1,256 @@
+//! The finite-element solid (`fem-solid`) run as a binary on the solid cases the SPH solid runs, against
+//! Euler-Bernoulli, the Turek & Hron 2006 CSM3 benchmark and its own contract (errors, outputs).
+
+use std::path::Path;
+use std::process::Command;
+
+use spillway_tests::{binary, case, pvd_files, read_probes, read_summary, run_ok};
+
+fn fem_run(case_file: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run".to_string(),
+        case_file.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    run_ok("fem-solid", &a);
+    let s = read_summary(out);
+    assert_eq!(s["status"], "completed", "{s}");
+    s
+}
+
+/// Source: Euler-Bernoulli first mode of the plane-strain cantilever (Gray, Monaghan & Swift 2001's
+/// plate; `E' H^2 k^4 / (12 rho)`), the issue's bound: period and first amplitude within 1% with the
+/// default mesh (two Q9 elements through the thickness, 52 in all; the SPH solid needs H/20 for 2.3%).
+#[test]
+fn oscillating_plate_matches_euler_bernoulli_within_one_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = fem_run(&case("oscillating_plate_2d.toml"), dir.path(), &[]);
+    let a = &s["analytic"]["tip_dy"];
+    let period = a["period_rel_error"].as_f64().unwrap();
+    let amp = a["amplitude_rel_error"].as_f64().unwrap();
+    eprintln!(
+        "oscillating plate, {} elements: period {period:+.4}, amplitude {amp:+.4}",
+        s["elements"]
+    );
+    assert!(period.abs() < 0.01, "period error {period}");
+    assert!(amp.abs() < 0.01, "amplitude error {amp}");
+    assert!(s["elements"].as_u64().unwrap() <= 60, "{}", s["elements"]);
+}
+
+/// Source: Euler-Bernoulli static deflection of a cantilever under its own weight,
+/// `q L^4 / (8 E' I)`; bound 1% (shear deformation, which the beam theory leaves out, adds about 0.4%
+/// at L/H = 10).
+#[test]
+fn gravity_cantilever_matches_euler_bernoulli_within_one_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = fem_run(&case("cantilever_gravity_2d.toml"), dir.path(), &[]);
+    let a = &s["analytic"]["tip_dy"];
+    let e = a["rel_error"].as_f64().unwrap();
+    eprintln!("gravity cantilever: tip deflection {e:+.4} against Euler-Bernoulli");
+    assert!(e.abs() < 0.01, "tip deflection error {e}");
+    // at rest by the end (critically damped): the residual motion is far below the deflection
+    let res = a["residual_motion"].as_f64().unwrap();
+    assert!(res < 1e-3 * a["analytic"].as_f64().unwrap().abs(), "{a}");
+}
+
+/// (mean, amplitude, frequency) of a series after `t0`: the midpoint and half-range of its extremes, and
+/// its up-crossings of the mean.
+fn oscillation(t: &[f64], v: &[f64], t0: f64) -> (f64, f64, f64) {
+    let sel: Vec<(f64, f64)> = t
+        .iter()
+        .zip(v)
+        .filter(|(t, _)| **t >= t0)
+        .map(|(t, v)| (*t, *v))
+        .collect();
+    let mx = sel.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+    let mn = sel.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    let mean = 0.5 * (mx + mn);
+    let ups: Vec<f64> = sel
+        .windows(2)
+        .filter(|w| w[0].1 < mean && w[1].1 >= mean)
+        .map(|w| w[0].0 + (mean - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
+        .collect();
+    let f = (ups.len() - 1) as f64 / (ups[ups.len() - 1] - ups[0]);
+    (mean, 0.5 * (mx - mn), f)
+}
+
+/// Source: Turek & Hron 2006, CSM3 (large deflection, Saint Venant-Kirchhoff, dynamic): point A
+/// `u_y = -63.607 +- 65.160 mm` at 1.0995 Hz, `u_x = -14.305 +- 14.305 mm`. At the CI's coarse mesh (two
+/// Q9 elements through the thickness, 35 along; the converged mesh is within 0.8% of every value,
+/// docs/validation/fem_solid.md) over three periods: means and amplitudes within 2%, frequency within 1%.
+#[test]
+fn turek_hron_csm3_large_deflection() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = fem_run(
+        &case("turek_hron_csm3.toml"),
+        dir.path(),
+        &["--end-time", "3.0", "--set", "solid.fem.element_size=0.01"],
+    );
+    let (head, rows) = read_probes(dir.path());
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    let dx: Vec<f64> = rows.iter().map(|r| r[col("a_dx")]).collect();
+    let dy: Vec<f64> = rows.iter().map(|r| r[col("a_dy")]).collect();
+    let (mx, ax, _) = oscillation(&t, &dx, 0.0);
+    let (my, ay, fy) = oscillation(&t, &dy, 0.0);
+    eprintln!(
+        "CSM3, {} elements: u_x {:.3} +- {:.3} mm, u_y {:.3} +- {:.3} mm at {fy:.4} Hz",
+        s["elements"],
+        mx * 1e3,
+        ax * 1e3,
+        my * 1e3,
+        ay * 1e3
+    );
+    let rel = |a: f64, b: f64| a / b - 1.0;
+    assert!(rel(my, -63.607e-3).abs() < 0.02, "u_y mean {my}");
+    assert!(rel(ay, 65.160e-3).abs() < 0.02, "u_y amplitude {ay}");
+    assert!(rel(mx, -14.305e-3).abs() < 0.02, "u_x mean {mx}");
+    assert!(rel(ax, 14.305e-3).abs() < 0.02, "u_x amplitude {ax}");
+    assert!(rel(fy, 1.0995).abs() < 0.01, "frequency {fy}");
+}
+
+/// A 3D cantilever of hex27 elements under its own weight: with `nu = 0` the beam's modulus is `E`
+/// exactly (no plane-strain or anticlastic factor), so the plane-strain Euler-Bernoulli reference
+/// (`E' = E` at `nu = 0`) applies; bound 1.5% (shear adds about 0.6% at L/H = 10, nu = 0).
+#[test]
+fn cantilever_3d_hex27_matches_euler_bernoulli() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cantilever_3d.toml");
+    std::fs::write(
+        &file,
+        r#"name = "cantilever_3d"
+dimension = 3
+end_time = 0.1
+output_interval = 0.05
+probe_interval = 0.0005
+gravity = [0.0, -9.81, 0.0]
+
+[solid]
+dx = 0.0025
+density = 1000.0
+youngs_modulus = 5.0e7
+poisson_ratio = 0.0
+
+[solid.numerics]
+damping = 240.0
+
+[[solid.blocks]]
+min = [-0.02, -0.01, 0.0]
+max = [0.2, 0.01, 0.02]
+
+[[solid.clamps]]
+min = [-0.02, -0.01, 0.0]
+max = [0.0, 0.01, 0.02]
+
+[[solid.probes]]
+name = "tip_dy"
+kind = "displacement"
+point = [0.2, 0.0, 0.01]
+component = "y"
+
+[solid.probes.analytic]
+kind = "cantilever-gravity"
+length = 0.2
+thickness = 0.02
+"#,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let s = fem_run(&file, &out, &[]);
+    let e = s["analytic"]["tip_dy"]["rel_error"].as_f64().unwrap();
+    eprintln!("3D cantilever, {} hex27: tip {e:+.4}", s["elements"]);
+    assert!(e.abs() < 0.015, "tip deflection error {e}");
+    assert_eq!(s["dimension"], 3);
+}
+
+/// The output contract: a PVD of the mesh whose VTUs hold cells (quads, four per Q9 element) with
+/// stress, and points with displacement.
+#[test]
+fn outputs_are_meshes_with_cells() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = fem_run(
+        &case("cantilever_gravity_2d.toml"),
+        dir.path(),
+        &["--end-time", "0.01"],
+    );
+    let files = pvd_files(&dir.path().join("solid.pvd"));
+    assert!(files.len() >= 2);
+    let text = String::from_utf8_lossy(&std::fs::read(&files[1]).unwrap()).into_owned();
+    let cells = 4 * s["elements"].as_u64().unwrap();
+    assert!(
+        text.contains(&format!("NumberOfCells=\"{cells}\"")),
+        "{}",
+        &text[..400]
+    );
+    for name in ["displacement", "von_mises", "stress_xy"] {
+        assert!(text.contains(&format!("Name=\"{name}\"")), "{name}");
+    }
+    // the displacement field is the deformed points minus the reference ones: nonzero after a step
+    let d = sph_core::io::vtu::read_f32_array(&files[1], "displacement").unwrap();
+    assert!(d.iter().any(|x| x.abs() > 0.0));
+    assert!(dir.path().join("tip_dy.png").exists());
+}
+
+fn refused(args: &[&str]) -> String {
+    let o = Command::new(binary("fem-solid"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Bad `[solid.fem]` keys are errors located at their key, all at once, before anything runs.
+#[test]
+fn bad_fem_keys_are_located_errors() {
+    let c = case("cantilever_gravity_2d.toml");
+    let c = c.to_str().unwrap();
+    let err = refused(&[
+        "check",
+        c,
+        "--set",
+        "solid.fem.order=3",
+        "--set",
+        "solid.fem.newmark_gamma=0.2",
+        "--set",
+        "solid.fem.element_size=-1",
+    ]);
+    for key in [
+        "solid.fem.order",
+        "solid.fem.newmark_gamma",
+        "solid.fem.element_size",
+    ] {
+        assert!(err.contains(key), "{key} missing in:\n{err}");
+    }
+    assert!(err.contains("3 errors"), "{err}");
+    let err = refused(&["check", c, "--set", "solid.fem.lawn=\"x\""]);
+    assert!(
+        err.contains("solid.fem.lawn") && err.contains("law"),
+        "{err}"
+    );
+}
+
+/// One case file serves both solvers: the SPH solid accepts a case with `[solid.fem]`, and fem-solid
+/// accepts one with the SPH solid's numerics, listing them as not applying.
+#[test]
+fn one_case_file_serves_both_solid_solvers() {
+    let c = case("turek_hron_csm3.toml");
+    run_ok("solid-solver", &["check", c.to_str().unwrap()]);
+    let o = run_ok(
+        "fem-solid",
+        &[
+            "check",
+            case("oscillating_plate_2d.toml").to_str().unwrap(),
+            "--set",
+            "solid.numerics.artificial_viscosity=0.2",
+        ],
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("not applying       solid.numerics.artificial_viscosity"),
+        "{text}"
+    );
+}
