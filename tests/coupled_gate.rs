@@ -77,6 +77,46 @@ fn coarse_gate_follows_the_experiment() {
     }
 }
 
+/// The same coupled case with the finite-element solid in the solid's place
+/// (`--solid-exe fem-solid`, the case unchanged): the swap runs, cleans up, and meets the same bound
+/// against the experiment (Antoci et al. 2007; RMS error of dx below 8 mm to 0.2 s); the solid's share of
+/// the run is reported.
+#[test]
+fn coarse_gate_with_the_finite_element_solid() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("gate_fem");
+    let fem = binary("fem-solid");
+    let o = coupler(
+        &out,
+        &["--end-time", "0.2", "--solid-exe", fem.to_str().unwrap()],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        o.status.success(),
+        "coupler failed ({}):\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let s = read_summary(&out);
+    assert_eq!(s["status"], "completed", "{s}");
+    let left = coupler::leftover_services(s["run_id"].as_str().unwrap());
+    assert!(left.is_empty(), "services left behind: {left:?}");
+    let solid = read_summary(&out.join("solid"));
+    assert!(
+        solid["solver"].as_str().unwrap().starts_with("fem-solid"),
+        "{solid}"
+    );
+    let rms_dx = rms_vs_experiment(&solid, "gate_tip_dx");
+    let rms_dy = rms_vs_experiment(&solid, "gate_tip_dy");
+    eprintln!(
+        "coarse gate with fem-solid to 0.2 s: RMS dx {rms_dx:.4e} m, dy {rms_dy:.4e} m; solid compute {:.2} s of {:.2} s",
+        solid["coupling"]["compute_s"], s["wall_time_s"]
+    );
+    assert!(rms_dx < 8e-3, "RMS error of dx {rms_dx} m (bound 8 mm)");
+    assert!(pvd_files(&out.join("solid").join("solid.pvd")).len() >= 20);
+}
+
 /// kill -9 of the solid participant mid-run: the coupler stops the fluid, names the solid, exits
 /// non-zero, leaves no process behind, and the fluid's PVD stays readable.
 #[test]

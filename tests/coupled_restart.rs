@@ -44,12 +44,24 @@ fn same_files(a: &Path, b: &Path) {
 }
 
 fn restart_is_bit_identical(scheme: &str) {
+    restart_with_solid_is_bit_identical(scheme, &[]);
+}
+
+fn restart_with_solid_is_bit_identical(scheme: &str, solid: &[&str]) {
     let tmp = tempfile::tempdir().unwrap();
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let s = format!("coupling.scheme={scheme}");
-    coupler(&a, &["--end-time", "0.02", "--set", &s]);
-    coupler(&b, &["--end-time", "0.01", "--set", &s]);
-    coupler(
+    let with = |args: &[&str]| -> Vec<String> {
+        args.iter().chain(solid).map(|x| x.to_string()).collect()
+    };
+    let run = |out: &Path, args: &[&str]| {
+        let v = with(args);
+        let r: Vec<&str> = v.iter().map(String::as_str).collect();
+        coupler(out, &r);
+    };
+    run(&a, &["--end-time", "0.02", "--set", &s]);
+    run(&b, &["--end-time", "0.01", "--set", &s]);
+    run(
         &b,
         &["--end-time", "0.02", "--set", &s, "--restart", "latest"],
     );
@@ -77,6 +89,14 @@ fn serial_explicit_restart_is_bit_identical() {
 #[test]
 fn parallel_explicit_restart_is_bit_identical() {
     restart_is_bit_identical("parallel-explicit");
+}
+
+/// The same with the finite-element solid: its checkpoint holds the displacements its reused
+/// factorization was made at, so the restarted run takes the very same Newton iterations.
+#[test]
+fn fem_solid_restart_is_bit_identical() {
+    let fem = binary("fem-solid");
+    restart_with_solid_is_bit_identical("serial-explicit", &["--solid-exe", fem.to_str().unwrap()]);
 }
 
 /// SIGTERM to the coupler mid-run, with no periodic checkpoints: the clean shutdown checkpoints every

@@ -254,3 +254,32 @@ fn one_case_file_serves_both_solid_solvers() {
         "{text}"
     );
 }
+
+/// A run stopped at a checkpoint and continued with `--restart latest` writes the same probes and mesh
+/// files, bit for bit, as the run that was not stopped (the conservation of the state across a restart).
+#[test]
+fn restart_is_bit_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let c = case("turek_hron_csm3.toml");
+    let set = ["--set", "solid.fem.element_size=0.01"];
+    let mut full = vec!["--end-time", "1.0"];
+    full.extend(set);
+    fem_run(&c, &a, &full);
+    let mut first = vec!["--end-time", "0.6", "--checkpoint-every", "0.25"];
+    first.extend(set);
+    fem_run(&c, &b, &first);
+    let mut second = vec!["--end-time", "1.0", "--restart", "latest"];
+    second.extend(set);
+    fem_run(&c, &b, &second);
+    let read = |p: &Path| std::fs::read(p).unwrap();
+    assert_eq!(read(&a.join("probes.csv")), read(&b.join("probes.csv")));
+    let (fa, fb) = (
+        pvd_files(&a.join("solid.pvd")),
+        pvd_files(&b.join("solid.pvd")),
+    );
+    assert_eq!(fa.len(), fb.len());
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(read(x), read(y), "{} differs", x.display());
+    }
+}

@@ -10,9 +10,10 @@
 //! * [`interface`]: the points exchanged with the fluid, shape-function interpolation and force spreading.
 //! * [`setup`]: from a case file to a checked mesh; [`output`]: the mesh as VTU cells;
 //!   [`run`]: the standalone loop and summary; [`participant`]: one side of a coupled run;
-//!   [`bench`]: steps per second and the time split.
+//!   [`checkpoint`]: checkpoints and restarts; [`bench`]: steps per second.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod constitutive;
 pub mod element;
 pub mod interface;

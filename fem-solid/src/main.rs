@@ -36,6 +36,14 @@ enum Command {
         /// Override any case key by its dotted path, e.g. `--set solid.fem.element_size=0.005`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`, a whole
+        /// number of steps).
+        #[arg(long, value_name = "T", allow_negative_numbers = true)]
+        checkpoint_every: Option<f64>,
+        /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
+        /// (its newest) or a checkpoint file; outputs in OUT are continued.
+        #[arg(long, value_name = "PATH|latest")]
+        restart: Option<String>,
     },
     /// Check a case and print what it resolves to (mesh, dofs, material, time step).
     Check {
@@ -61,7 +69,8 @@ enum Command {
         /// Override any case key by its dotted path.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// A checkpoint to continue from (refused: no checkpoints in this version).
+        /// Continue from this checkpoint (`OUT/solid/checkpoints/solid_w<window>.ckpt`; the coupler
+        /// passes it on `coupler run --restart`).
         #[arg(long, value_name = "PATH")]
         restart: Option<PathBuf>,
     },
@@ -108,9 +117,14 @@ fn main() -> ExitCode {
             out,
             end_time,
             mut set,
+            checkpoint_every,
+            restart,
         } => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
+            }
+            if let Some(t) = checkpoint_every {
+                set.push(format!("checkpoint_interval={t}"));
             }
             let setup = match prepare(&case, &set, &[]) {
                 Ok(s) => s,
@@ -119,9 +133,22 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            fn go<const D: usize>(
+                s: &FemSetup<D>,
+                case: &std::path::Path,
+                out: &Option<PathBuf>,
+                restart: &Option<String>,
+            ) -> anyhow::Result<()> {
+                let dir = out_dir(out, s);
+                let from = match restart {
+                    Some(arg) => Some(fem_solid::checkpoint::resolve(arg, &dir)?),
+                    None => None,
+                };
+                run(s, case, &dir, from.as_deref()).map(|_| ())
+            }
             let r = match &setup {
-                AnyFem::D2(s) => run(s, &case, &out_dir(&out, s)).map(|_| ()),
-                AnyFem::D3(s) => run(s, &case, &out_dir(&out, s)).map(|_| ()),
+                AnyFem::D2(s) => go(s, &case, &out, &restart),
+                AnyFem::D3(s) => go(s, &case, &out, &restart),
             };
             r.map_or_else(fail, |_| ExitCode::SUCCESS)
         }

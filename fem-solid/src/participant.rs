@@ -3,7 +3,8 @@
 //! volume, then its state at `t_0` tagged 0; window `n`: read the fluid's forces on the points tagged
 //! `n`, spread them to the nodes, take the plan's sub-steps (one implicit step by default: the solid
 //! reports no stability limit below the run's end time) and send the points' positions, velocities and
-//! accelerations at `t_{n+1}` tagged `n + 1`.
+//! accelerations at `t_{n+1}` tagged `n + 1`. Checkpoints `solid_w<window>.ckpt` at the coupler's
+//! `Save` and every `checkpoint_every` windows; a restart continues from one bit-identically.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -11,8 +12,10 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 use coupler::{Command, Hello, Participant, Role};
 
-use crate::run::{build_solid, log_setup, Recorder};
+use crate::checkpoint as ckpt;
+use crate::run::{build_solid, case_hash, log_setup, Recorder};
 use crate::setup::FemSetup;
+use crate::solver::FemSolid;
 
 /// How long to wait for the coupler's plan after the hello.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(120);
@@ -25,12 +28,6 @@ pub fn run_participant<const D: usize>(
     run_id: &str,
     restart: Option<&Path>,
 ) -> anyhow::Result<()> {
-    if let Some(c) = restart {
-        bail!(
-            "--restart {}: fem-solid does not write or read checkpoints in this version",
-            c.display()
-        );
-    }
     let (points, volume) = s.interface_points()?;
     let ids: Vec<u32> = (0..points.len() as u32).collect();
     let hello = Hello {
@@ -43,7 +40,7 @@ pub fn run_participant<const D: usize>(
         pid: std::process::id(),
     };
     Participant::take_part(run_id, hello, OPEN_TIMEOUT, |iface, plan| {
-        drive(s, &points, volume, source, out, iface, plan)
+        drive(s, &points, volume, source, out, iface, plan, restart)
     })
 }
 
@@ -55,14 +52,32 @@ fn drive<const D: usize>(
     out: &Path,
     iface: &mut Participant,
     plan: &coupler::Plan,
+    restart: Option<&Path>,
 ) -> anyhow::Result<()> {
-    if plan.first_window != 0 {
-        bail!(
-            "the coupler's plan continues from window {}; fem-solid cannot restart a coupled run in this version",
-            plan.first_window
-        );
-    }
+    let first = plan.first_window;
+    let hash = case_hash(s);
     let mut solid = build_solid(s)?;
+    // A restart reads its checkpoint before touching any output.
+    let resumed = match (first, restart) {
+        (0, None) => None,
+        (0, Some(c)) => bail!(
+            "--restart {} given, but the coupler's plan starts at window 0",
+            c.display()
+        ),
+        (w, None) => bail!(
+            "the coupler's plan continues from window {w}, but no --restart checkpoint was given"
+        ),
+        (w, Some(c)) => {
+            let (ls, window) = ckpt::read(c, &hash, &mut solid)?;
+            if window != Some(w) {
+                bail!(
+                    "checkpoint {} is of window {window:?}; the coupler's plan continues from window {w}",
+                    c.display()
+                );
+            }
+            Some(ls)
+        }
+    };
     log_setup(s, &solid);
     let dt_w = plan.time_window;
     let k = plan.substeps.max(1);
@@ -75,7 +90,29 @@ fn drive<const D: usize>(
         dt_w,
         k
     );
-    let mut rec = Recorder::open(s, source, out)?;
+    let mut rec = match &resumed {
+        None => Recorder::open(s, source, out)?,
+        Some(ls) => {
+            tracing::info!(
+                "{}: finite-element solid participant restarted from window {first} (t = {} s)",
+                s.base.case.name,
+                ls.t
+            );
+            Recorder::resume(s, source, out, ls)?
+        }
+    };
+    let save = |solid: &FemSolid, rec: &Recorder, window: u64| -> anyhow::Result<()> {
+        let name = format!("{}_w{window:010}.ckpt", ckpt::PREFIX);
+        ckpt::write(
+            out,
+            &name,
+            Some(window),
+            &hash,
+            solid,
+            &rec.loop_state(solid),
+        )?;
+        Ok(())
+    };
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
@@ -86,18 +123,23 @@ fn drive<const D: usize>(
     let result: anyhow::Result<()> = (|| {
         iface.write_volumes(&vec![volume as f32; points.len()])?;
         points.pack_state(&solid, &mut packed);
-        iface.write(0, &packed)?;
-        rec.sample(s, &solid, 0.0)?;
-        rec.output(out, &solid, 0.0)?;
-        for n in 0..plan.windows {
-            match iface.begin_window(n)? {
-                Command::Go => {}
-                Command::Stop { reason } => {
-                    bail!("stopped by the coupler before window {n}: {reason}")
+        iface.write(first, &packed)?;
+        if first == 0 {
+            rec.sample(s, &solid, 0.0)?;
+            rec.output(out, &solid, 0.0)?;
+        }
+        for n in first..plan.windows {
+            loop {
+                match iface.begin_window(n)? {
+                    Command::Go => break,
+                    Command::Stop { reason } => {
+                        bail!("stopped by the coupler before window {n}: {reason}")
+                    }
+                    Command::Save { window } => {
+                        save(&solid, &rec, window)?;
+                        iface.saved(window)?;
+                    }
                 }
-                Command::Save { window } => bail!(
-                    "the coupler asks for a checkpoint of window {window}; fem-solid does not write checkpoints in this version (remove coupling.checkpoint_interval)"
-                ),
             }
             iface.read(n, &mut forces)?;
             if forces.len() != 3 * points.len() {
@@ -129,6 +171,9 @@ fn drive<const D: usize>(
             if done % plan.output_every == 0 || done == plan.windows {
                 let t = rec.t;
                 rec.output(out, &solid, t)?;
+            }
+            if plan.checkpoint_every > 0 && done % plan.checkpoint_every == 0 {
+                save(&solid, &rec, done)?;
             }
             iface.end_window(n, s.base.case.end_time)?;
             if stop.load(std::sync::atomic::Ordering::Relaxed) {

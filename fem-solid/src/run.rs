@@ -14,12 +14,15 @@ use anyhow::{bail, Context};
 use serde::Serialize;
 use solid_solver::case::{FemLaw, SolidProbeKind};
 use solid_solver::material::Material;
-use solid_solver::run::{compare_probes, open_outputs, AnalyticMap, ErrorMap, ProbeInfo};
+use solid_solver::run::{
+    compare_probes, open_outputs, resume_outputs, AnalyticMap, ErrorMap, ProbeInfo,
+};
 use sph_core::io::atomic::write_atomic;
 use sph_core::io::probes_csv::ProbeCsv;
 use sph_core::io::progress::Progress;
 use sph_core::io::pvd::PvdSeries;
 
+use crate::checkpoint::{self as ckpt, LoopState};
 use crate::output::write_mesh;
 use crate::setup::{FemProbe, FemSetup};
 use crate::solver::FemSolid;
@@ -151,6 +154,39 @@ impl Recorder {
         })
     }
 
+    /// Continues the outputs of `out` at the checkpoint's time `t` (later rows and files dropped).
+    pub fn resume<const D: usize>(
+        s: &FemSetup<D>,
+        source: &Path,
+        out: &Path,
+        ls: &LoopState,
+    ) -> anyhow::Result<Self> {
+        let (csv, pvd, history_t, history) = resume_outputs(&s.base, source, out, ls.t)?;
+        Ok(Self {
+            csv,
+            pvd,
+            history_t,
+            history,
+            steps: ls.steps,
+            t: ls.t,
+            start: Instant::now(),
+            step_time: 0.0,
+            last_output: ls.last_output,
+        })
+    }
+
+    /// The loop state a checkpoint records.
+    pub fn loop_state(&self, solid: &FemSolid) -> LoopState {
+        LoopState {
+            t: self.t,
+            steps: self.steps,
+            newton_total: solid.newton_total,
+            newton_max: solid.newton_max,
+            factorizations: solid.factorizations,
+            last_output: self.last_output,
+        }
+    }
+
     /// One probe row at `t`.
     pub fn sample<const D: usize>(
         &mut self,
@@ -279,41 +315,92 @@ pub fn log_setup<const D: usize>(s: &FemSetup<D>, solid: &FemSolid) {
     }
 }
 
-/// Runs a checked case to its end time, writing into `out`.
+/// The case hash a checkpoint must match: the physics of `[solid]`, `[solid.fem]` included.
+pub fn case_hash<const D: usize>(s: &FemSetup<D>) -> String {
+    solid_solver::checkpoint::case_hash(&s.base.case)
+}
+
+/// Runs a checked case to its end time, writing into `out`; with `restart` (a resolved checkpoint),
+/// continues from it, appending to the outputs in `out`. SIGINT / SIGTERM end the run at the next step
+/// with a last output, a checkpoint and the summary.
 pub fn run<const D: usize>(
     s: &FemSetup<D>,
     source: &Path,
     out: &Path,
+    restart: Option<&Path>,
 ) -> anyhow::Result<FemSummary> {
-    if s.base.case.checkpoint_interval.is_some() {
-        bail!("checkpoint_interval: fem-solid does not write checkpoints in this version; remove the key");
-    }
     let (probe_every, out_every) = s.schedule().map_err(|e| anyhow::anyhow!("{e}"))?;
     let dt = s.fem.time_step.unwrap();
+    let ckpt_every = match s.base.case.checkpoint_interval {
+        None => None,
+        Some(c) => {
+            let k = (c / dt).round();
+            if k < 1.0 || (k * dt - c).abs() > 1e-6 * c {
+                bail!("checkpoint_interval = {c} s is not a whole multiple of solid.fem.time_step = {dt} s");
+            }
+            Some(k as u64)
+        }
+    };
+    let hash = case_hash(s);
     let mut solid = build_solid(s)?;
+    let mut rec = match restart {
+        None => Recorder::open(s, source, out)?,
+        Some(c) => {
+            let (ls, window) = ckpt::read(c, &hash, &mut solid)?;
+            if window.is_some() {
+                bail!(
+                    "checkpoint {} is of a coupled run; restart it with coupler run --restart",
+                    c.display()
+                );
+            }
+            if ls.t >= s.base.case.end_time {
+                bail!(
+                    "checkpoint {} is at t = {} s, not before end_time = {} s: nothing to continue (raise --end-time)",
+                    c.display(),
+                    ls.t,
+                    s.base.case.end_time
+                );
+            }
+            tracing::info!(
+                "restarting from {} at t = {} s, step {}",
+                c.display(),
+                ls.t,
+                ls.steps
+            );
+            Recorder::resume(s, source, out, &ls)?
+        }
+    };
     log_setup(s, &solid);
-    let mut rec = Recorder::open(s, source, out)?;
     let end = s.base.case.end_time;
     let total = ((end / dt) - 1e-9).ceil().max(0.0) as u64;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
     }
+    let save = |solid: &FemSolid, rec: &Recorder| -> anyhow::Result<()> {
+        let name = format!("{}_{:010}.ckpt", ckpt::PREFIX, rec.steps);
+        let p = ckpt::write(out, &name, None, &hash, solid, &rec.loop_state(solid))?;
+        tracing::info!("checkpoint {} at t = {} s", p.display(), rec.t);
+        Ok(())
+    };
     let mut progress = Progress::new(end);
+    let first = rec.steps;
     let result: anyhow::Result<()> = (|| {
-        rec.sample(s, &solid, 0.0)?;
-        rec.output(out, &solid, 0.0)?;
-        for k in 1..=total {
+        if first == 0 {
+            rec.sample(s, &solid, 0.0)?;
+            rec.output(out, &solid, 0.0)?;
+        }
+        for k in first + 1..=total {
             if stop.load(Ordering::Relaxed) {
                 let t = rec.t;
                 rec.output(out, &solid, t)?;
+                save(&solid, &rec)?;
                 bail!("interrupted by a signal at step {}, t = {:.6} s; outputs up to here are intact", rec.steps, t);
             }
             let t0 = Instant::now();
-            let st = solid
+            solid
                 .step(dt)
                 .with_context(|| format!("step {k} (t = {:.6} s)", k as f64 * dt))?;
-            let _ = st;
             rec.step_time += t0.elapsed().as_secs_f64();
             rec.steps = k;
             rec.t = k as f64 * dt;
@@ -324,6 +411,9 @@ pub fn run<const D: usize>(
             if k % out_every == 0 || k == total {
                 let t = rec.t;
                 rec.output(out, &solid, t)?;
+            }
+            if ckpt_every.is_some_and(|e| k % e == 0) && k < total {
+                save(&solid, &rec)?;
             }
             progress.update(rec.t, rec.steps);
         }

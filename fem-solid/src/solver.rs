@@ -99,6 +99,8 @@ pub struct FemSolid {
     h_min: f64,
     /// The last factorization of the effective tangent and the mass shift it was made with.
     lu: Option<(Lu<usize, f64>, f64)>,
+    /// The displacements the last factorization's tangent was assembled at (for checkpoints).
+    lu_u: Vec<f64>,
     /// Factorizations made.
     pub factorizations: u64,
     /// Totals for the summary.
@@ -225,6 +227,7 @@ impl FemSolid {
             f_point: vec![0.0; nn * dim],
             h_min,
             lu: None,
+            lu_u: Vec::new(),
             factorizations: 0,
             newton_total: 0,
             newton_max: 0,
@@ -491,6 +494,7 @@ impl FemSolid {
                     .map(|(k, m)| k + shift * m)
                     .collect();
                 self.lu = Some((self.factor(&vals)?, shift));
+                self.lu_u = u.clone();
                 self.factorizations += 1;
             }
             let (lu, _) = self.lu.as_ref().expect("factorized");
@@ -555,6 +559,40 @@ impl FemSolid {
         }
         self.state = s;
         Ok(())
+    }
+
+    /// The displacements and mass shift of the factorization the next step starts from, if any.
+    pub fn factorization_point(&self) -> (Option<Vec<f64>>, Option<f64>) {
+        match &self.lu {
+            Some((_, s)) => (Some(self.lu_u.clone()), Some(*s)),
+            None => (None, None),
+        }
+    }
+
+    /// Makes the factorization of the tangent at `u` with mass shift `shift` the current one (a
+    /// restart's: the same matrix, so the same iterations, as the run that wrote the checkpoint).
+    pub fn refactorize_at(&mut self, u: &[f64], shift: f64) -> anyhow::Result<()> {
+        if u.len() != self.state.u.len() {
+            bail!(
+                "a factorization point of {} values for {} dofs",
+                u.len(),
+                self.state.u.len()
+            );
+        }
+        let (_, kv) = self.assemble(u, true);
+        let vals: Vec<f64> = kv
+            .iter()
+            .zip(&self.mass)
+            .map(|(k, m)| k + shift * m)
+            .collect();
+        self.lu = Some((self.factor(&vals)?, shift));
+        self.lu_u = u.to_vec();
+        Ok(())
+    }
+
+    /// Point forces at the nodes (full length), N.
+    pub fn point_forces(&self) -> &[f64] {
+        &self.f_point
     }
 
     /// Point forces at the nodes (full length), N.
