@@ -23,8 +23,10 @@ pub type Tangent = [f64; 81];
 /// in the x-y plane in closed form; 3D: from the SVD, with the reflection removed.
 pub fn polar_rotation(f: &Matrix3<f64>, dim: usize) -> Matrix3<f64> {
     if dim == 2 {
-        let th = (f[(1, 0)] - f[(0, 1)]).atan2(f[(0, 0)] + f[(1, 1)]);
-        let (s, c) = th.sin_cos();
+        // the angle atan2(F_yx - F_xy, F_xx + F_yy), without the trigonometry
+        let (y, x) = (f[(1, 0)] - f[(0, 1)], f[(0, 0)] + f[(1, 1)]);
+        let r = x.hypot(y);
+        let (c, s) = if r > 0.0 { (x / r, y / r) } else { (1.0, 0.0) };
         Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
     } else {
         let svd = f.svd(true, true);

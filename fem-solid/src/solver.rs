@@ -93,6 +93,8 @@ pub struct FemSolid {
     /// Per element, local (row, col) of its `(nen dim)^2` matrix to the value index, or NONE.
     emap: Vec<Vec<usize>>,
     mass: Vec<f64>,
+    /// The mass matrix's non-zeros: (row, column, value) over free dofs.
+    mass_nz: Vec<(u32, u32, f64)>,
     state: FemState,
     f_gravity: Vec<f64>,
     f_point: Vec<f64>,
@@ -218,6 +220,7 @@ impl FemSolid {
             symbolic,
             emap,
             mass: Vec::new(),
+            mass_nz: Vec::new(),
             state: FemState {
                 u: vec![0.0; nn * dim],
                 v: v0,
@@ -271,18 +274,22 @@ impl FemSolid {
                 }
             }
         }
+        let (cp, ri) = (self.pattern.col_ptr(), self.pattern.row_idx());
+        self.mass_nz = (0..self.nfree)
+            .flat_map(|c| (cp[c]..cp[c + 1]).map(move |p| (c, p)))
+            .filter(|&(_, p)| mass[p] != 0.0)
+            .map(|(c, p)| (ri[p] as u32, c as u32, mass[p]))
+            .collect();
         self.mass = mass;
     }
 
-    /// `y = M x` on free dofs (full-length vectors; fixed entries of `y` are zero).
+    /// `y = M x` on free dofs (`x` full length, `y` over the free dofs), over the mass matrix's
+    /// non-zeros only (the tangent's pattern also couples components, which the mass never does).
     fn mass_times(&self, x: &[f64]) -> Vec<f64> {
         let free = self.free_values(x);
         let mut y = vec![0.0; self.nfree];
-        let (cp, ri) = (self.pattern.col_ptr(), self.pattern.row_idx());
-        for c in 0..self.nfree {
-            for p in cp[c]..cp[c + 1] {
-                y[ri[p]] += self.mass[p] * free[c];
-            }
+        for &(r, c, v) in &self.mass_nz {
+            y[r as usize] += v * free[c as usize];
         }
         y
     }
@@ -479,12 +486,13 @@ impl FemSolid {
                 .map(|k| vn[k] + dt * ((1.0 - gamma) * an[k] + gamma * a_new[k]))
                 .collect();
             let (fint, kv) = self.assemble(&u, fresh);
-            let ma = self.mass_times(&a_new);
-            let mv = self.mass_times(&v_new);
+            // M a + c M v in one product
+            let av: Vec<f64> = a_new.iter().zip(&v_new).map(|(a, v)| a + c * v).collect();
+            let mav = self.mass_times(&av);
             let mut r = vec![0.0; self.nfree];
             for (k, &f) in self.dof.iter().enumerate() {
                 if f != NONE {
-                    r[f] = -(ma[f] + c * mv[f] + fint[k] - self.f_gravity[k] - self.f_point[k]);
+                    r[f] = -(mav[f] + fint[k] - self.f_gravity[k] - self.f_point[k]);
                 }
             }
             if fresh {
