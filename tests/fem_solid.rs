@@ -226,6 +226,12 @@ fn bad_fem_keys_are_located_errors() {
         assert!(err.contains(key), "{key} missing in:\n{err}");
     }
     assert!(err.contains("3 errors"), "{err}");
+    // a mesh beyond the machine's memory is refused before it is built, at the key that sizes it
+    let err = refused(&["check", c, "--set", "solid.fem.element_size=1e-6"]);
+    assert!(
+        err.contains("solid.fem.element_size") && err.contains("finite-element nodes"),
+        "{err}"
+    );
     let err = refused(&["check", c, "--set", "solid.fem.lawn=\"x\""]);
     assert!(
         err.contains("solid.fem.lawn") && err.contains("law"),

@@ -32,9 +32,18 @@ pub mod defaults {
     pub const MAX_NEWTON: u32 = 25;
 }
 
-/// Host memory per mesh node, bytes: pattern, values and the LU factors of the tangent (measured peak
-/// RSS of `fem-solid bench`, rounded up generously: 3D factors fill in much more).
-const BYTES_PER_NODE: [f64; 2] = [4000.0, 40000.0];
+/// Host memory per mesh node, bytes, for a mesh of `nodes` nodes: the pattern, values and sparse LU
+/// factors of the tangent, whose fill grows faster than the node count (measured peak RSS of
+/// `fem-solid bench`, `docs/benchmarks.md` "Memory": Q9 in 2D 10.2 KB/node at 13,761 nodes, 13.2 KB at
+/// 54,145; hex27 in 3D 62 KB/node at 7,209 nodes, 141 KB at 51,153), fitted above the measurements and
+/// extrapolated with their growth (`n^0.2` in 2D, `n^0.45` in 3D).
+fn bytes_per_node(nodes: f64, dim: usize) -> f64 {
+    if dim == 3 {
+        150e3 * (nodes / 51e3).max(1.0).powf(0.45)
+    } else {
+        14e3 * (nodes / 54e3).max(1.0).powf(0.2)
+    }
+}
 
 /// `[solid.fem]` with its defaults filled for case `c` (`dim` 2 or 3).
 pub fn filled(c: &SolidCase) -> FemSection {
@@ -120,14 +129,54 @@ pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<Any
     let base = prepare_with(path, overrides, ignore, &mut hook)?;
     let built = built.expect("the hook ran and the case is valid");
     let not_applying = sph_keys_given(path, overrides);
+    // A coupled case's interface points default to the fluid's spacing.
+    let fluid_dx = if ignore.contains(&"fluid") {
+        fluid_dx(path, overrides)
+    } else {
+        None
+    };
     Ok(match base {
-        AnySetup::D2(b) => AnyFem::D2(finish(b, built, not_applying)),
-        AnySetup::D3(b) => AnyFem::D3(finish(b, built, not_applying)),
+        AnySetup::D2(b) => AnyFem::D2(finish(b, built, not_applying, fluid_dx)),
+        AnySetup::D3(b) => AnyFem::D3(finish(b, built, not_applying, fluid_dx)),
     })
 }
 
-fn finish<const D: usize>(base: Setup<D>, b: Built, not_applying: Vec<String>) -> FemSetup<D> {
-    let fem = filled(&base.case);
+/// `fluid.dx` of a coupled case (its `--set` override first), if it is a positive number.
+fn fluid_dx(path: &Path, overrides: &[String]) -> Option<f64> {
+    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    let from_set = overrides.iter().rev().find_map(|o| {
+        let (k, v) = o.split_once('=')?;
+        (k.trim() == "fluid.dx").then(|| v.trim().parse::<f64>().ok())?
+    });
+    let dx = from_set.or_else(|| {
+        let t = std::fs::read_to_string(path)
+            .ok()?
+            .parse::<toml::Table>()
+            .ok()?;
+        num(t.get("fluid")?.get("dx")?)
+    })?;
+    (dx.is_finite() && dx > 0.0).then_some(dx)
+}
+
+fn finish<const D: usize>(
+    base: Setup<D>,
+    b: Built,
+    not_applying: Vec<String>,
+    fluid_dx: Option<f64>,
+) -> FemSetup<D> {
+    let mut fem = filled(&base.case);
+    if base
+        .case
+        .solid
+        .fem
+        .as_ref()
+        .and_then(|f| f.interface_spacing)
+        .is_none()
+    {
+        if let Some(dx) = fluid_dx {
+            fem.interface_spacing = Some(dx);
+        }
+    }
     let m = base.params.material;
     let params = FemParams {
         law: Law {
@@ -272,7 +321,7 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
     let item = sph_core::budget::Item {
         what: "finite-element nodes",
         count: nodes,
-        bytes_each: BYTES_PER_NODE[(dim == 3) as usize],
+        bytes_each: bytes_per_node(nodes, dim),
     };
     if !sph_core::budget::check(ck, "solid.fem.element_size", &[item]) {
         return None;

@@ -86,8 +86,8 @@ pub struct FemSection {
     pub newton_tolerance: Option<f64>,
     /// Most Newton iterations per step before the step fails (default 25).
     pub max_newton_iterations: Option<u32>,
-    /// Spacing of the interface points a coupled run exchanges, m (default `solid.dx`, the SPH solid's
-    /// particles, so both solvers offer the fluid the same interface).
+    /// Spacing of the interface points a coupled run exchanges, m (default: the coupled case's `fluid.dx`,
+    /// else `solid.dx`).
     pub interface_spacing: Option<f64>,
 }
 

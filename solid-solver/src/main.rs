@@ -7,7 +7,9 @@ use clap::{Parser, Subcommand};
 use solid_solver::bench::bench_case;
 use solid_solver::participant::run_participant;
 use solid_solver::run::{out_dir, restart, run};
-use solid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS};
+use solid_solver::setup::{
+    note_other_solver_keys, prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS,
+};
 
 #[derive(Parser)]
 #[command(
@@ -124,6 +126,10 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            match &setup {
+                AnySetup::D2(s) => note_other_solver_keys(&s.case),
+                AnySetup::D3(s) => note_other_solver_keys(&s.case),
+            }
             let result = match (&setup, &restart_from) {
                 (AnySetup::D2(s), None) => run(s, &case, &out_dir(&out, s)),
                 (AnySetup::D3(s), None) => run(s, &case, &out_dir(&out, s)),
@@ -158,6 +164,10 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            match &setup {
+                AnySetup::D2(s) => note_other_solver_keys(&s.case),
+                AnySetup::D3(s) => note_other_solver_keys(&s.case),
+            }
             let result = match &setup {
                 AnySetup::D2(s) => {
                     run_participant(s, &case, &out, &run_id, restart.as_deref()).map(|_| ())

@@ -495,9 +495,6 @@ fn build<const D: usize>(
         });
     }
     ck.finish()?;
-    if s.fem.is_some() {
-        tracing::info!("[solid.fem] is fem-solid's; the SPH solid does not use it");
-    }
     Ok(Setup {
         case: c,
         case_dir,
@@ -508,6 +505,14 @@ fn build<const D: usize>(
         probes,
         references,
     })
+}
+
+/// Logs the keys of the case that belong to the other solid solver (`[solid.fem]`, fem-solid's), which
+/// the SPH solid leaves alone.
+pub fn note_other_solver_keys(case: &SolidCase) {
+    if case.solid.fem.is_some() {
+        tracing::info!("[solid.fem] is fem-solid's; the SPH solid does not use it");
+    }
 }
 
 /// The velocity `[solid.initial_velocity]` (checked) gives a point at reference position `x` that is not
