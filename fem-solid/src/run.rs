@@ -53,6 +53,8 @@ pub struct FemSummary {
     pub law: FemLaw,
     /// Target element size, m.
     pub element_size: f64,
+    /// Spacing of the points exchanged with a fluid (`solid.fem.interface_spacing`), m.
+    pub dx: f64,
     /// Elements.
     pub elements: usize,
     /// Nodes.
@@ -252,6 +254,7 @@ impl Recorder {
             order: s.fem.order.unwrap(),
             law: s.fem.law.unwrap(),
             element_size: s.fem.element_size.unwrap(),
+            dx: s.fem.interface_spacing.unwrap(),
             elements: mesh.elements.len(),
             nodes: mesh.nodes.len(),
             free_dofs: solid.free_dofs(),

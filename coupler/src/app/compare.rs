@@ -90,6 +90,12 @@ fn participant(p: &Value) -> Value {
         .get("fluid_particles")
         .or_else(|| p.get("particles"))
         .cloned()
+        .or_else(|| {
+            // a mesh-based solver (fem-solid) counts elements
+            p.get("elements")
+                .and_then(Value::as_u64)
+                .map(|n| Value::String(format!("{n} elements")))
+        })
         .unwrap_or(Value::Null);
     json!({
         "solver": p.get("solver").cloned().unwrap_or(Value::Null),
