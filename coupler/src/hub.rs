@@ -6,10 +6,20 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use crate::error::InterfaceError;
 use crate::participant::{NAP, SPIN};
 use crate::protocol::{
-    data_service, service_name, wake_service, ControlMessage, Hello, Plan, Role, StatusMessage,
-    PROTOCOL_VERSION,
+    data_service, service_name, wake_service, ControlMessage, DataHeader, Hello, Plan, Role,
+    StatusMessage, COUPLER_WRITER, PROTOCOL_VERSION,
 };
-use crate::transport::{services_containing, Held, Link, MsgRx, MsgTx, Ring, Wake};
+use crate::transport::{services_containing, DataRx, DataTx, Held, Link, MsgRx, MsgTx, Ring, Wake};
+
+/// The coupler's data ports of an implicit scheme: it reads what each participant writes and writes
+/// what each reads (`docs/interface.md`, "Implicit schemes").
+struct Relay {
+    /// Subscribers on `solid-to-fluid` and `fluid-to-solid` (index: the writer, fluid 0, solid 1).
+    rx: [DataRx; 2],
+    /// Publishers to the fluid (on `solid-to-fluid`) and to the solid (on `fluid-to-solid`), made
+    /// once the plan gives the size.
+    tx: Option<[DataTx; 2]>,
+}
 
 /// A hello as received: the protocol version the participant speaks, and its hello.
 #[derive(Clone, Debug)]
@@ -43,6 +53,7 @@ pub struct Hub {
     _held: Vec<Held>,
     /// Statuses received while waiting for hellos, handed out by the next `poll`.
     backlog: Vec<StatusMessage>,
+    relay: Option<Relay>,
     // Dropped last.
     link: Link,
 }
@@ -69,8 +80,92 @@ impl Hub {
             ring_solid,
             _held: held,
             backlog: Vec::new(),
+            relay: None,
             link,
         })
+    }
+
+    /// Implicit schemes: subscribes to both data services (before the participants start, so no
+    /// sample is missed).
+    pub fn open_relay(&mut self) -> Result<(), InterfaceError> {
+        let rx = [
+            self.link
+                .data_rx(&data_service(&self.run_id, Role::Fluid))?,
+            self.link
+                .data_rx(&data_service(&self.run_id, Role::Solid))?,
+        ];
+        self.relay = Some(Relay { rx, tx: None });
+        Ok(())
+    }
+
+    /// Implicit schemes, once the plan is made: the publishers toward each participant.
+    pub fn open_relay_writers(&mut self, interface_count: u32) -> Result<(), InterfaceError> {
+        let n = interface_count as usize;
+        let to_fluid = self
+            .link
+            .data_tx(&data_service(&self.run_id, Role::Solid), 9 * n)?;
+        let to_solid = self
+            .link
+            .data_tx(&data_service(&self.run_id, Role::Fluid), 3 * n)?;
+        match self.relay.as_mut() {
+            Some(r) => {
+                r.tx = Some([to_fluid, to_solid]);
+                Ok(())
+            }
+            None => Err(InterfaceError::Protocol("the relay was not opened".into())),
+        }
+    }
+
+    /// The next sample `from` wrote (its header and values), skipping the coupler's own; None when
+    /// none is waiting.
+    pub fn relay_recv(&self, from: Role) -> Result<Option<(DataHeader, Vec<f32>)>, InterfaceError> {
+        let Some(r) = &self.relay else {
+            return Ok(None);
+        };
+        let rx = &r.rx[role_index(from)];
+        loop {
+            match rx.try_recv(|h, p| (*h, p.to_vec()))? {
+                Some((h, _)) if h[3] == COUPLER_WRITER => continue,
+                other => return Ok(other),
+            }
+        }
+    }
+
+    /// Writes `data` to `to` (tagged `tag`, iteration `iteration`, writer [`COUPLER_WRITER`]) and
+    /// wakes it.
+    pub fn relay_send(
+        &self,
+        to: Role,
+        tag: u64,
+        iteration: u64,
+        data: &[f32],
+    ) -> Result<(), InterfaceError> {
+        let tx = self
+            .relay
+            .as_ref()
+            .and_then(|r| r.tx.as_ref())
+            .ok_or_else(|| InterfaceError::Protocol("the relay has no writers".into()))?;
+        let header = [tag, iteration, data.len() as u64, COUPLER_WRITER];
+        tx[role_index(to)].send(header, data)?;
+        match to {
+            Role::Fluid => self.ring_fluid.ring(),
+            Role::Solid => self.ring_solid.ring(),
+        }
+    }
+
+    /// Tells both participants window `window` converged (implicit schemes).
+    pub fn converged(&self, window: u64) -> Result<(), InterfaceError> {
+        self.broadcast(&ControlMessage::Converged { window })
+    }
+
+    /// Tells both participants to step window `window` again as iteration `iteration`.
+    pub fn iterate(&self, window: u64, iteration: u64) -> Result<(), InterfaceError> {
+        self.broadcast(&ControlMessage::Iterate { window, iteration })
+    }
+
+    /// Sleeps until something wakes the coupler (a status or, in implicit schemes, data) or `d`.
+    pub fn wait_wake(&self, d: Duration) -> Result<(), InterfaceError> {
+        self.nap(d)
     }
 
     /// The run id.
@@ -215,6 +310,13 @@ impl Hub {
         self.control.send(&m.encode())?;
         self.ring_fluid.ring()?;
         self.ring_solid.ring()
+    }
+}
+
+fn role_index(r: Role) -> usize {
+    match r {
+        Role::Fluid => 0,
+        Role::Solid => 1,
     }
 }
 

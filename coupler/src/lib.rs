@@ -10,6 +10,7 @@
 //! The transport is iceoryx2 shared memory (zero-copy publish-subscribe plus events to wake a waiting
 //! party); only the private `transport` module names it.
 
+pub mod acceleration;
 pub mod error;
 pub mod hub;
 pub mod participant;
@@ -18,7 +19,7 @@ mod transport;
 
 pub use error::InterfaceError;
 pub use hub::{check_hellos, leftover_services, new_run_id, Hellos, Hub, ReceivedHello};
-pub use participant::Participant;
+pub use participant::{Participant, Verdict, WindowState};
 pub use protocol::{
     ids_hash, Command, Hello, Plan, Role, Scheme, StatusMessage, Timings, GEOMETRY_TAG,
     PROTOCOL_VERSION,

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use crate::error::InterfaceError;
 use crate::protocol::{
     data_header, data_service, service_name, wake_service, Command, ControlMessage, Hello, Plan,
-    Role, StatusMessage, Timings, GEOMETRY_TAG, PROTOCOL_VERSION,
+    Role, StatusMessage, Timings, COUPLER_WRITER, GEOMETRY_TAG, PROTOCOL_VERSION,
 };
 use crate::transport::{DataRx, DataTx, Link, MsgRx, MsgTx, Ring, Wake};
 
@@ -13,6 +13,30 @@ use crate::transport::{DataRx, DataTx, Link, MsgRx, MsgTx, Ring, Wake};
 pub(crate) const SPIN: Duration = Duration::from_micros(20);
 /// The longest single sleep of a wait; between sleeps it checks the deadline, Stop and liveness.
 pub(crate) const NAP: Duration = Duration::from_millis(5);
+
+/// The coupler's word on a window just stepped ([`Participant::window_verdict`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Keep the window's end state (always so in the explicit schemes).
+    Accept,
+    /// Restore the state saved at the window's start and step it again as iteration `iteration`.
+    Repeat {
+        /// The iteration to step (1, 2, ...).
+        iteration: u64,
+    },
+}
+
+/// What a solver provides so that an implicit scheme can repeat a window: an in-memory snapshot of
+/// everything a window changes, taken at the window's start, and its exact restoration (so a repeated
+/// iteration starts bit for bit where the first did). [`Participant::iterate_window`] drives it.
+pub trait WindowState {
+    /// The snapshot.
+    type Snapshot;
+    /// The state now (the window's start).
+    fn save_window(&self) -> Self::Snapshot;
+    /// Back to `snapshot`.
+    fn restore_window(&mut self, snapshot: &Self::Snapshot);
+}
 
 /// One solver's connection to a coupled run (in the spirit of preCICE's participant API: open, write,
 /// read, advance by windows, finalize).
@@ -37,6 +61,14 @@ pub struct Participant {
     /// A Save (clean shutdown) not yet handed to the solver.
     save: Option<u64>,
     last_ended: Option<u64>,
+    /// Implicit schemes: the iteration being stepped (the data header's `iteration`).
+    iteration: u64,
+    /// Implicit schemes: the highest window the coupler declared converged.
+    converged: Option<u64>,
+    /// Implicit schemes: an Iterate `(window, iteration)` not yet handed to the solver.
+    repeat: Option<(u64, u64)>,
+    /// Iterations stepped in all (implicit schemes; windows in the explicit ones).
+    iterations: u64,
     timings: Timings,
     timeout: Duration,
     // Dropped last: the node owns the ports' resources.
@@ -119,6 +151,11 @@ impl Participant {
                             "asked to save before the plan".into(),
                         ))
                     }
+                    ControlMessage::Converged { .. } | ControlMessage::Iterate { .. } => {
+                        return Err(InterfaceError::Protocol(
+                            "an iteration verdict before the plan".into(),
+                        ))
+                    }
                 }
                 continue;
             }
@@ -162,6 +199,10 @@ impl Participant {
             stop: None,
             save: None,
             last_ended: None,
+            iteration: 0,
+            converged: None,
+            repeat: None,
+            iterations: 0,
             timings: Timings::default(),
             timeout,
             _link: link,
@@ -226,9 +267,19 @@ impl Participant {
                 self.role.floats_per_particle()
             )));
         }
+        let iteration = if tag == GEOMETRY_TAG {
+            0
+        } else {
+            self.iteration
+        };
         self.data_out
-            .send(data_header(tag, 0, data.len(), self.role), data)?;
-        self.ring_peer.ring()?;
+            .send(data_header(tag, iteration, data.len(), self.role), data)?;
+        if self.plan.scheme.is_implicit() {
+            // the coupler relays it
+            self.ring_coupler.ring()?;
+        } else {
+            self.ring_peer.ring()?;
+        }
         self.timings.exchange_s += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -254,15 +305,29 @@ impl Participant {
             format!("the {peer}'s array tagged {tag}")
         };
         let mut copy_s = 0.0;
+        // Implicit schemes: every sample comes from the coupler (the peer's own, which the coupler
+        // relays, are skipped: iceoryx2 keeps the order of one writer's samples, not across two),
+        // states and forces of the iteration being stepped.
+        let relayed = self.plan.scheme.is_implicit();
+        let iteration = self.iteration;
         let result = self.wait(&what, |p| {
             if let Some(reason) = &p.stop {
                 return Err(InterfaceError::Stopped {
                     reason: reason.clone(),
                 });
             }
+            loop {
             let got = p.data_in.try_recv(|header, payload| {
                 let t0 = Instant::now();
-                let [h_tag, _iteration, h_count, _from] = *header;
+                let [h_tag, h_iteration, h_count, from] = *header;
+                if relayed && from != COUPLER_WRITER {
+                    return Ok(false);
+                }
+                if relayed && tag != GEOMETRY_TAG && h_iteration != iteration {
+                    return Err(InterfaceError::Protocol(format!(
+                        "expected iteration {iteration} of the array tagged {tag}, received iteration {h_iteration}"
+                    )));
+                }
                 if h_tag != tag {
                     return Err(InterfaceError::Protocol(format!(
                         "expected the {peer}'s array tagged {tag}, received one tagged {h_tag}"
@@ -280,14 +345,17 @@ impl Participant {
                 out.clear();
                 out.extend_from_slice(payload);
                 copy_s = t0.elapsed().as_secs_f64();
-                Ok(())
+                Ok(true)
             })?;
             match got {
-                Some(r) => r.map(Some),
+                Some(Ok(true)) => return Ok(Some(())),
+                Some(Ok(false)) => {} // the peer's own sample: the next one
+                Some(Err(e)) => return Err(e),
                 None => {
                     p.drain_control()?;
-                    Ok(None)
+                    return Ok(None);
                 }
+            }
             }
         });
         self.timings.exchange_s += copy_s;
@@ -318,6 +386,79 @@ impl Participant {
             }
             Ok(None)
         })
+    }
+
+    /// After stepping window `n` and writing its data: the coupler's verdict. Explicit schemes:
+    /// [`Verdict::Accept`] at once. Implicit schemes: waits for Converged(`n`) (accept: then outputs,
+    /// checkpoint, [`Participant::end_window`]) or Iterate(`n`, `k`) (restore the window's start and
+    /// step it again; the data written and read are then tagged iteration `k`). Stop meanwhile ->
+    /// `Stopped`.
+    pub fn window_verdict(&mut self, n: u64) -> Result<Verdict, InterfaceError> {
+        self.iterations += 1;
+        if !self.plan.scheme.is_implicit() {
+            return Ok(Verdict::Accept);
+        }
+        let what = format!("the coupler's verdict on window {n}");
+        let v = self.wait(&what, |p| {
+            p.drain_control()?;
+            if let Some(reason) = &p.stop {
+                return Err(InterfaceError::Stopped {
+                    reason: reason.clone(),
+                });
+            }
+            if let Some((window, iteration)) = p.repeat.take() {
+                if window != n {
+                    return Err(InterfaceError::Protocol(format!(
+                        "asked to iterate window {window} while window {n} waits for its verdict"
+                    )));
+                }
+                return Ok(Some(Verdict::Repeat { iteration }));
+            }
+            if p.converged.is_some_and(|c| c >= n) {
+                return Ok(Some(Verdict::Accept));
+            }
+            Ok(None)
+        })?;
+        self.iteration = match v {
+            Verdict::Accept => 0,
+            Verdict::Repeat { iteration } => iteration,
+        };
+        Ok(v)
+    }
+
+    /// Steps window `n` until the coupler accepts it: `step(self, state, k)` steps iteration `k`
+    /// (reads, steps, writes); in an implicit scheme `state` is saved first and restored before every
+    /// further iteration ([`WindowState`]). Returns the number of iterations (1 in explicit schemes).
+    pub fn iterate_window<S: WindowState, E: From<InterfaceError>>(
+        &mut self,
+        n: u64,
+        state: &mut S,
+        mut step: impl FnMut(&mut Participant, &mut S, u64) -> Result<(), E>,
+    ) -> Result<u64, E> {
+        let snapshot = self.plan.scheme.is_implicit().then(|| state.save_window());
+        let mut k = 0;
+        loop {
+            step(self, state, k)?;
+            match self.window_verdict(n)? {
+                Verdict::Accept => return Ok(k + 1),
+                Verdict::Repeat { iteration } => {
+                    if let Some(s) = &snapshot {
+                        state.restore_window(s);
+                    }
+                    k = iteration;
+                }
+            }
+        }
+    }
+
+    /// The iteration being stepped (0 in explicit schemes and in a window's first iteration).
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    /// Iterations stepped so far, all windows (= windows in the explicit schemes).
+    pub fn iterations(&self) -> u64 {
+        self.iterations
     }
 
     /// Reports the checkpoint of boundary `window` written (after [`Command::Save`]).
@@ -386,6 +527,12 @@ impl Participant {
                 ControlMessage::Stop { reason } => self.stop = Some(reason),
                 ControlMessage::Save { window } => self.save = Some(window),
                 ControlMessage::Refuse { reason } => self.stop = Some(format!("refused: {reason}")),
+                ControlMessage::Converged { window } => {
+                    self.converged = Some(self.converged.map_or(window, |c| c.max(window)))
+                }
+                ControlMessage::Iterate { window, iteration } => {
+                    self.repeat = Some((window, iteration))
+                }
                 ControlMessage::Plan { .. } => {
                     return Err(InterfaceError::Protocol(
                         "a second plan arrived during the run".into(),

@@ -52,9 +52,10 @@
 //! `WindowDone(n)` after the window, and `Finished` at the end. The coupler may send `Stop` at any time;
 //! a participant that fails sends `Error` (best effort).
 //!
-//! Control kind 5 is `Save(n)` (a clean shutdown's checkpoint). Room for an implicit scheme (not
-//! implemented): control kinds 6 `Restore(n)` and 7 `Iterate(n, k)` are reserved, and the data
-//! header's iteration field would carry `k`.
+//! Control kind 5 is `Save(n)` (a clean shutdown's checkpoint). The implicit schemes (scheme codes 3
+//! `serial-implicit`, 4 `parallel-implicit`) add kinds 6 `Converged(n)` and 7 `Iterate(n, k)`; the
+//! data header's iteration field carries `k`, and the coupler relays every state and force sample
+//! (writer code [`COUPLER_WRITER`]): `docs/interface.md`, "Implicit schemes".
 
 use crate::error::InterfaceError;
 
@@ -137,6 +138,11 @@ pub enum Scheme {
     SerialExplicit,
     /// Both at once, each with the other's data from the previous window.
     ParallelExplicit,
+    /// Each window iterated to convergence: the fluid with the coupler's guess of the solid's state at
+    /// the window's end, then the solid with those forces; the coupler accelerates the solid's state.
+    SerialImplicit,
+    /// Each window iterated to convergence with both at once; the coupler accelerates both.
+    ParallelImplicit,
 }
 
 impl Scheme {
@@ -145,13 +151,22 @@ impl Scheme {
         match self {
             Scheme::SerialExplicit => "serial-explicit",
             Scheme::ParallelExplicit => "parallel-explicit",
+            Scheme::SerialImplicit => "serial-implicit",
+            Scheme::ParallelImplicit => "parallel-implicit",
         }
+    }
+
+    /// Whether windows are iterated (the participants save and restore their state).
+    pub fn is_implicit(self) -> bool {
+        matches!(self, Scheme::SerialImplicit | Scheme::ParallelImplicit)
     }
 
     fn code(self) -> u8 {
         match self {
             Scheme::SerialExplicit => 1,
             Scheme::ParallelExplicit => 2,
+            Scheme::SerialImplicit => 3,
+            Scheme::ParallelImplicit => 4,
         }
     }
 
@@ -159,6 +174,8 @@ impl Scheme {
         match code {
             1 => Ok(Scheme::SerialExplicit),
             2 => Ok(Scheme::ParallelExplicit),
+            3 => Ok(Scheme::SerialImplicit),
+            4 => Ok(Scheme::ParallelImplicit),
             c => Err(InterfaceError::Protocol(format!("unknown scheme code {c}"))),
         }
     }
@@ -288,6 +305,10 @@ pub fn data_header(tag: u64, iteration: u64, count: usize, from: Role) -> DataHe
     [tag, iteration, count as u64, u64::from(from.code())]
 }
 
+/// The writer code of a data sample the coupler writes (implicit schemes: the coupler relays every
+/// state and force sample, accelerated; the participants read only these).
+pub const COUPLER_WRITER: u64 = 3;
+
 /// A message from the coupler to the participants.
 #[derive(Clone, Debug)]
 pub enum ControlMessage {
@@ -318,6 +339,20 @@ pub enum ControlMessage {
     Save {
         /// The boundary: `t = window dt_w`.
         window: u64,
+    },
+    /// Implicit schemes: window `window` has converged; keep its end state (then outputs,
+    /// checkpoint, `end_window`).
+    Converged {
+        /// The window.
+        window: u64,
+    },
+    /// Implicit schemes: window `window` has not converged: restore the state saved at its start and
+    /// step it again as iteration `iteration` (1, 2, ...).
+    Iterate {
+        /// The window.
+        window: u64,
+        /// The iteration to step.
+        iteration: u64,
     },
 }
 
@@ -436,7 +471,8 @@ const C_REFUSE: u8 = 2;
 const C_GRANT: u8 = 3;
 const C_STOP: u8 = 4;
 const C_SAVE: u8 = 5;
-// 6 Restore, 7 Iterate: reserved for an implicit scheme.
+const C_CONVERGED: u8 = 6;
+const C_ITERATE: u8 = 7;
 
 const S_HELLO: u8 = 1;
 const S_WINDOW_DONE: u8 = 2;
@@ -468,6 +504,10 @@ impl ControlMessage {
             ControlMessage::Grant { window } => Enc::default().u8(C_GRANT).u64(*window),
             ControlMessage::Stop { reason } => Enc::default().u8(C_STOP).text(reason),
             ControlMessage::Save { window } => Enc::default().u8(C_SAVE).u64(*window),
+            ControlMessage::Converged { window } => Enc::default().u8(C_CONVERGED).u64(*window),
+            ControlMessage::Iterate { window, iteration } => {
+                Enc::default().u8(C_ITERATE).u64(*window).u64(*iteration)
+            }
         }
         .0
     }
@@ -499,6 +539,11 @@ impl ControlMessage {
             C_GRANT => ControlMessage::Grant { window: d.u64()? },
             C_STOP => ControlMessage::Stop { reason: d.text()? },
             C_SAVE => ControlMessage::Save { window: d.u64()? },
+            C_CONVERGED => ControlMessage::Converged { window: d.u64()? },
+            C_ITERATE => ControlMessage::Iterate {
+                window: d.u64()?,
+                iteration: d.u64()?,
+            },
             k => {
                 return Err(InterfaceError::Protocol(format!(
                     "unknown control message kind {k}"
@@ -654,6 +699,25 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        for m in [
+            ControlMessage::Converged { window: 12 },
+            ControlMessage::Iterate {
+                window: 12,
+                iteration: 3,
+            },
+        ] {
+            let back = ControlMessage::decode(&m.encode()).unwrap();
+            assert_eq!(format!("{m:?}"), format!("{back:?}"));
+        }
+        assert_eq!(
+            ControlMessage::Iterate {
+                window: 1,
+                iteration: 2
+            }
+            .encode()
+            .len(),
+            17
+        );
         assert!(StatusMessage::decode(&[1, 0]).is_err());
         assert!(ControlMessage::decode(&[99]).is_err());
     }

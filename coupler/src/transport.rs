@@ -27,8 +27,9 @@ type S = ipc_threadsafe::Service;
 const MSG_BUFFER: usize = 64;
 /// Initial capacity of a message sample, bytes (grows by powers of two if needed).
 const MSG_INITIAL_LEN: usize = 4096;
-/// Data samples a subscriber may hold (a writer is at most one or two windows ahead).
-const DATA_BUFFER: usize = 4;
+/// Data samples a subscriber may hold (a writer is at most one or two windows ahead; in implicit
+/// schemes a participant's queue also holds the peer's samples the coupler relays).
+const DATA_BUFFER: usize = 8;
 
 fn tr(context: &str, e: impl std::fmt::Debug) -> InterfaceError {
     InterfaceError::Transport(format!("{context}: {e:?}"))

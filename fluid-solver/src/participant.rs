@@ -12,12 +12,19 @@
 //! 3. send the force on each structure particle from the state at `t_{n+1}`, tagged `n`
 //!    (`serial-explicit`) or `n + 1` (`parallel-explicit`, which sent the forces of the initial state as
 //!    tag 0 before the first window).
+//!
+//! Implicit schemes (`serial-implicit`, `parallel-implicit`): the solid's state at `t_n` is the end
+//! state of the previous window (the coupler's state `first_window` at the start); each iteration
+//! reads the coupler's guess of the state at `t_{n+1}` (tag `n + 1`), moves the structure along the
+//! cubic Hermite curve between both ([`interpolate`]) and sends its forces tagged `n`; the coupler
+//! then accepts the window or has it stepped again from a clone of the backend taken at its start
+//! ([`coupler::Participant::iterate_window`]).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use coupler::{Command, Hello, Participant, Role, Scheme};
+use coupler::{Command, Hello, Participant, Role, Scheme, WindowState};
 use sph_core::grid::CellGrid;
 use sph_core::{Real, Vect};
 
@@ -158,6 +165,7 @@ fn drive<const D: usize>(
     };
     let mut forces = Vec::new();
     let mut packed = Vec::new();
+    let implicit = plan.scheme.is_implicit();
     if plan.scheme == Scheme::ParallelExplicit {
         fluid.structure_forces(&mut forces);
         pack_forces(&forces, &mut packed);
@@ -210,7 +218,7 @@ fn drive<const D: usize>(
                     }
                 }
             }
-            if n > first {
+            if n > first && !implicit {
                 iface.read(n, &mut buf)?;
                 base = unpack::<D>(&buf, n_s)?;
             }
@@ -225,31 +233,52 @@ fn drive<const D: usize>(
             ) as f64;
             let m = (dt_w / dt_s * (1.0 - 1e-9)).ceil().max(1.0) as u64;
             let dt = dt_w / m as f64;
-            let t0 = Instant::now();
-            for s in 0..m {
-                let tau = (s + 1) as f64 * dt;
-                predict(&base, tau as Real, &mut motion);
-                fluid.set_structure(&motion);
-                stats = fluid.step(dt as Real);
-                ls.steps += 1;
-                ls.dt_range = [ls.dt_range[0].min(dt), ls.dt_range[1].max(dt)];
-                if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
-                    bail!(
-                        "the fluid state became non-finite in window {n} at t = {:.6} s (speed {}, acceleration {})",
-                        t_n + tau,
-                        stats.u_max,
-                        stats.a_max
-                    );
-                }
-            }
-            fluid.structure_forces(&mut forces);
-            rec.step_time += t0.elapsed().as_secs_f64();
-            pack_forces(&forces, &mut packed);
             let tag = match plan.scheme {
-                Scheme::SerialExplicit => n,
+                Scheme::SerialExplicit | Scheme::SerialImplicit | Scheme::ParallelImplicit => n,
                 Scheme::ParallelExplicit => n + 1,
             };
-            iface.write(tag, &packed)?;
+            // Implicit schemes: every iteration restarts from the window's start (in memory) and
+            // moves the structure between `base` and the coupler's guess of its end state.
+            let mut win = Window {
+                fluid: &mut fluid,
+                ls: &mut ls,
+                stats: &mut stats,
+            };
+            let mut end = None;
+            iface.iterate_window(n, &mut win, |iface, w, _k| -> anyhow::Result<()> {
+                if implicit {
+                    iface.read(n + 1, &mut buf)?;
+                    end = Some(unpack::<D>(&buf, n_s)?);
+                }
+                let t0 = Instant::now();
+                for s in 0..m {
+                    let tau = (s + 1) as f64 * dt;
+                    match &end {
+                        Some(e) => interpolate(&base, e, tau as Real, dt_w as Real, &mut motion),
+                        None => predict(&base, tau as Real, &mut motion),
+                    }
+                    w.fluid.set_structure(&motion);
+                    *w.stats = w.fluid.step(dt as Real);
+                    w.ls.steps += 1;
+                    w.ls.dt_range = [w.ls.dt_range[0].min(dt), w.ls.dt_range[1].max(dt)];
+                    if !(w.stats.u_max.is_finite() && w.stats.a_max.is_finite()) {
+                        bail!(
+                            "the fluid state became non-finite in window {n} at t = {:.6} s (speed {}, acceleration {})",
+                            t_n + tau,
+                            w.stats.u_max,
+                            w.stats.a_max
+                        );
+                    }
+                }
+                w.fluid.structure_forces(&mut forces);
+                rec.step_time += t0.elapsed().as_secs_f64();
+                pack_forces(&forces, &mut packed);
+                iface.write(tag, &packed)?;
+                Ok(())
+            })?;
+            if let Some(e) = end {
+                base = e;
+            }
             let done = n + 1;
             ls.t = done as f64 * dt_w;
             if done % plan.probe_every == 0 {
@@ -296,6 +325,7 @@ fn drive<const D: usize>(
         "scheme": plan.scheme,
         "time_window": dt_w,
         "windows": t.windows,
+        "iterations": iface.iterations(),
         "structure_particles": n_s,
         "compute_s": rec.step_time,
         "wait_s": t.wait_s,
@@ -317,6 +347,28 @@ fn drive<const D: usize>(
             Err(e)
         }
         (Err(e), Ok(_)) => Err(e),
+    }
+}
+
+/// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the whole
+/// backend, cloned), the loop's counters and the maxima that set the next step.
+struct Window<'a, const D: usize> {
+    fluid: &'a mut CpuFluid<D>,
+    ls: &'a mut LoopState,
+    stats: &'a mut StepStats,
+}
+
+impl<const D: usize> WindowState for Window<'_, D> {
+    type Snapshot = (CpuFluid<D>, LoopState, StepStats);
+
+    fn save_window(&self) -> Self::Snapshot {
+        (self.fluid.clone(), self.ls.clone(), *self.stats)
+    }
+
+    fn restore_window(&mut self, s: &Self::Snapshot) {
+        self.fluid.clone_from(&s.0);
+        self.ls.clone_from(&s.1);
+        *self.stats = s.2;
     }
 }
 
@@ -468,6 +520,45 @@ fn predict<const D: usize>(base: &StructureMotion<D>, tau: Real, out: &mut Struc
         out.pos.push(x + v * tau + a * (0.5 * tau * tau));
         out.vel.push(v + a * tau);
         out.acc.push(a);
+    }
+}
+
+/// The structure's motion `tau` into a window of length `dt_w` from the state `a` at its start to the
+/// state `b` at its end (implicit schemes): positions and velocities on the cubic Hermite curve through
+/// both ends' positions and velocities, accelerations linear between both ends'. With `b` the
+/// constant-acceleration prediction from `a` the curve is [`predict`]'s parabola.
+fn interpolate<const D: usize>(
+    a: &StructureMotion<D>,
+    b: &StructureMotion<D>,
+    tau: Real,
+    dt_w: Real,
+    out: &mut StructureMotion<D>,
+) {
+    out.pos.clear();
+    out.vel.clear();
+    out.acc.clear();
+    let s = tau / dt_w;
+    let (s2, s3) = (s * s, s * s * s);
+    // Hermite basis and derivatives (d/dtau = d/ds / dt_w)
+    let (h00, h10, h01, h11) = (
+        2.0 * s3 - 3.0 * s2 + 1.0,
+        s3 - 2.0 * s2 + s,
+        -2.0 * s3 + 3.0 * s2,
+        s3 - s2,
+    );
+    let (d00, d10, d01, d11) = (
+        (6.0 * s2 - 6.0 * s) / dt_w,
+        3.0 * s2 - 4.0 * s + 1.0,
+        (-6.0 * s2 + 6.0 * s) / dt_w,
+        3.0 * s2 - 2.0 * s,
+    );
+    for k in 0..a.len() {
+        let (x0, v0, a0) = (a.pos[k], a.vel[k], a.acc[k]);
+        let (x1, v1, a1) = (b.pos[k], b.vel[k], b.acc[k]);
+        out.pos
+            .push(x0 * h00 + v0 * (h10 * dt_w) + x1 * h01 + v1 * (h11 * dt_w));
+        out.vel.push(x0 * d00 + v0 * d10 + x1 * d01 + v1 * d11);
+        out.acc.push(a0 * (1.0 - s) + a1 * s);
     }
 }
 

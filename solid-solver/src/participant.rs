@@ -5,12 +5,15 @@
 //! fluid's forces tagged `n`, take `k` equal sub-steps of `dt_w / k` (`k` from the plan, raised for a
 //! window where the solid's own stable step is shorter), send the interface particles' positions,
 //! velocities and accelerations at `t_{n+1}` tagged `n + 1`. The initial state goes out as tag 0.
+//!
+//! Implicit schemes: the same per iteration; the coupler accepts the window or has it stepped again
+//! from a clone of the solid taken at its start ([`coupler::Participant::iterate_window`]).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
-use coupler::{Command, Hello, Participant, Role};
+use coupler::{Command, Hello, Participant, Role, WindowState};
 
 use crate::checkpoint::{self as ckpt, LoopState};
 use crate::interface::{apply_forces, pack_state, surface_particles};
@@ -180,36 +183,48 @@ fn drive<const D: usize>(
                     }
                 }
             }
-            iface.read(n, &mut forces)?;
-            if forces.len() != 3 * ids.len() {
-                bail!(
-                    "the fluid sent {} floats for {} interface particles (expected {})",
-                    forces.len(),
-                    ids.len(),
-                    3 * ids.len()
-                );
-            }
-            apply_forces(&mut solid, ids, &forces);
-            let own = (dt_w / p.stable_dt(u_max) * (1.0 - 1e-9)).ceil() as u32;
-            let k = plan.substeps.max(own).max(1);
-            let dt = dt_w / k as f64;
-            let t0 = Instant::now();
-            for _ in 0..k {
-                u_max = solid.step(dt).u_max;
-                rec.steps += 1;
-            }
-            rec.step_time += t0.elapsed().as_secs_f64();
-            rec.dt_range = [rec.dt_range[0].min(dt), rec.dt_range[1].max(dt)];
+            let mut win = Window {
+                solid: &mut solid,
+                steps: &mut rec.steps,
+                u_max: &mut u_max,
+            };
+            let mut window_s = 0.0;
+            let mut dt_range = rec.dt_range;
+            iface.iterate_window(n, &mut win, |iface, w, _k| -> anyhow::Result<()> {
+                iface.read(n, &mut forces)?;
+                if forces.len() != 3 * ids.len() {
+                    bail!(
+                        "the fluid sent {} floats for {} interface particles (expected {})",
+                        forces.len(),
+                        ids.len(),
+                        3 * ids.len()
+                    );
+                }
+                apply_forces(w.solid, ids, &forces);
+                let own = (dt_w / p.stable_dt(*w.u_max) * (1.0 - 1e-9)).ceil() as u32;
+                let k = plan.substeps.max(own).max(1);
+                let dt = dt_w / k as f64;
+                let t0 = Instant::now();
+                for _ in 0..k {
+                    *w.u_max = w.solid.step(dt).u_max;
+                    *w.steps += 1;
+                }
+                window_s += t0.elapsed().as_secs_f64();
+                dt_range = [dt_range[0].min(dt), dt_range[1].max(dt)];
+                if !w.u_max.is_finite() {
+                    bail!(
+                        "the solid state became non-finite in window {n}, t = {:.6} s",
+                        (n + 1) as f64 * dt_w
+                    );
+                }
+                pack_state(w.solid, ids, &mut packed);
+                iface.write(n + 1, &packed)?;
+                Ok(())
+            })?;
+            rec.step_time += window_s;
+            rec.dt_range = dt_range;
             let done = n + 1;
             rec.t = done as f64 * dt_w;
-            if !u_max.is_finite() {
-                bail!(
-                    "the solid state became non-finite in window {n}, t = {:.6} s",
-                    rec.t
-                );
-            }
-            pack_state(&solid, ids, &mut packed);
-            iface.write(done, &packed)?;
             if done % plan.probe_every == 0 {
                 let t = rec.t;
                 sample(&solid, &mut rec, t)?;
@@ -253,6 +268,7 @@ fn drive<const D: usize>(
         "time_window": dt_w,
         "substeps": plan.substeps,
         "windows": t.windows,
+        "iterations": iface.iterations(),
         "interface_particles": ids.len(),
         "compute_s": rec.step_time,
         "wait_s": t.wait_s,
@@ -266,6 +282,28 @@ fn drive<const D: usize>(
             Err(e)
         }
         (Err(e), Ok(_)) => Err(e),
+    }
+}
+
+/// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the whole
+/// solid, cloned), the step counter and the speed that sets the next sub-step.
+struct Window<'a, const D: usize> {
+    solid: &'a mut Solid<D>,
+    steps: &'a mut u64,
+    u_max: &'a mut f64,
+}
+
+impl<const D: usize> WindowState for Window<'_, D> {
+    type Snapshot = (Solid<D>, u64, f64);
+
+    fn save_window(&self) -> Self::Snapshot {
+        (self.solid.clone(), *self.steps, *self.u_max)
+    }
+
+    fn restore_window(&mut self, s: &Self::Snapshot) {
+        self.solid.clone_from(&s.0);
+        *self.steps = s.1;
+        *self.u_max = s.2;
     }
 }
 

@@ -149,7 +149,9 @@ pub struct StepStats {
     pub u_max: f64,
 }
 
-/// A solid body of `D` dimensions (2 or 3).
+/// A solid body of `D` dimensions (2 or 3). `Clone` is its exact in-memory snapshot (an implicit
+/// coupling scheme repeats a window from it).
+#[derive(Clone)]
 pub struct Solid<const D: usize> {
     params: SolidParams,
     /// Reference positions `X`, m.

@@ -66,13 +66,46 @@ pub struct CouplingSection {
     pub fluid_args: Option<Vec<String>>,
     /// Extra arguments appended to the solid's command line.
     pub solid_args: Option<Vec<String>>,
-    /// Implicit scheme only (not in this version): an error when present.
-    pub max_iterations: Option<IgnoredAny>,
-    /// Implicit scheme only (not in this version): an error when present.
-    pub convergence: Option<IgnoredAny>,
-    /// Implicit scheme only (not in this version): an error when present.
-    pub acceleration: Option<IgnoredAny>,
+    /// Implicit schemes: iterations per window at most (default 20).
+    pub max_iterations: Option<u64>,
+    /// Implicit schemes: the relative residual a window must reach (default 1e-3).
+    pub convergence: Option<f64>,
+    /// Implicit schemes: `"iqn-ils"` (default), `"aitken"` or `"constant"`.
+    pub acceleration: Option<AccelerationKind>,
+    /// Implicit schemes: the constant relaxation factor, or the first one of Aitken and IQN-ILS
+    /// (default 0.5).
+    pub relaxation: Option<f64>,
+    /// IQN-ILS: past windows whose columns are reused (default 8).
+    pub reuse_windows: Option<u32>,
+    /// IQN-ILS: the QR filter's threshold (default 1e-3).
+    pub filter: Option<f64>,
+    /// Implicit schemes: end the run when a window reaches `max_iterations` unconverged (default
+    /// false: a warning).
+    pub require_convergence: Option<bool>,
 }
+
+/// `coupling.acceleration`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AccelerationKind {
+    /// Constant under-relaxation.
+    Constant,
+    /// Aitken dynamic relaxation.
+    Aitken,
+    /// IQN-ILS.
+    IqnIls,
+}
+
+/// Default `coupling.convergence`.
+pub const DEFAULT_CONVERGENCE: f64 = 1e-3;
+/// Default `coupling.max_iterations`.
+pub const DEFAULT_MAX_ITERATIONS: u64 = 20;
+/// Default `coupling.relaxation`.
+pub const DEFAULT_RELAXATION: f64 = 0.5;
+/// Default `coupling.reuse_windows`.
+pub const DEFAULT_REUSE_WINDOWS: u32 = 8;
+/// Default `coupling.filter`.
+pub const DEFAULT_FILTER: f64 = 1e-3;
 
 /// The checked case with defaults filled in.
 #[derive(Clone, Debug)]
@@ -105,6 +138,8 @@ pub struct Resolved {
     pub time_window: Option<f64>,
     /// Requested sub-steps.
     pub substeps: Option<u32>,
+    /// The implicit schemes' settings (None for an explicit scheme).
+    pub implicit: Option<super::implicit::Settings>,
     /// Silence limit, s.
     pub timeout: f64,
     /// Fluid program as the case names it.
@@ -169,18 +204,8 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
     if cp.timeout.is_some() {
         ck.positive("coupling.timeout", timeout, "s");
     }
-    for (key, present) in [
-        ("coupling.max_iterations", cp.max_iterations.is_some()),
-        ("coupling.convergence", cp.convergence.is_some()),
-        ("coupling.acceleration", cp.acceleration.is_some()),
-    ] {
-        if present {
-            ck.error(
-                key,
-                "only meaningful for an implicit scheme, which this version does not have yet",
-            );
-        }
-    }
+    let scheme = cp.scheme.unwrap_or(Scheme::SerialExplicit);
+    let implicit = implicit_settings(&mut ck, &cp, scheme);
     for (key, v) in [
         ("coupling.fluid_executable", &cp.fluid_executable),
         ("coupling.solid_executable", &cp.solid_executable),
@@ -207,7 +232,8 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         probe_interval,
         gravity: c.gravity,
         checkpoint_interval: c.checkpoint_interval,
-        scheme: cp.scheme.unwrap_or(Scheme::SerialExplicit),
+        scheme,
+        implicit,
         time_window: cp.time_window,
         substeps: cp.substeps,
         timeout,
@@ -217,6 +243,96 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         solid_args: cp.solid_args.unwrap_or_default(),
         tables: [c.fluid.is_some(), c.solid.is_some()],
         spacings,
+    })
+}
+
+/// Checks `[coupling]`'s implicit keys: with an explicit scheme each is an error; otherwise the
+/// ranges, and the IQN-ILS keys only with `acceleration = "iqn-ils"`.
+fn implicit_settings(
+    ck: &mut sph_core::case::Checker,
+    cp: &CouplingSection,
+    scheme: Scheme,
+) -> Option<super::implicit::Settings> {
+    use coupler::acceleration::Method;
+    let given = [
+        ("coupling.max_iterations", cp.max_iterations.is_some()),
+        ("coupling.convergence", cp.convergence.is_some()),
+        ("coupling.acceleration", cp.acceleration.is_some()),
+        ("coupling.relaxation", cp.relaxation.is_some()),
+        ("coupling.reuse_windows", cp.reuse_windows.is_some()),
+        ("coupling.filter", cp.filter.is_some()),
+        (
+            "coupling.require_convergence",
+            cp.require_convergence.is_some(),
+        ),
+    ];
+    if !scheme.is_implicit() {
+        for (key, present) in given {
+            if present {
+                ck.error(
+                    key,
+                    format!(
+                        "only meaningful with an implicit scheme (coupling.scheme = \"serial-implicit\" or \"parallel-implicit\"); this case's scheme is {}",
+                        scheme.as_str()
+                    ),
+                );
+            }
+        }
+        return None;
+    }
+    let convergence = cp.convergence.unwrap_or(DEFAULT_CONVERGENCE);
+    if !(convergence.is_finite() && convergence > 0.0 && convergence < 1.0) {
+        ck.error(
+            "coupling.convergence",
+            format!("must be a relative residual between 0 and 1 (exclusive), got {convergence}"),
+        );
+    }
+    let max_iterations = cp.max_iterations.unwrap_or(DEFAULT_MAX_ITERATIONS);
+    if max_iterations == 0 {
+        ck.error("coupling.max_iterations", "must be at least 1");
+    }
+    let kind = cp.acceleration.unwrap_or(AccelerationKind::IqnIls);
+    let omega = cp.relaxation.unwrap_or(DEFAULT_RELAXATION);
+    if !(omega.is_finite() && omega > 0.0 && omega <= 1.0) {
+        ck.error(
+            "coupling.relaxation",
+            format!("must be in (0, 1], got {omega}"),
+        );
+    }
+    if kind != AccelerationKind::IqnIls {
+        for (key, present) in [
+            ("coupling.reuse_windows", cp.reuse_windows.is_some()),
+            ("coupling.filter", cp.filter.is_some()),
+        ] {
+            if present {
+                ck.error(
+                    key,
+                    "only meaningful with coupling.acceleration = \"iqn-ils\"",
+                );
+            }
+        }
+    }
+    let filter = cp.filter.unwrap_or(DEFAULT_FILTER);
+    if !(filter.is_finite() && filter > 0.0 && filter < 1.0) {
+        ck.error(
+            "coupling.filter",
+            format!("must be between 0 and 1 (exclusive), got {filter}"),
+        );
+    }
+    let method = match kind {
+        AccelerationKind::Constant => Method::Constant { omega },
+        AccelerationKind::Aitken => Method::Aitken { omega0: omega },
+        AccelerationKind::IqnIls => Method::IqnIls {
+            omega0: omega,
+            reuse: cp.reuse_windows.unwrap_or(DEFAULT_REUSE_WINDOWS) as usize,
+            filter,
+        },
+    };
+    Some(super::implicit::Settings {
+        convergence,
+        max_iterations,
+        method,
+        require_convergence: cp.require_convergence.unwrap_or(false),
     })
 }
 
@@ -272,6 +388,44 @@ mod tests {
         assert!(e.contains("coupling.timeout"), "{e}");
         assert!(
             e.contains("coupling.max_iterations") && e.contains("implicit"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn implicit_keys_are_checked_and_located() {
+        let r = load_str(&format!("{HEAD}[coupling]\nscheme = \"serial-implicit\"\n")).unwrap();
+        let s = r.implicit.unwrap();
+        assert_eq!(s.convergence, DEFAULT_CONVERGENCE);
+        assert_eq!(s.max_iterations, DEFAULT_MAX_ITERATIONS);
+        assert!(matches!(
+            s.method,
+            coupler::acceleration::Method::IqnIls { reuse: 8, .. }
+        ));
+        let e = load_str(&format!(
+            "{HEAD}[coupling]\nscheme = \"serial-implicit\"\nconvergence = 0\nmax_iterations = 0\nacceleration = \"aitken\"\nreuse_windows = 3\nrelaxation = 1.5\n"
+        ))
+        .unwrap_err();
+        for key in [
+            "coupling.convergence",
+            "coupling.max_iterations",
+            "coupling.reuse_windows",
+            "coupling.relaxation",
+        ] {
+            assert!(e.contains(key), "{key} not named in:\n{e}");
+        }
+        assert!(e.contains("c.toml"), "the file is named:\n{e}");
+        let e = load_str(&format!(
+            "{HEAD}[coupling]\nscheme = \"serial-implicit\"\nacceleration = \"broyden\"\n"
+        ))
+        .unwrap_err();
+        assert!(
+            e.contains("coupling.acceleration") && e.contains("iqn-ils"),
+            "{e}"
+        );
+        let e = load_str(&format!("{HEAD}[coupling]\nconvergence = 1e-4\n")).unwrap_err();
+        assert!(
+            e.contains("coupling.convergence") && e.contains("serial-explicit"),
             "{e}"
         );
     }

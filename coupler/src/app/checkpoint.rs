@@ -72,6 +72,7 @@ pub fn write(
     run_id: &str,
     window: u64,
     wall_s: f64,
+    scheme_state: Value,
 ) -> std::io::Result<PathBuf> {
     let dir = out.join("checkpoints");
     std::fs::create_dir_all(&dir)?;
@@ -97,9 +98,9 @@ pub fn write(
         "run_id": run_id,
         "wall_time_s": wall_s,
         "written_unix_s": unix_s,
-        // Explicit schemes keep no coupling state beyond the window counter (no acceleration
-        // history, no iterates).
-        "scheme_state": Value::Null,
+        // Explicit schemes keep no coupling state beyond the window counter: null. Implicit ones:
+        // the interface state at the boundary and the acceleration's history (f32/f64 as bits).
+        "scheme_state": scheme_state,
     });
     let path = coupler_file(out, window);
     let tmp = path.with_extension("json.tmp");
@@ -153,6 +154,8 @@ pub struct Restart {
     pub substeps: u32,
     /// The run id of the checkpointed run.
     pub run_id: String,
+    /// The implicit scheme's state at the boundary (null for the explicit schemes).
+    pub scheme_state: Value,
 }
 
 /// Finds the newest coupler checkpoint in `dir` whose window both participants checkpointed too,
@@ -236,6 +239,7 @@ pub fn find(dir: &Path, case: &Resolved) -> Result<Restart, String> {
         time_window,
         substeps: num("substeps")? as u32,
         run_id: v["run_id"].as_str().unwrap_or_default().to_string(),
+        scheme_state: v["scheme_state"].clone(),
     })
 }
 

@@ -12,6 +12,7 @@ use coupler::{
 use super::case::{self, Resolved};
 use super::checkpoint::{self, Restart};
 use super::faults::{shutdown, At, Fault};
+use super::implicit::Implicit;
 use super::outputs::{merge_probes, write_case, write_summary, Summary};
 use super::spawn::{self, describe, Program, Running};
 
@@ -305,6 +306,7 @@ pub fn run(o: &Options) -> u8 {
     let mut plan: Option<Plan> = None;
     let mut done_windows = restart.as_ref().map_or(0, |r| r.window);
     let mut window_loop_s = None;
+    let mut iterations = None;
 
     let mut hub = None;
     let result = match Hub::create(&run_id) {
@@ -326,6 +328,7 @@ pub fn run(o: &Options) -> u8 {
             &mut plan,
             &mut done_windows,
             &mut window_loop_s,
+            &mut iterations,
         ),
     };
     let (status, code) = match result {
@@ -380,6 +383,7 @@ pub fn run(o: &Options) -> u8 {
         pids,
         endings,
         probes,
+        iterations,
         restarted_from: restart.as_ref().map(|r| {
             serde_json::json!({
                 "window": r.window,
@@ -419,6 +423,7 @@ fn session(
     plan: &mut Option<Plan>,
     done_windows: &mut u64,
     window_loop_s: &mut Option<f64>,
+    iterations: &mut Option<serde_json::Value>,
 ) -> Result<(), Fault> {
     let Session {
         case,
@@ -429,6 +434,11 @@ fn session(
         started,
         restart,
     } = *ctx;
+    if case.scheme.is_implicit() {
+        // before any participant starts: the coupler reads every sample
+        hub.open_relay()
+            .map_err(|e| Fault::Handshake(format!("cannot open the relay: {e}")))?;
+    }
     for p in progs {
         let dir = out.join(p.role.as_str());
         let from = restart.map(|r| r.participants[idx(p.role)].as_path());
@@ -577,6 +587,27 @@ fn session(
     }
     let _ = write_case(out, case, Some((&p, run_id)));
     *plan = Some(p.clone());
+    let mut imp = match case.implicit {
+        Some(settings) => {
+            hub.open_relay_writers(p.interface_count)
+                .map_err(|e| Fault::Handshake(format!("cannot open the relay: {e}")))?;
+            let restored = restart.map(|r| r.scheme_state.clone());
+            if restored.as_ref().is_some_and(|v| v.is_null()) {
+                let reason = format!(
+                    "cannot restart from {}: it holds no implicit scheme state (scheme_state is null)",
+                    restart.map_or(String::new(), |r| r.checkpoint.display().to_string())
+                );
+                let _ = hub.refuse(&reason);
+                return Err(Fault::Restart(reason));
+            }
+            eprintln!(
+                "coupler: implicit: convergence {:e}, at most {} iterations per window, acceleration {:?}",
+                settings.convergence, settings.max_iterations, settings.method
+            );
+            Some(Implicit::new(p.scheme, settings, &p, restored))
+        }
+        None => None,
+    };
     if let Err(e) = hub.send_plan(&p) {
         return Err(Fault::Handshake(format!("cannot send the plan: {e}")));
     }
@@ -599,19 +630,25 @@ fn session(
     while d.next_progress <= 20 && w0 * 20 >= d.next_progress * d.plan.windows {
         d.next_progress += 1;
     }
-    let first = (w0 + 1).min(d.plan.windows - 1);
+    // implicit: one window at a time, the next granted once this one converged
+    let first = if imp.is_some() {
+        w0
+    } else {
+        (w0 + 1).min(d.plan.windows - 1)
+    };
     d.loop_started = Instant::now();
     if let Err(e) = hub.grant(first) {
         return Err(Fault::Handshake(format!("cannot grant: {e}")));
     }
     d.granted = first;
-    let mut on_boundary = |plan: &Plan, b: u64| match checkpoint::write(
+    let mut on_boundary = |plan: &Plan, b: u64, state: serde_json::Value| match checkpoint::write(
         out,
         case,
         plan,
         run_id,
         b,
         started.elapsed().as_secs_f64(),
+        state,
     ) {
         Ok(path) => eprintln!(
             "coupler: checkpoint of window {b} (t = {:.6} s): {}",
@@ -620,52 +657,91 @@ fn session(
         ),
         Err(e) => eprintln!("coupler: cannot write the checkpoint of window {b}: {e}"),
     };
-    let r = drive(hub, &mut d, running, signals, &mut on_boundary);
+    let r = drive(hub, &mut d, &mut imp, running, signals, &mut on_boundary);
     *done_windows = d.done[0].min(d.done[1]);
     *window_loop_s = d.loop_s;
+    *iterations = imp.as_ref().map(Implicit::summary);
     r
+}
+
+/// One pass of the implicit scheme's relay: what came in, acted on; silence clocks restarted for who
+/// sent data.
+fn pump(hub: &Hub, d: &mut Drive, imp: &mut Option<Implicit>) -> Result<bool, Fault> {
+    let Some(i) = imp.as_mut() else {
+        return Ok(false);
+    };
+    let p = i.pump(hub).map_err(Fault::Coupling)?;
+    for (k, h) in p.heard.iter().enumerate() {
+        if *h {
+            d.heard[k] = Instant::now();
+        }
+    }
+    Ok(p.heard.iter().any(|h| *h))
+}
+
+fn scheme_state(imp: &Option<Implicit>, b: u64) -> serde_json::Value {
+    imp.as_ref()
+        .map_or(serde_json::Value::Null, |i| i.state_at(b))
 }
 
 /// The window loop: grants ahead, collects statuses, watches the children and the clock.
 fn drive(
     hub: &mut Hub,
     d: &mut Drive,
+    imp: &mut Option<Implicit>,
     running: &mut [Running],
     signals: &Signals,
-    on_boundary: &mut dyn FnMut(&Plan, u64),
+    on_boundary: &mut dyn FnMut(&Plan, u64, serde_json::Value),
 ) -> Result<(), Fault> {
     // The silence limit is the case's timeout (the participants' waits get twice that).
     let timeout = Duration::from_secs_f64(d.silence_s);
     let last = d.plan.windows - 1;
     loop {
         if let Some(signal) = signals.which() {
-            save_on_shutdown(hub, d, running, on_boundary);
+            save_on_shutdown(hub, d, imp, running, on_boundary);
             return Err(Fault::Interrupted {
                 signal,
                 at: Some(d.slowest()),
             });
         }
-        let msgs = hub
-            .poll(Duration::from_millis(20))
-            .map_err(|e| Fault::Handshake(format!("receiving statuses: {e}")))?;
-        handle(d, msgs)?;
+        if imp.is_some() {
+            // statuses and data alike wake the coupler: take both, sleep only when neither came
+            let msgs = hub
+                .poll(Duration::ZERO)
+                .map_err(|e| Fault::Handshake(format!("receiving statuses: {e}")))?;
+            let quiet = msgs.is_empty();
+            handle(d, msgs)?;
+            if !pump(hub, d, imp)? && quiet {
+                hub.wait_wake(Duration::from_millis(20))
+                    .map_err(|e| Fault::Handshake(format!("waiting: {e}")))?;
+            }
+        } else {
+            let msgs = hub
+                .poll(Duration::from_millis(20))
+                .map_err(|e| Fault::Handshake(format!("receiving statuses: {e}")))?;
+            handle(d, msgs)?;
+        }
         // Coupler checkpoints at the boundaries both participants have passed (each wrote its own
         // checkpoint of the boundary before its WindowDone).
         let slow = d.done[0].min(d.done[1]);
         while d.boundary < slow {
             d.boundary += 1;
             if d.plan.checkpoint_every > 0 && d.boundary % d.plan.checkpoint_every == 0 {
-                on_boundary(&d.plan, d.boundary);
+                on_boundary(&d.plan, d.boundary, scheme_state(imp, d.boundary));
             }
         }
-        // Grant ahead: up to two windows beyond the slower participant's last completed one.
-        let target = (d.done[0].min(d.done[1]) + 1).min(last);
+        // Grant ahead: up to two windows beyond the slower participant's last completed one;
+        // implicit: the window after the last converged one.
+        let target = match imp {
+            Some(i) => i.accepted.min(last),
+            None => (d.done[0].min(d.done[1]) + 1).min(last),
+        };
         if target > d.granted {
             hub.grant(target)
                 .map_err(|e| Fault::Handshake(format!("cannot grant window {target}: {e}")))?;
             d.granted = target;
         }
-        progress(d);
+        progress(d, imp.as_ref());
         // The children: exits first.
         for r in running.iter_mut() {
             let role = r.role;
@@ -690,7 +766,10 @@ fn drive(
         let overdue = running
             .iter()
             .any(|r| r.status.is_none() && d.heard[idx(r.role)].elapsed() > timeout);
-        let serial = d.plan.scheme == Scheme::SerialExplicit;
+        let serial = matches!(
+            d.plan.scheme,
+            Scheme::SerialExplicit | Scheme::SerialImplicit
+        );
         let silent = running
             .iter()
             .filter(|r| overdue && r.status.is_none())
@@ -739,8 +818,9 @@ fn drive(
 fn save_on_shutdown(
     hub: &mut Hub,
     d: &mut Drive,
+    imp: &mut Option<Implicit>,
     running: &mut [Running],
-    on_boundary: &mut dyn FnMut(&Plan, u64),
+    on_boundary: &mut dyn FnMut(&Plan, u64, serde_json::Value),
 ) {
     let w = d.granted + 1;
     if w >= d.plan.windows {
@@ -759,6 +839,10 @@ fn save_on_shutdown(
         if handle(d, msgs).is_err() {
             break;
         }
+        // implicit: the granted window still iterates to its end
+        if pump(hub, d, imp).is_err() {
+            break;
+        }
         if !asked && d.done.iter().all(|&n| n >= w) {
             if hub.save(w).is_err() {
                 break;
@@ -770,7 +854,7 @@ fn save_on_shutdown(
                 "coupler: both participants saved window boundary {w} (t = {:.6} s)",
                 w as f64 * d.plan.time_window
             );
-            on_boundary(&d.plan, w);
+            on_boundary(&d.plan, w, scheme_state(imp, w));
             return;
         }
     }
@@ -817,13 +901,20 @@ fn handle(d: &mut Drive, msgs: Vec<StatusMessage>) -> Result<(), Fault> {
     Ok(())
 }
 
-fn progress(d: &mut Drive) {
+fn progress(d: &mut Drive, imp: Option<&Implicit>) {
     let n = d.plan.windows;
     let slow = d.done[0].min(d.done[1]);
     // Log lines at every 5% of the windows.
     while d.next_progress <= 20 && slow * 20 >= d.next_progress * n {
+        let its = imp.map_or(String::new(), |i| {
+            format!(
+                "  iterations/window mean {:.2} max {}",
+                i.stats.mean(),
+                i.stats.max
+            )
+        });
         eprintln!(
-            "coupler: {:3}%  window {slow}/{n}  t = {:.6} s  wall {:.2} s",
+            "coupler: {:3}%  window {slow}/{n}  t = {:.6} s  wall {:.2} s{its}",
             d.next_progress * 5,
             slow as f64 * d.plan.time_window,
             d.started.elapsed().as_secs_f64()

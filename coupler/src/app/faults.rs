@@ -59,6 +59,9 @@ pub enum Fault {
     Handshake(String),
     /// A restart whose plan does not match its checkpoint (the participants were refused).
     Restart(String),
+    /// An implicit scheme's failure: a window that did not converge with
+    /// `coupling.require_convergence`, or interface data out of sequence.
+    Coupling(String),
     /// The coupler got SIGINT or SIGTERM.
     Interrupted {
         /// The signal's name.
@@ -121,7 +124,7 @@ impl fmt::Display for Fault {
                 "the {role} failed {}: {message}",
                 at(a, "during the handshake")
             ),
-            Fault::Handshake(m) | Fault::Restart(m) => write!(f, "{m}"),
+            Fault::Handshake(m) | Fault::Restart(m) | Fault::Coupling(m) => write!(f, "{m}"),
             Fault::Interrupted { signal, at: a } => {
                 write!(
                     f,

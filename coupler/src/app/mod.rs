@@ -8,5 +8,6 @@ pub mod checkpoint;
 pub mod compare;
 pub mod drive;
 pub mod faults;
+pub mod implicit;
 pub mod outputs;
 pub mod spawn;

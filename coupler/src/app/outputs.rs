@@ -201,6 +201,8 @@ pub struct Summary<'a> {
     pub probes: Option<ProbeMerge>,
     /// A restart's `{window, time, checkpoint, run_id}` (None: a fresh run).
     pub restarted_from: Option<Value>,
+    /// Implicit schemes: iterations per window and the acceleration (None: explicit).
+    pub iterations: Option<Value>,
 }
 
 /// Writes `OUT/summary.json`.
@@ -239,6 +241,7 @@ pub fn write_summary(out: &Path, s: &Summary<'_>) -> std::io::Result<()> {
             "solid_only": m.solid_only,
         })),
         "restarted_from": s.restarted_from,
+        "iterations": s.iterations,
         "probe_errors": merge_probe_errors(fluid.as_ref(), solid.as_ref()),
         "fluid": fluid,
         "solid": solid,

@@ -16,7 +16,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use coupler::{Command, Hello, InterfaceError, Participant, Role, Scheme};
+use coupler::{Command, Hello, InterfaceError, Participant, Role, Scheme, WindowState};
 use fake_common::{
     fake_main, finish, probe_due, probe_file, read_checkpoint, term_flag, terminated,
     write_checkpoint, write_summary, FakeCase, Fault,
@@ -145,6 +145,7 @@ fn participate(
         .ok();
     let mut windows = 0u64;
     let parallel = plan.scheme == Scheme::ParallelExplicit;
+    let implicit = plan.scheme.is_implicit();
     let result = (|| -> Result<&'static str, InterfaceError> {
         // The solid's geometry (volumes): a spring force needs none, but the protocol sends it first.
         let mut volumes = Vec::new();
@@ -152,6 +153,15 @@ fn participate(
         if parallel {
             // Forces of the initial state (no displacement yet), or of the restored one.
             p.write(w0, &forces)?;
+        }
+        if implicit {
+            // the state at the first window (the coupler's relay of the solid's)
+            p.read(w0, &mut state)?;
+            if w0 == 0 {
+                x0 = (0..n)
+                    .flat_map(|i| state[9 * i..9 * i + 3].to_vec())
+                    .collect();
+            }
         }
         windows = w0;
         for w in w0..plan.windows {
@@ -174,34 +184,45 @@ fn participate(
                     }
                 }
             }
-            p.read(w, &mut state)?;
-            if w == 0 {
-                x0 = (0..n)
-                    .flat_map(|i| state[9 * i..9 * i + 3].to_vec())
-                    .collect();
-            }
             let mut mean = vec![0.0f64; s.dim];
-            for i in 0..n {
-                for d in 0..3 {
-                    let u = state[9 * i + d] - x0[3 * i + d];
-                    forces[3 * i + d] = (-s.stiffness * f64::from(u)) as f32;
-                    if d < s.dim {
-                        mean[d] += f64::from(u) / n as f64;
+            // Implicit schemes: each iteration reads the coupler's guess of the state at the
+            // window's end; the spring force depends on the positions only, so nothing to restore.
+            p.iterate_window(w, &mut Stateless, |p, _, _| -> Result<(), InterfaceError> {
+                p.read(if implicit { w + 1 } else { w }, &mut state)?;
+                if w == 0 && !implicit {
+                    x0 = (0..n)
+                        .flat_map(|i| state[9 * i..9 * i + 3].to_vec())
+                        .collect();
+                }
+                mean.iter_mut().for_each(|m| *m = 0.0);
+                for i in 0..n {
+                    for d in 0..3 {
+                        let u = state[9 * i + d] - x0[3 * i + d];
+                        forces[3 * i + d] = (-s.stiffness * f64::from(u)) as f32;
+                        if d < s.dim {
+                            mean[d] += f64::from(u) / n as f64;
+                        }
                     }
                 }
-            }
-            if Fault::nan_now(fault, w) {
-                forces[0] = f32::NAN;
-            }
+                if Fault::nan_now(fault, w) {
+                    forces[0] = f32::NAN;
+                }
+                p.write(if parallel { w + 1 } else { w }, &forces)
+            })?;
             if let Some(pr) = probes.as_mut() {
                 if w == 0 {
-                    let _ = pr.row(0.0, &mean);
+                    // implicit: the row at t = 0 is the initial state (no displacement)
+                    let first = if implicit {
+                        vec![0.0; s.dim]
+                    } else {
+                        mean.clone()
+                    };
+                    let _ = pr.row(0.0, &first);
                 }
                 if probe_due(w, plan.probe_every) {
                     let _ = pr.row((w + 1) as f64 * dt, &mean);
                 }
             }
-            p.write(if parallel { w + 1 } else { w }, &forces)?;
             // The checkpoint of boundary w + 1, before WindowDone(w) (the coupler's follows it).
             if plan.checkpoint_every > 0 && (w + 1) % plan.checkpoint_every == 0 {
                 let st = json!({ "x0": x0, "forces": forces });
@@ -227,4 +248,14 @@ fn participate(
             "timings": timings,
         })
     })
+}
+
+/// The fake fluid's window changes nothing an iteration must restore (the force is a function of the
+/// state read).
+struct Stateless;
+
+impl WindowState for Stateless {
+    type Snapshot = ();
+    fn save_window(&self) {}
+    fn restore_window(&mut self, _: &()) {}
 }

@@ -19,7 +19,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use coupler::{ids_hash, Command, Hello, InterfaceError, Participant, Role};
+use coupler::{ids_hash, Command, Hello, InterfaceError, Participant, Role, WindowState};
 use fake_common::{
     fake_main, finish, probe_due, probe_file, read_checkpoint, term_flag, terminated,
     write_checkpoint, write_summary, FakeCase, Fault,
@@ -333,7 +333,16 @@ fn participate(
                     }
                 }
             }
-            p.read(w, &mut forces)?;
+            // The prescribed motion does not depend on the forces: an implicit scheme's iterations
+            // only re-read them (nothing to restore).
+            p.iterate_window(w, &mut Stateless, |p, _, _| -> Result<(), InterfaceError> {
+                p.read(w, &mut forces)?;
+                s.state((w + 1) as f64 * dt, &mut state);
+                if Fault::nan_now(fault, w) {
+                    state[0] = f32::NAN;
+                }
+                p.write(w + 1, &state)
+            })?;
             let total: Vec<f64> = (0..s.dim)
                 .map(|d| {
                     forces
@@ -352,11 +361,6 @@ fn participate(
                     let _ = pr.row((w + 1) as f64 * dt, &total);
                 }
             }
-            s.state((w + 1) as f64 * dt, &mut state);
-            if Fault::nan_now(fault, w) {
-                state[0] = f32::NAN;
-            }
-            p.write(w + 1, &state)?;
             // The checkpoint of boundary w + 1, before WindowDone(w) (the coupler's follows it).
             if plan.checkpoint_every > 0 && (w + 1) % plan.checkpoint_every == 0 {
                 if let Err(e) = write_checkpoint(out, "solid", w + 1, json!({})) {
@@ -381,4 +385,13 @@ fn participate(
             "timings": timings,
         })
     })
+}
+
+/// The fake solid's window changes nothing an iteration must restore (its motion is prescribed).
+struct Stateless;
+
+impl WindowState for Stateless {
+    type Snapshot = ();
+    fn save_window(&self) {}
+    fn restore_window(&mut self, _: &()) {}
 }

@@ -32,7 +32,9 @@ use crate::state::{FluidState, WallState};
 /// faster on the 2D dam break; see `docs/benchmarks.md`).
 const GRID_REACH: usize = 2;
 
-/// The CPU fluid solver.
+/// The CPU fluid solver. `Clone` is its exact in-memory snapshot (an implicit coupling scheme repeats
+/// a window from it).
+#[derive(Clone)]
 pub struct CpuFluid<const D: usize> {
     pub(crate) params: FluidParams<D>,
     pub(crate) eos: Tait,
