@@ -392,3 +392,53 @@ fn sigterm_mid_run_then_restart_latest_completes() {
         }
     }
 }
+
+/// The implicit schemes: the coupler's checkpoint carries the scheme's state (the accelerator's
+/// memory, the window's start state, the iteration counts), so a run to 0.05 s restarted to 0.1 s
+/// gives the same probes byte for byte and the same iteration count as the uninterrupted run.
+#[test]
+fn implicit_restart_matches_the_uninterrupted_one() {
+    for scheme in ["serial-implicit", "parallel-implicit"] {
+        let dir = tempfile::tempdir().unwrap();
+        let (full, split) = (dir.path().join("full"), dir.path().join("split"));
+        let set = format!("coupling.scheme=\"{scheme}\"");
+        let with = |more: &[&str]| -> Vec<String> {
+            ["--set", &set, "--checkpoint-every", "0.01"]
+                .iter()
+                .chain(more)
+                .map(|s| s.to_string())
+                .collect()
+        };
+        fn args(v: &[String]) -> Vec<&str> {
+            v.iter().map(String::as_str).collect()
+        }
+        let a = with(&[]);
+        let (s, log) = run(&full, &args(&a));
+        completed(s, &log);
+        let a = with(&["--end-time", "0.05"]);
+        let (s, log) = run(&split, &args(&a));
+        completed(s, &log);
+        let a = with(&["--restart", "latest"]);
+        let (s, log) = run(&split, &args(&a));
+        completed(s, &log);
+        let probes = |o: &Path| std::fs::read_to_string(o.join("probes.csv")).unwrap();
+        assert_eq!(probes(&full), probes(&split), "{scheme}");
+        let (f, s) = (summary(&full), summary(&split));
+        assert_eq!(s["restarted_from"]["window"], 125, "{scheme}");
+        // the iteration statistics continue from the checkpoint: the same totals
+        assert_eq!(f["iterations"]["windows"], 250, "{scheme}: {f}");
+        assert_eq!(
+            f["iterations"]["total"], s["iterations"]["total"],
+            "{scheme}"
+        );
+        assert_eq!(f["iterations"]["max"], s["iterations"]["max"], "{scheme}");
+        // the fake solid's motion is prescribed: every window converges
+        assert_eq!(f["iterations"]["unconverged_windows"], 0, "{scheme}: {f}");
+        let c: Value = serde_json::from_str(
+            &std::fs::read_to_string(split.join("checkpoints/coupler_0000000250.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(c["scheme_state"]["window"], 250, "{scheme}");
+        assert_eq!(c["scheme_state"]["scheme"], scheme);
+    }
+}

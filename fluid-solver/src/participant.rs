@@ -15,8 +15,8 @@
 //!
 //! Implicit schemes (`serial-implicit`, `parallel-implicit`): the solid's state at `t_n` is the end
 //! state of the previous window (the coupler's state `first_window` at the start); each iteration
-//! reads the coupler's guess of the state at `t_{n+1}` (tag `n + 1`), moves the structure along the
-//! cubic Hermite curve between both ([`interpolate`]) and sends its forces tagged `n`; the coupler
+//! reads the coupler's guess of the state at `t_{n+1}` (tag `n + 1`), moves the structure with the
+//! velocity linear from the start's to the guess's ([`interpolate`]) and sends its forces tagged `n`; the coupler
 //! then accepts the window or has it stepped again from a clone of the backend taken at its start
 //! ([`coupler::Participant::iterate_window`]).
 
@@ -524,9 +524,12 @@ fn predict<const D: usize>(base: &StructureMotion<D>, tau: Real, out: &mut Struc
 }
 
 /// The structure's motion `tau` into a window of length `dt_w` from the state `a` at its start to the
-/// state `b` at its end (implicit schemes): positions and velocities on the cubic Hermite curve through
-/// both ends' positions and velocities, accelerations linear between both ends'. With `b` the
-/// constant-acceleration prediction from `a` the curve is [`predict`]'s parabola.
+/// velocity of `b` at its end (implicit schemes): the velocity linear from `v_a` to `v_b`, the
+/// position its integral `x_a + v_a tau + (v_b - v_a) tau^2 / (2 dt_w)`, the acceleration
+/// `(v_b - v_a) / dt_w`. Only the end velocities are iterated (their f32 rounding, unlike the
+/// positions', is far below what the wall pressure's acceleration resolves); `b`'s position and
+/// acceleration are not used. With `b` the constant-acceleration prediction from `a` it is
+/// [`predict`]'s motion.
 fn interpolate<const D: usize>(
     a: &StructureMotion<D>,
     b: &StructureMotion<D>,
@@ -537,28 +540,12 @@ fn interpolate<const D: usize>(
     out.pos.clear();
     out.vel.clear();
     out.acc.clear();
-    let s = tau / dt_w;
-    let (s2, s3) = (s * s, s * s * s);
-    // Hermite basis and derivatives (d/dtau = d/ds / dt_w)
-    let (h00, h10, h01, h11) = (
-        2.0 * s3 - 3.0 * s2 + 1.0,
-        s3 - 2.0 * s2 + s,
-        -2.0 * s3 + 3.0 * s2,
-        s3 - s2,
-    );
-    let (d00, d10, d01, d11) = (
-        (6.0 * s2 - 6.0 * s) / dt_w,
-        3.0 * s2 - 4.0 * s + 1.0,
-        (-6.0 * s2 + 6.0 * s) / dt_w,
-        3.0 * s2 - 2.0 * s,
-    );
     for k in 0..a.len() {
-        let (x0, v0, a0) = (a.pos[k], a.vel[k], a.acc[k]);
-        let (x1, v1, a1) = (b.pos[k], b.vel[k], b.acc[k]);
-        out.pos
-            .push(x0 * h00 + v0 * (h10 * dt_w) + x1 * h01 + v1 * (h11 * dt_w));
-        out.vel.push(x0 * d00 + v0 * d10 + x1 * d01 + v1 * d11);
-        out.acc.push(a0 * (1.0 - s) + a1 * s);
+        let (x0, v0) = (a.pos[k], a.vel[k]);
+        let acc = (b.vel[k] - v0) / dt_w;
+        out.pos.push(x0 + v0 * tau + acc * (0.5 * tau * tau));
+        out.vel.push(v0 + acc * tau);
+        out.acc.push(acc);
     }
 }
 

@@ -60,6 +60,9 @@ ROLE_NAMES = {ROLE_FLUID: "fluid", ROLE_SOLID: "solid"}
 SCHEME_SERIAL_EXPLICIT = 1
 SCHEME_PARALLEL_EXPLICIT = 2
 SCHEME_NAMES = {SCHEME_SERIAL_EXPLICIT: "serial-explicit", SCHEME_PARALLEL_EXPLICIT: "parallel-explicit"}
+# The implicit schemes (docs/interface.md, "Implicit schemes") need a participant that restores its state
+# in memory and reads the coupler's relayed samples; this kit does not (yet) and refuses them at the plan.
+IMPLICIT_SCHEMES = {3: "serial-implicit", 4: "parallel-implicit"}
 #: The tag of the solid's one geometry sample (the interface volumes).
 GEOMETRY_TAG = 0xFFFF_FFFF_FFFF_FFFF
 #: f32 values per interface particle written by each role.
@@ -269,7 +272,8 @@ def encode_plan(p: Plan) -> bytes:
 def decode_control(b: bytes):
     """A control message as ``(kind, value)``: ``(C_PLAN, Plan)``, ``(C_REFUSE, reason)``,
     ``(C_GRANT, window)``, ``(C_STOP, reason)``, ``(C_SAVE, window)``. Trailing bytes are ignored; a
-    short message or an unknown kind (Restore 6 and Iterate 7 included) is a ``ProtocolError``."""
+    short message or an unknown kind (the implicit schemes' Converged 6 and Iterate 7 included) is a
+    ``ProtocolError``, and so is a plan of an implicit scheme (codes 3, 4), with a message naming it."""
     if not b:
         raise ProtocolError("truncated control message")
     kind = b[0]
@@ -278,6 +282,11 @@ def decode_control(b: bytes):
             raise ProtocolError("truncated control message")
         v = struct.unpack_from(PLAN_FORMAT, b)
         plan = Plan(**dict(zip(Plan.FIELDS, v[1:])))
+        if plan.scheme in IMPLICIT_SCHEMES:
+            raise ProtocolError(
+                f"the coupler's plan uses the {IMPLICIT_SCHEMES[plan.scheme]} scheme, which the Python "
+                "participant kit does not support (no in-memory restore of a window yet); use "
+                "coupling.scheme = \"serial-explicit\" or \"parallel-explicit\"")
         if plan.scheme not in SCHEME_NAMES:
             raise ProtocolError(f"unknown scheme code {plan.scheme}")
         return kind, plan
@@ -1470,6 +1479,14 @@ def _selftest() -> int:
         checks.append(("short Plan refused", False, True))
     except ProtocolError:
         pass
+    for code, name in IMPLICIT_SCHEMES.items():
+        raw = bytearray(encode_plan(plan))
+        raw[1] = code
+        try:
+            decode_control(bytes(raw))
+            checks.append((f"{name} plan refused", False, True))
+        except ProtocolError as e:
+            checks.append((f"{name} plan refused by name", name in str(e), True))
     bad = [(name, got, want) for name, got, want in checks if got != want]
     for name, got, want in bad:
         print(f"selftest: {name}: got {got!r}, expected {want!r}", file=sys.stderr)

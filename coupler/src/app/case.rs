@@ -75,7 +75,7 @@ pub struct CouplingSection {
     /// Implicit schemes: the constant relaxation factor, or the first one of Aitken and IQN-ILS
     /// (default 0.5).
     pub relaxation: Option<f64>,
-    /// IQN-ILS: past windows whose columns are reused (default 8).
+    /// IQN-ILS: past windows whose columns are reused (default 0).
     pub reuse_windows: Option<u32>,
     /// IQN-ILS: the QR filter's threshold (default 1e-3).
     pub filter: Option<f64>,
@@ -103,7 +103,7 @@ pub const DEFAULT_MAX_ITERATIONS: u64 = 20;
 /// Default `coupling.relaxation`.
 pub const DEFAULT_RELAXATION: f64 = 0.5;
 /// Default `coupling.reuse_windows`.
-pub const DEFAULT_REUSE_WINDOWS: u32 = 8;
+pub const DEFAULT_REUSE_WINDOWS: u32 = 0;
 /// Default `coupling.filter`.
 pub const DEFAULT_FILTER: f64 = 1e-3;
 
@@ -400,7 +400,7 @@ mod tests {
         assert_eq!(s.max_iterations, DEFAULT_MAX_ITERATIONS);
         assert!(matches!(
             s.method,
-            coupler::acceleration::Method::IqnIls { reuse: 8, .. }
+            coupler::acceleration::Method::IqnIls { reuse: 0, .. }
         ));
         let e = load_str(&format!(
             "{HEAD}[coupling]\nscheme = \"serial-implicit\"\nconvergence = 0\nmax_iterations = 0\nacceleration = \"aitken\"\nreuse_windows = 3\nrelaxation = 1.5\n"

@@ -6,22 +6,21 @@
 //! `t_{n+1}` (tagged `n + 1`, iteration `k`) and writes its forces `f` (tag `n`); the solid steps
 //! with forces (tag `n`) and writes its state `s` at `t_{n+1}` (tag `n + 1`).
 //!
-//! * serial-implicit: the coupler forwards the fluid's forces unchanged and accelerates `s`: the fixed
-//!   point is `s = S(F(s))`;
+//! * serial-implicit: the coupler forwards the fluid's forces unchanged and iterates the solid's end
+//!   velocities `v` (the fluid moves the structure with the velocity linear from the window's start to
+//!   `v~`, the positions following): the fixed point is `v = S(F(v))`;
 //! * parallel-implicit: both run at once, the solid with the coupler's guess `f~`; the coupler
-//!   accelerates `(s, f)` together.
+//!   accelerates `(v, f)` together.
 //!
 //! The first guess of a window is the constant-acceleration prediction from its start state
 //! `(x + v dt + a dt^2 / 2, v + a dt, a)`, as the explicit schemes move the structure, and (parallel)
 //! the previous window's converged forces (zero in window 0).
 //!
-//! Convergence (relative l2 norms over all interface particles):
-//! `r_x = |x - x~| / max(|x - x_0|, 1e-3 |x_0|)` (positions `x` of `s` against the guess `x~`, relative
-//! to the displacement since the run's start `x_0`, floored at 1e-3 of the positions' own norm so that
-//! the f32 rounding of the positions, ~1e-7 of them, stays far below any tolerance); and the forces'
-//! `r_f = |f^k - f^{k-1}| / |f^k|` (serial, from the second iteration) or `|f - f~| / |f|`
-//! (parallel). A window is accepted when both are `<= coupling.convergence`, or at
-//! `coupling.max_iterations` (a warning, or the run's end with `coupling.require_convergence`).
+//! Convergence (relative l2 norms over all interface particles): `r_v = |v - v~| / |v|`, and in
+//! parallel also the resultant force's `r_F = |sum (f - f~)| / |sum f|`, at most
+//! `coupling.convergence`; or accepted at `coupling.max_iterations` (a warning, or the run's end with
+//! `coupling.require_convergence`). Reported too: the positions' `r_x = |x - x~| / max(|x - x_0|,
+//! 1e-3 |x_0|)` and the per-particle forces' `r_f` (both floored by f32 rounding, so no criterion).
 
 use coupler::acceleration::{Accelerator, Method};
 use coupler::{Hub, Role, Scheme};
@@ -51,8 +50,8 @@ pub struct Stats {
     pub max: u64,
     /// Windows accepted at `max_iterations` without converging.
     pub unconverged: u64,
-    /// The last accepted window's residuals `[r_x, r_f]` (r_f: -1 when not measured).
-    pub last_residuals: [f64; 2],
+    /// The last accepted window's residuals `[r_v, r_x, r_f, r_F]` (-1: not measured).
+    pub last_residuals: [f64; 4],
 }
 
 impl Stats {
@@ -129,16 +128,26 @@ fn unbits(v: &Value, what: &str, len: usize) -> Result<Vec<f32>, String> {
     Ok(a.into_iter().map(f32::from_bits).collect())
 }
 
-/// l2 norm of `a - b` over the position components (the first 3 of every 9).
-fn pos_diff(a: &[f32], b: &[f32], stride: usize) -> f64 {
+/// l2 norm of `a - b` over block `block` (0 positions, 1 velocities, 2 accelerations) of 9 N states.
+fn block_diff(a: &[f32], b: &[f32], block: usize) -> f64 {
     let mut s = 0.0;
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        if i % stride < 3 {
+        if (i % 9) / 3 == block {
             let d = f64::from(*x) - f64::from(*y);
             s += d * d;
         }
     }
     s.sqrt()
+}
+
+/// l2 norm of block `block` of a 9 N state.
+fn block_norm(a: &[f32], block: usize) -> f64 {
+    a.iter()
+        .enumerate()
+        .filter(|(i, _)| (i % 9) / 3 == block)
+        .map(|(_, &x)| f64::from(x) * f64::from(x))
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn norm(a: &[f32]) -> f64 {
@@ -357,8 +366,9 @@ impl Implicit {
         };
         let parallel = self.scheme == Scheme::ParallelImplicit;
         let k = self.iteration;
+        let r_v = block_diff(&s, &self.guess_s, 1) / block_norm(&s, 1).max(TINY);
         let r_x =
-            pos_diff(&s, &self.guess_s, 9) / pos_diff_x0(&s, &self.x0).max(1e-3 * norm(&self.x0));
+            block_diff(&s, &self.guess_s, 0) / pos_diff_x0(&s, &self.x0).max(1e-3 * norm(&self.x0));
         let r_f = if parallel {
             Some(diff(&f, &self.guess_f) / norm(&f).max(TINY))
         } else {
@@ -367,10 +377,16 @@ impl Implicit {
                 .map(|p| diff(&f, p) / norm(&f).max(TINY))
         };
         let tol = self.settings.convergence;
-        let converged = r_x <= tol && r_f.is_none_or(|r| r <= tol);
+        // The iterated quantity is the end velocity (the fluid moves the structure with it; its
+        // position follows): serial converges on r_v alone (the forces are the fluid's own, no
+        // guess), parallel also on the resultant force's change (the per-particle r_f and the
+        // positions' r_x are reported only: f32 rounding floors them near 1e-3 and 1e-4 on the
+        // coarse gate).
+        let r_big = parallel.then(|| r_big_f(&f, &self.guess_f));
+        let converged = r_v <= tol && r_big.is_none_or(|r| r <= tol);
         if std::env::var_os("SPILLWAY_RELAY_DEBUG").is_some() {
             eprintln!(
-                "relay: window {} iteration {k}: r_x {r_x:.3e} r_f {r_f:?}",
+                "relay: window {} iteration {k}: r_v {r_v:.3e} r_x {r_x:.3e} r_f {r_f:?} r_F {r_big:?}",
                 self.window
             );
         }
@@ -392,21 +408,22 @@ impl Implicit {
             self.stats.windows += 1;
             self.stats.iterations += k + 1;
             self.stats.max = self.stats.max.max(k + 1);
-            self.stats.last_residuals = [r_x, r_f.unwrap_or(-1.0)];
+            self.stats.last_residuals = [r_v, r_x, r_f.unwrap_or(-1.0), r_big.unwrap_or(-1.0)];
             if !converged {
                 self.stats.unconverged += 1;
                 let msg = format!(
-                    "window {n} (t = {:.6} s) did not converge in {} iterations (coupling.max_iterations): r_x = {r_x:.3e}, r_f = {}, coupling.convergence = {tol:e}",
+                    "window {n} (t = {:.6} s) did not converge in {} iterations (coupling.max_iterations): r_v = {r_v:.3e}{}, coupling.convergence = {tol:e}",
                     n as f64 * self.dt,
                     k + 1,
-                    r_f.map_or("-".to_string(), |r| format!("{r:.3e}"))
+                    r_big.map_or(String::new(), |r| format!(", r_F = {r:.3e}"))
                 );
                 if self.settings.require_convergence {
                     return Err(format!("{msg} (coupling.require_convergence)"));
                 }
                 eprintln!("coupler: warning: {msg}");
             }
-            self.base = std::mem::take(&mut self.guess_s);
+            // the next window starts from the solid's own state
+            self.base = s;
             self.forces = f;
             self.accepted = n + 1;
             hub.converged(n)
@@ -427,7 +444,24 @@ impl Implicit {
         self.iteration = k + 1;
         hub.iterate(self.window, k + 1)
             .map_err(|e| format!("sending Iterate: {e}"))?;
-        self.guess_s = next[..9 * self.n].iter().map(|&v| v as f32).collect();
+        // the accelerated end velocities, with the positions and accelerations of the motion the
+        // fluid makes of them (velocity linear over the window)
+        let dt = self.dt;
+        self.guess_s = self
+            .base
+            .chunks(9)
+            .zip(next.chunks(9))
+            .flat_map(|(b, g)| {
+                let mut o = [0.0f32; 9];
+                for d in 0..3 {
+                    let (x0, v0, v1) = (f64::from(b[d]), f64::from(b[3 + d]), g[3 + d]);
+                    o[d] = (x0 + 0.5 * (v0 + v1) * dt) as f32;
+                    o[3 + d] = v1 as f32;
+                    o[6 + d] = ((v1 - v0) / dt) as f32;
+                }
+                o
+            })
+            .collect();
         Self::send(hub, Role::Fluid, self.window + 1, k + 1, &self.guess_s)?;
         if parallel {
             self.guess_f = next[9 * self.n..].iter().map(|&v| v as f32).collect();
@@ -438,8 +472,8 @@ impl Implicit {
         Ok(())
     }
 
-    /// One weight per component: 1 / the norm of its block (positions as displacements since the
-    /// start, floored as in `r_x`; velocities; accelerations; forces) in this window's first output.
+    /// One weight per component: 1 / the norm of its block in this window's first output for the
+    /// velocities and (parallel) the forces; 0 for the positions and accelerations.
     fn block_weights(&self, s: &[f32], f: Option<&[f32]>) -> Vec<f64> {
         let mut sums = [0.0f64; 3];
         for (i, v) in s.iter().enumerate() {
@@ -452,7 +486,17 @@ impl Implicit {
             sums[b] += x * x;
         }
         let floor = [1e-3 * norm(&self.x0), TINY, TINY];
-        let w: Vec<f64> = (0..3).map(|b| 1.0 / sums[b].sqrt().max(floor[b])).collect();
+        // only the velocities weigh: they are the iterated quantity (the guess's positions and
+        // accelerations follow from them)
+        let w: Vec<f64> = (0..3)
+            .map(|b| {
+                if b == 1 {
+                    1.0 / sums[b].sqrt().max(floor[b])
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let mut out: Vec<f64> = (0..s.len()).map(|i| w[(i % 9) / 3]).collect();
         if let Some(f) = f {
             let wf = 1.0 / norm(f).max(TINY);
@@ -470,7 +514,12 @@ impl Implicit {
             "mean": self.stats.mean(),
             "max": self.stats.max,
             "unconverged_windows": self.stats.unconverged,
-            "last_residuals": { "r_x": self.stats.last_residuals[0], "r_f": self.stats.last_residuals[1] },
+            "last_residuals": {
+                "r_v": self.stats.last_residuals[0],
+                "r_x": self.stats.last_residuals[1],
+                "r_f": self.stats.last_residuals[2],
+                "r_F": self.stats.last_residuals[3],
+            },
             "convergence": self.settings.convergence,
             "max_iterations": self.settings.max_iterations,
             "acceleration": match m {
@@ -483,6 +532,18 @@ impl Implicit {
             },
         })
     }
+}
+
+/// The relative change of the resultant force: `|sum (f - g)| / |sum f|` (xyz triples).
+fn r_big_f(f: &[f32], g: &[f32]) -> f64 {
+    let mut d = [0.0f64; 3];
+    let mut t = [0.0f64; 3];
+    for (i, (a, b)) in f.iter().zip(g).enumerate() {
+        d[i % 3] += f64::from(*a) - f64::from(*b);
+        t[i % 3] += f64::from(*a);
+    }
+    let n = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    n(d) / n(t).max(TINY)
 }
 
 /// `|x - x_0|` over the positions of a 9 N state.

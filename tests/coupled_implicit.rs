@@ -1,0 +1,164 @@
+//! Implicit coupling end to end with the real solvers, at the coarse CI resolution (1.25 mm): the
+//! rubber gate with a window of four fluid steps against the explicit run, and a gate ten times
+//! lighter, where the added mass dominates, with serial-explicit and serial-implicit (IQN-ILS).
+
+use std::path::Path;
+use std::process::Command;
+
+use spillway_tests::{binary, case, read_probes, read_summary};
+
+/// The coarse resolution of CI (as `coupled_gate.rs`).
+const COARSE: [&str; 4] = ["--set", "fluid.dx=0.00125", "--set", "solid.dx=0.00125"];
+
+/// Runs the rubber gate with `extra` into `out`; asserts it completed; returns the summary.
+fn gate(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = Command::new(binary("coupler"))
+        .arg("run")
+        .arg(case("rubber_gate_2d.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(COARSE)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "coupler failed ({}):\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let s = read_summary(out);
+    assert_eq!(s["status"], "completed", "{s}");
+    s
+}
+
+/// The RMS error of `probe` against the experiment (the first reference), m.
+fn rms_vs_experiment(s: &serde_json::Value, probe: &str) -> f64 {
+    let errs = &s["probe_errors"][probe];
+    let exp = errs
+        .as_array()
+        .and_then(|a| {
+            a.iter()
+                .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
+        })
+        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
+    exp["rms_abs_error"].as_f64().unwrap()
+}
+
+/// The gate tip's horizontal displacement at the last probe row, m.
+fn last_tip_dx(out: &Path) -> f64 {
+    let (header, rows) = read_probes(out);
+    let c = header.iter().position(|h| h == "gate_tip_dx").unwrap();
+    rows.last().unwrap()[c]
+}
+
+/// Every window of an implicit run converged: the summary's count of windows is the plan's and none
+/// was accepted at `max_iterations`.
+fn converged_everywhere(s: &serde_json::Value) {
+    let it = &s["iterations"];
+    assert_eq!(it["windows"], s["windows"], "{it}");
+    assert_eq!(it["unconverged_windows"], 0, "{it}");
+    assert!(
+        it["max"].as_u64().unwrap() < it["max_iterations"].as_u64().unwrap(),
+        "{it}"
+    );
+}
+
+/// Source: Antoci, Gallati & Sibilla 2007 (the experiment's gate-tip displacement, cases/reference/),
+/// and the explicit run. Up to 0.044 s (past the experiment's sample at 0.0436 s), serial-implicit with
+/// a window of four fluid steps (6.25e-5 s) converges in every window and its RMS error against the
+/// experiment stays within 1% of the serial-explicit run's at the fluid's own step (1.5625e-5 s): the
+/// converged iterations recover what the explicit scheme needs four times as many windows for (the
+/// explicit scheme at the long window is the iteration 0 of each window, which the implicit one
+/// corrects).
+#[test]
+fn implicit_gate_at_four_fluid_steps_per_window_matches_explicit() {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = gate(&dir.path().join("explicit"), &["--end-time", "0.044"]);
+    let dt = ex["time_window"].as_f64().unwrap();
+    let window = format!("coupling.time_window={:e}", 4.0 * dt);
+    let im = gate(
+        &dir.path().join("implicit"),
+        &[
+            "--end-time",
+            "0.044",
+            "--set",
+            "coupling.scheme=\"serial-implicit\"",
+            "--set",
+            &window,
+        ],
+    );
+    assert!(
+        (im["time_window"].as_f64().unwrap() - 4.0 * dt).abs() < 1e-12,
+        "{}",
+        im["time_window"]
+    );
+    converged_everywhere(&im);
+    let (e, i) = (
+        rms_vs_experiment(&ex["solid"], "gate_tip_dx"),
+        rms_vs_experiment(&im["solid"], "gate_tip_dx"),
+    );
+    let it = &im["iterations"];
+    eprintln!(
+        "gate to 0.044 s: explicit (dt_w {dt:e} s) RMS dx {e:.4e} m; serial-implicit (dt_w {:e} s) RMS dx {i:.4e} m, iterations/window mean {} max {}",
+        4.0 * dt,
+        it["mean"],
+        it["max"]
+    );
+    assert!(i <= 1.01 * e, "implicit RMS {i} m, explicit {e} m");
+}
+
+/// A gate ten times lighter (solid.density = 110 kg/m^3), where the water's added mass is some 45
+/// times the gate's own, at the fluid's own step, to 2 ms:
+///
+/// * serial-implicit with IQN-ILS converges in every window, and the answer does not depend on the
+///   tolerance (convergence 1e-3 and 1e-4 agree to 5%): the coupling is converged;
+/// * the lighter gate moves at least as far as the experiment's gate (1100 kg/m^3, serial-explicit,
+///   stable there) under the same load: Newton's second law with less inertia;
+/// * serial-explicit degrades: its tip is more than ten times the converged implicit answer.
+#[test]
+fn light_gate_explicit_degrades_implicit_stays_stable() {
+    let dir = tempfile::tempdir().unwrap();
+    let light = ["--set", "solid.density=110", "--end-time", "0.002"];
+    let implicit = ["--set", "coupling.scheme=\"serial-implicit\""];
+    let heavy_out = dir.path().join("heavy");
+    gate(&heavy_out, &["--end-time", "0.002"]);
+    let ex_out = dir.path().join("explicit");
+    gate(&ex_out, &light);
+    let im_out = dir.path().join("implicit");
+    let im = gate(&im_out, &[&light[..], &implicit[..]].concat());
+    converged_everywhere(&im);
+    let tight_out = dir.path().join("implicit-tight");
+    let tight = gate(
+        &tight_out,
+        &[
+            &light[..],
+            &implicit[..],
+            &["--set", "coupling.convergence=1e-4"],
+        ]
+        .concat(),
+    );
+    converged_everywhere(&tight);
+    let (heavy, ex, im_dx, tight_dx) = (
+        last_tip_dx(&heavy_out),
+        last_tip_dx(&ex_out),
+        last_tip_dx(&im_out),
+        last_tip_dx(&tight_out),
+    );
+    eprintln!(
+        "gate tip dx at 2 ms: 1100 kg/m^3 explicit {heavy:.4e} m; 110 kg/m^3: explicit {ex:.4e} m, implicit {im_dx:.4e} m (iterations mean {} max {}), implicit at 1e-4 {tight_dx:.4e} m (mean {} max {})",
+        im["iterations"]["mean"],
+        im["iterations"]["max"],
+        tight["iterations"]["mean"],
+        tight["iterations"]["max"]
+    );
+    assert!(
+        (im_dx - tight_dx).abs() <= 0.05 * tight_dx.abs(),
+        "implicit at 1e-3: {im_dx} m, at 1e-4: {tight_dx} m"
+    );
+    assert!(tight_dx >= heavy, "light {tight_dx} m, heavy {heavy} m");
+    assert!(
+        ex.abs() > 10.0 * tight_dx.abs(),
+        "explicit {ex} m, converged implicit {tight_dx} m"
+    );
+}
