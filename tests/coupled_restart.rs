@@ -8,6 +8,11 @@ use std::process::Command;
 use spillway_tests::{binary, case, pvd_files, read_summary};
 
 fn coupler(out: &Path, extra: &[&str]) {
+    coupler_every(out, "0.01", extra)
+}
+
+/// As [`coupler`], with checkpoints every `every` s.
+fn coupler_every(out: &Path, every: &str, extra: &[&str]) {
     let o = Command::new(binary("coupler"))
         .arg("run")
         .arg(case("rubber_gate_2d.toml"))
@@ -19,7 +24,7 @@ fn coupler(out: &Path, extra: &[&str]) {
             "--set",
             "solid.dx=0.00125",
             "--checkpoint-every",
-            "0.01",
+            every,
         ])
         .args(extra)
         .output()
@@ -77,6 +82,45 @@ fn serial_explicit_restart_is_bit_identical() {
 #[test]
 fn parallel_explicit_restart_is_bit_identical() {
     restart_is_bit_identical("parallel-explicit");
+}
+
+/// serial-implicit (window of two fluid steps, IQN-ILS): each participant's in-memory window snapshots
+/// and the coupler's scheme state in its checkpoint give a restart at 2 ms the same probes, byte for
+/// byte, and the same iteration count as the run to 4 ms without a stop.
+#[test]
+fn serial_implicit_restart_is_bit_identical() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let common = [
+        "--set",
+        "coupling.scheme=serial-implicit",
+        "--set",
+        "coupling.time_window=3.125e-5",
+    ];
+    let with =
+        |more: &[&'static str]| -> Vec<&str> { common.iter().chain(more).copied().collect() };
+    coupler_every(&a, "0.002", &with(&["--end-time", "0.004"]));
+    coupler_every(&b, "0.002", &with(&["--end-time", "0.002"]));
+    coupler_every(
+        &b,
+        "0.002",
+        &with(&["--end-time", "0.004", "--restart", "latest"]),
+    );
+    let (sa, sb) = (read_summary(&a), read_summary(&b));
+    assert_eq!(sb["status"], "completed", "{sb}");
+    assert_eq!(sb["restarted_from"]["window"], 64, "{sb}");
+    for f in ["probes.csv", "fluid/probes.csv", "solid/probes.csv"] {
+        same_files(&a.join(f), &b.join(f));
+    }
+    assert_eq!(
+        sa["iterations"]["total"], sb["iterations"]["total"],
+        "{sa} {sb}"
+    );
+    assert!(
+        sa["iterations"]["total"].as_u64().unwrap() > sa["windows"].as_u64().unwrap(),
+        "windows were iterated: {}",
+        sa["iterations"]
+    );
 }
 
 /// SIGTERM to the coupler mid-run, with no periodic checkpoints: the clean shutdown checkpoints every

@@ -13,8 +13,8 @@
 //!    (`serial-explicit`) or `n + 1` (`parallel-explicit`, which sent the forces of the initial state as
 //!    tag 0 before the first window).
 //!
-//! Implicit schemes (`serial-implicit`, `parallel-implicit`): the solid's state at `t_n` is the end
-//! state of the previous window (the coupler's state `first_window` at the start); each iteration
+//! Implicit schemes (`serial-implicit`, `parallel-implicit`): the solid's state at `t_n` is read as in
+//! the explicit schemes (the accepted iteration's, relayed by the coupler); each iteration
 //! reads the coupler's guess of the state at `t_{n+1}` (tag `n + 1`), moves the structure with the
 //! velocity linear from the start's to the guess's ([`interpolate`]) and sends its forces tagged `n`; the coupler
 //! then accepts the window or has it stepped again from a clone of the backend taken at its start
@@ -218,7 +218,8 @@ fn drive<const D: usize>(
                     }
                 }
             }
-            if n > first && !implicit {
+            if n > first {
+                // the solid's state at t_n (implicit schemes: of the accepted iteration, relayed)
                 iface.read(n, &mut buf)?;
                 base = unpack::<D>(&buf, n_s)?;
             }
@@ -276,9 +277,6 @@ fn drive<const D: usize>(
                 iface.write(tag, &packed)?;
                 Ok(())
             })?;
-            if let Some(e) = end {
-                base = e;
-            }
             let done = n + 1;
             ls.t = done as f64 * dt_w;
             if done % plan.probe_every == 0 {

@@ -253,7 +253,7 @@ impl Implicit {
                     eprintln!("relay: fluid {h:?}");
                 }
                 p.heard[0] = true;
-                self.from_fluid(hub, h, data)?;
+                self.on_fluid(hub, h, data)?;
             }
             while let Some((h, data)) = hub.relay_recv(Role::Solid).map_err(|e| e.to_string())? {
                 any = true;
@@ -261,7 +261,7 @@ impl Implicit {
                     eprintln!("relay: solid {h:?}");
                 }
                 p.heard[1] = true;
-                self.from_solid(hub, h, data)?;
+                self.on_solid(hub, h, data)?;
             }
             if !any {
                 return Ok(p);
@@ -274,7 +274,7 @@ impl Implicit {
             .map_err(|e| format!("relaying to the {to}: {e}"))
     }
 
-    fn from_fluid(&mut self, hub: &Hub, h: [u64; 4], data: Vec<f32>) -> Result<(), String> {
+    fn on_fluid(&mut self, hub: &Hub, h: [u64; 4], data: Vec<f32>) -> Result<(), String> {
         let [tag, it, _, _] = h;
         if !self.started || tag != self.window || it != self.iteration || self.got_f.is_some() {
             return Err(format!(
@@ -289,7 +289,7 @@ impl Implicit {
         self.maybe_evaluate(hub)
     }
 
-    fn from_solid(&mut self, hub: &Hub, h: [u64; 4], data: Vec<f32>) -> Result<(), String> {
+    fn on_solid(&mut self, hub: &Hub, h: [u64; 4], data: Vec<f32>) -> Result<(), String> {
         let [tag, it, _, _] = h;
         if tag == coupler::GEOMETRY_TAG {
             // relayed like everything else: the fluid reads one writer only, so in order
@@ -436,6 +436,9 @@ impl Implicit {
                 self.snapshots.push((b, st));
             }
             if b < self.windows {
+                // the fluid reads the next window's start state (tagged b) as in the explicit
+                // schemes, then the guesses of its end
+                Self::send(hub, Role::Fluid, b, 0, &self.base)?;
                 self.window = b;
                 self.begin(hub)?;
             }

@@ -184,6 +184,10 @@ fn participate(
                     }
                 }
             }
+            if implicit && w > w0 {
+                // the start state of the window (the accepted previous one), relayed
+                p.read(w, &mut state)?;
+            }
             let mut mean = vec![0.0f64; s.dim];
             // Implicit schemes: each iteration reads the coupler's guess of the state at the
             // window's end; the spring force depends on the positions only, so nothing to restore.
