@@ -228,6 +228,39 @@ fn parallel_run_completes() {
     o.assert_clean();
 }
 
+/// A window that cannot converge in `max_iterations`: accepted with a warning and counted, or, with
+/// `require_convergence`, the run fails naming the window and the key. One iteration at a tolerance
+/// of 1e-9 cannot pass: the first guess is the constant-acceleration prediction, whose velocity misses
+/// the fake solid's sinusoid by about (2 pi f dt_w)^2 / 2 = 8e-5 of it.
+#[test]
+fn unconverged_windows_warn_or_fail() {
+    let base = [
+        "--set",
+        "coupling.scheme=\"serial-implicit\"",
+        "--set",
+        "coupling.convergence=1e-9",
+        "--set",
+        "coupling.max_iterations=1",
+        "--end-time",
+        "0.01",
+    ];
+    let o = run(&base);
+    assert!(o.status.success(), "log:\n{}", o.log);
+    let s = o.summary();
+    assert_eq!(s["iterations"]["windows"], 25, "{s}");
+    assert_eq!(s["iterations"]["unconverged_windows"], 25, "{s}");
+    assert!(o.log.contains("warning: window 0 "), "{}", o.log);
+    let strict = [&base[..], &["--set", "coupling.require_convergence=true"]].concat();
+    let o = run(&strict);
+    o.assert_failed(
+        1,
+        &[
+            "window 0 (t = 0.000000 s) did not converge in 1 iterations",
+            "coupling.require_convergence",
+        ],
+    );
+}
+
 #[test]
 fn two_runs_at_once_do_not_interfere() {
     let a = start(&case(), &[]);
