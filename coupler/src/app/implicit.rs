@@ -21,6 +21,9 @@
 //! `coupling.convergence`; or accepted at `coupling.max_iterations` (a warning, or the run's end with
 //! `coupling.require_convergence`). Reported too: the positions' `r_x = |x - x~| / max(|x - x_0|,
 //! 1e-3 |x_0|)` and the per-particle forces' `r_f` (both floored by f32 rounding, so no criterion).
+//!
+//! `SPILLWAY_RELAY_DEBUG=1` in the coupler's environment prints every relayed sample's header and every
+//! iteration's residuals on stderr (for studying a case's convergence).
 
 use coupler::acceleration::{Accelerator, Method};
 use coupler::{Hub, Role, Scheme};
