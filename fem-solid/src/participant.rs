@@ -4,13 +4,15 @@
 //! `n`, spread them to the nodes, take the plan's sub-steps (one implicit step by default: the solid
 //! reports no stability limit below the run's end time) and send the points' positions, velocities and
 //! accelerations at `t_{n+1}` tagged `n + 1`. Checkpoints `solid_w<window>.ckpt` at the coupler's
-//! `Save` and every `checkpoint_every` windows; a restart continues from one bit-identically.
+//! `Save` and every `checkpoint_every` windows; a restart continues from one bit-identically. Implicit
+//! schemes: every iteration of a window starts from an in-memory snapshot of the window's start
+//! ([`coupler::Participant::iterate_window`]).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use coupler::{Command, Hello, Participant, Role};
+use coupler::{Command, Hello, Participant, Role, WindowState};
 
 use crate::checkpoint as ckpt;
 use crate::run::{build_solid, case_hash, log_setup, Recorder};
@@ -141,29 +143,39 @@ fn drive<const D: usize>(
                     }
                 }
             }
-            iface.read(n, &mut forces)?;
-            if forces.len() != 3 * points.len() {
-                bail!(
-                    "the fluid sent {} floats for {} interface points (expected {})",
-                    forces.len(),
-                    points.len(),
-                    3 * points.len()
-                );
-            }
-            points.spread(&mut solid, &forces);
-            let t0 = Instant::now();
-            for _ in 0..k {
-                let st = solid
-                    .step(dt)
-                    .with_context(|| format!("window {n}, t = {:.6} s", n as f64 * dt_w))?;
-                newton_max = newton_max.max(st.newton_iterations);
-                rec.steps += 1;
-            }
-            rec.step_time += t0.elapsed().as_secs_f64();
+            let mut win = Window {
+                solid: &mut solid,
+                steps: &mut rec.steps,
+            };
+            let mut window_s = 0.0;
+            iface.iterate_window(n, &mut win, |iface, w, _k| -> anyhow::Result<()> {
+                iface.read(n, &mut forces)?;
+                if forces.len() != 3 * points.len() {
+                    bail!(
+                        "the fluid sent {} floats for {} interface points (expected {})",
+                        forces.len(),
+                        points.len(),
+                        3 * points.len()
+                    );
+                }
+                points.spread(w.solid, &forces);
+                let t0 = Instant::now();
+                for _ in 0..k {
+                    let st = w
+                        .solid
+                        .step(dt)
+                        .with_context(|| format!("window {n}, t = {:.6} s", n as f64 * dt_w))?;
+                    newton_max = newton_max.max(st.newton_iterations);
+                    *w.steps += 1;
+                }
+                window_s += t0.elapsed().as_secs_f64();
+                points.pack_state(w.solid, &mut packed);
+                iface.write(n + 1, &packed)?;
+                Ok(())
+            })?;
+            rec.step_time += window_s;
             let done = n + 1;
             rec.t = done as f64 * dt_w;
-            points.pack_state(&solid, &mut packed);
-            iface.write(done, &packed)?;
             if done % plan.probe_every == 0 {
                 let t = rec.t;
                 rec.sample(s, &solid, t)?;
@@ -202,6 +214,7 @@ fn drive<const D: usize>(
         "time_window": dt_w,
         "substeps": k,
         "windows": t.windows,
+        "iterations": iface.iterations(),
         "interface_particles": points.len(),
         "compute_s": rec.step_time,
         "wait_s": t.wait_s,
@@ -216,5 +229,29 @@ fn drive<const D: usize>(
             Err(e)
         }
         (Err(e), Ok(_)) => Err(e),
+    }
+}
+
+/// What a window changes, for an implicit scheme's in-memory snapshot: the displacements, velocities
+/// and accelerations (the nodal point forces are set afresh by every iteration) and the step counter.
+/// The factorization modified Newton reuses is left as it is: it only sets how the next solve
+/// converges, and a repeated iteration starting from another one converges to the same tolerance.
+struct Window<'a> {
+    solid: &'a mut FemSolid,
+    steps: &'a mut u64,
+}
+
+impl WindowState for Window<'_> {
+    type Snapshot = (crate::solver::FemState, u64);
+
+    fn save_window(&self) -> Self::Snapshot {
+        (self.solid.state().clone(), *self.steps)
+    }
+
+    fn restore_window(&mut self, s: &Self::Snapshot) {
+        self.solid
+            .set_state(s.0.clone())
+            .expect("a snapshot of this solid has its lengths");
+        *self.steps = s.1;
     }
 }
