@@ -34,8 +34,8 @@ pub mod defaults {
 
 /// Host memory per mesh node, bytes, for a mesh of `nodes` nodes: the pattern, values and sparse LU
 /// factors of the tangent, whose fill grows faster than the node count (measured peak RSS of
-/// `fem-solid bench`, `docs/benchmarks.md` "Memory": Q9 in 2D 10.2 KB/node at 13,761 nodes, 13.2 KB at
-/// 54,145; hex27 in 3D 62 KB/node at 7,209 nodes, 141 KB at 51,153), fitted above the measurements and
+/// `fem-solid bench`, `docs/benchmarks.md` "Memory": Q9 in 2D 10.5 KB/node at 13,761 nodes, 13.5 KB at
+/// 54,145; hex27 in 3D 64 KB/node at 7,209 nodes, 145 KB at 51,153), fitted above the measurements and
 /// extrapolated with their growth (`n^0.2` in 2D, `n^0.45` in 3D).
 fn bytes_per_node(nodes: f64, dim: usize) -> f64 {
     if dim == 3 {
