@@ -9,6 +9,7 @@ use fem_solid::participant::run_participant;
 use fem_solid::run::{out_dir, run};
 use fem_solid::setup::{prepare, AnyFem, FemSetup};
 use solid_solver::setup::OTHER_SECTIONS;
+use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 #[derive(Parser)]
 #[command(
@@ -24,56 +25,11 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a case to its end time.
-    Run {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Output folder (default `results/<case name>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override `end_time`, s.
-        #[arg(long, allow_negative_numbers = true)]
-        end_time: Option<f64>,
-        /// Override any case key by its dotted path, e.g. `--set solid.fem.element_size=0.005`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`, a whole
-        /// number of steps).
-        #[arg(long, value_name = "T", allow_negative_numbers = true)]
-        checkpoint_every: Option<f64>,
-        /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
-        /// (its newest) or a checkpoint file; outputs in OUT are continued.
-        #[arg(long, value_name = "PATH|latest")]
-        restart: Option<String>,
-    },
+    Run(RunArgs),
     /// Check a case and print what it resolves to (mesh, dofs, material, time step).
-    Check {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Check the solid's part of a coupled case (the header and `[solid]`).
-        #[arg(long)]
-        participant: bool,
-    },
+    Check(CheckArgs),
     /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant {
-        /// The coupled case file (TOML).
-        case: PathBuf,
-        /// The coupled run's id.
-        #[arg(long)]
-        run_id: String,
-        /// Output folder of the solid's side.
-        #[arg(long)]
-        out: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Continue from this checkpoint (`OUT/solid/checkpoints/solid_w<window>.ckpt`; the coupler
-        /// passes it on `coupler run --restart`).
-        #[arg(long, value_name = "PATH")]
-        restart: Option<PathBuf>,
-    },
+    Participant(ParticipantArgs),
     /// Measure implicit steps per second at several element sizes.
     Bench {
         /// Case to scale.
@@ -98,13 +54,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_target(false)
-        .init();
+    sph_core::cli::init_logging();
     faer::set_global_parallelism(faer::Par::Seq);
     let cli = Cli::parse();
     let fail = |e: anyhow::Error| {
@@ -112,14 +62,14 @@ fn main() -> ExitCode {
         ExitCode::FAILURE
     };
     match cli.command {
-        Command::Run {
+        Command::Run(RunArgs {
             case,
             out,
             end_time,
             mut set,
             checkpoint_every,
             restart,
-        } => {
+        }) => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
             }
@@ -152,13 +102,13 @@ fn main() -> ExitCode {
             };
             r.map_or_else(fail, |_| ExitCode::SUCCESS)
         }
-        Command::Participant {
+        Command::Participant(ParticipantArgs {
             case,
             run_id,
             out,
             set,
             restart,
-        } => {
+        }) => {
             let setup = match prepare(&case, &set, OTHER_SECTIONS) {
                 Ok(s) => s,
                 Err(e) => {
@@ -172,11 +122,11 @@ fn main() -> ExitCode {
             };
             r.map_or_else(fail, |_| ExitCode::SUCCESS)
         }
-        Command::Check {
+        Command::Check(CheckArgs {
             case,
             set,
             participant,
-        } => match prepare(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
+        }) => match prepare(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
             Ok(AnyFem::D2(s)) => print_check(&case, &s, participant),
             Ok(AnyFem::D3(s)) => print_check(&case, &s, participant),
             Err(e) => {

@@ -9,6 +9,7 @@ use fluid_solver::bench::bench_case;
 use fluid_solver::participant::run_participant;
 use fluid_solver::run::{restart_cpu, restart_gpu, run_cpu, run_gpu};
 use fluid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS};
+use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 mod adapter;
 
@@ -27,58 +28,16 @@ struct Cli {
 enum Command {
     /// Run a case to its end time.
     Run {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Output folder (default `results/<case name>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override `end_time`, s.
-        #[arg(long, allow_negative_numbers = true)]
-        end_time: Option<f64>,
-        /// Override any case key by its dotted path, e.g. `--set fluid.dx=0.004`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        run: RunArgs,
         /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
         backend: BackendKind,
-        /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`).
-        #[arg(long, value_name = "T")]
-        checkpoint_every: Option<f64>,
-        /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
-        /// (its newest) or a checkpoint file; outputs in OUT are continued (either backend).
-        #[arg(long, value_name = "PATH|latest")]
-        restart: Option<String>,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
-    Check {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Check the fluid's part of a coupled case (the header and `[fluid]`; the other sections
-        /// belong to the solid and the coupler).
-        #[arg(long)]
-        participant: bool,
-    },
+    Check(CheckArgs),
     /// Run as the fluid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant {
-        /// The coupled case file (TOML).
-        case: PathBuf,
-        /// The coupled run's id (names its shared-memory services).
-        #[arg(long)]
-        run_id: String,
-        /// Output folder of the fluid's side.
-        #[arg(long)]
-        out: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Continue from this checkpoint (`OUT/fluid/checkpoints/fluid_w<window>.ckpt`; the coupler
-        /// passes it on `coupler run --restart`).
-        #[arg(long, value_name = "PATH")]
-        restart: Option<PathBuf>,
-    },
+    Participant(ParticipantArgs),
     /// Measure particle-steps per second at several particle counts.
     Bench {
         /// 2D case to scale.
@@ -109,23 +68,20 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_target(false)
-        .init();
+    sph_core::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
         Command::Run {
-            case,
-            out,
-            end_time,
-            mut set,
+            run:
+                RunArgs {
+                    case,
+                    out,
+                    end_time,
+                    mut set,
+                    checkpoint_every,
+                    restart,
+                },
             backend,
-            checkpoint_every,
-            restart,
         } => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
@@ -209,13 +165,13 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Participant {
+        Command::Participant(ParticipantArgs {
             case,
             run_id,
             out,
             set,
             restart,
-        } => {
+        }) => {
             let setup = match prepare_ignoring(&case, &set, OTHER_SECTIONS) {
                 Ok(s) => s,
                 Err(e) => {
@@ -239,11 +195,11 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Check {
+        Command::Check(CheckArgs {
             case,
             set,
             participant,
-        } => match prepare_ignoring(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
+        }) => match prepare_ignoring(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
             Ok(AnySetup::D2(s)) => {
                 print_check(&case, &s);
                 ExitCode::SUCCESS

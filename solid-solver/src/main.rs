@@ -10,6 +10,7 @@ use solid_solver::run::{out_dir, restart, run};
 use solid_solver::setup::{
     note_other_solver_keys, prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS,
 };
+use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 #[derive(Parser)]
 #[command(
@@ -25,56 +26,11 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a case to its end time.
-    Run {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Output folder (default `results/<case name>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override `end_time`, s.
-        #[arg(long, allow_negative_numbers = true)]
-        end_time: Option<f64>,
-        /// Override any case key by its dotted path, e.g. `--set solid.dx=0.002`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`).
-        #[arg(long, value_name = "T", allow_negative_numbers = true)]
-        checkpoint_every: Option<f64>,
-        /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
-        /// (its newest) or a checkpoint file; outputs in OUT are continued.
-        #[arg(long, value_name = "PATH|latest")]
-        restart: Option<String>,
-    },
+    Run(RunArgs),
     /// Check a case and print what it resolves to (particle counts, moduli, h, c_s, first dt).
-    Check {
-        /// The case file (TOML).
-        case: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Check the solid's part of a coupled case (the header and `[solid]`; the other sections
-        /// belong to the fluid and the coupler).
-        #[arg(long)]
-        participant: bool,
-    },
+    Check(CheckArgs),
     /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant {
-        /// The coupled case file (TOML).
-        case: PathBuf,
-        /// The coupled run's id (names its shared-memory services).
-        #[arg(long)]
-        run_id: String,
-        /// Output folder of the solid's side.
-        #[arg(long)]
-        out: PathBuf,
-        /// Override any case key by its dotted path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Continue from this checkpoint (`OUT/solid/checkpoints/solid_w<window>.ckpt`; the coupler
-        /// passes it on `coupler run --restart`).
-        #[arg(long, value_name = "PATH")]
-        restart: Option<PathBuf>,
-    },
+    Participant(ParticipantArgs),
     /// Measure particle-steps per second at several particle counts.
     Bench {
         /// Case to scale.
@@ -96,23 +52,17 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_target(false)
-        .init();
+    sph_core::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run {
+        Command::Run(RunArgs {
             case,
             out,
             end_time,
             mut set,
             checkpoint_every,
             restart: restart_from,
-        } => {
+        }) => {
             if let Some(t) = end_time {
                 set.push(format!("end_time={t}"));
             }
@@ -150,13 +100,13 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Participant {
+        Command::Participant(ParticipantArgs {
             case,
             run_id,
             out,
             set,
             restart,
-        } => {
+        }) => {
             let setup = match prepare_ignoring(&case, &set, OTHER_SECTIONS) {
                 Ok(s) => s,
                 Err(e) => {
@@ -184,11 +134,11 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Check {
+        Command::Check(CheckArgs {
             case,
             set,
             participant,
-        } => match prepare_ignoring(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
+        }) => match prepare_ignoring(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
             Ok(AnySetup::D2(s)) => {
                 print_check(&case, &s);
                 ExitCode::SUCCESS

@@ -2,11 +2,12 @@
 //!
 //! Everything here is used by more than one solver: smoothing kernels ([`kernel`]), the neighbour grid
 //! ([`grid`]), lattice generation for boxes ([`lattice`]), the case-file loader with located errors
-//! ([`case`]) and the output writers ([`io`]). Nothing here knows about GPUs or inter-process
+//! ([`case`]), the output writers ([`io`]) and the solvers' shared command line ([`cli`]). Nothing here knows about GPUs or inter-process
 //! communication.
 
 pub mod budget;
 pub mod case;
+pub mod cli;
 pub mod grid;
 pub mod io;
 pub mod kernel;

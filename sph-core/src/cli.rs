@@ -1,0 +1,75 @@
+//! The command line every solver shares: the arguments of `run`, `check` and `participant` (each solver
+//! flattens them into its own subcommands and adds its own, e.g. the fluid's `--backend`), and the
+//! logging set-up. One definition, so that every solver's options have the same names, forms and help.
+
+use std::path::PathBuf;
+
+/// `SOLVER run CASE [--out DIR] [--end-time T] [--set KEY=VALUE].. [--checkpoint-every T]
+/// [--restart PATH|latest]`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RunArgs {
+    /// The case file (TOML).
+    pub case: PathBuf,
+    /// Output folder (default `results/<case name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override `end_time`, s.
+    #[arg(long, allow_negative_numbers = true)]
+    pub end_time: Option<f64>,
+    /// Override any case key by its dotted path, e.g. `--set end_time=0.1` or `--set solid.dx=0.002`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Write a checkpoint every this many seconds of simulated time (`checkpoint_interval`).
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    pub checkpoint_every: Option<f64>,
+    /// Continue from a checkpoint: `latest` (the newest in OUT/checkpoints), a checkpoints folder
+    /// (its newest) or a checkpoint file; outputs in OUT are continued.
+    #[arg(long, value_name = "PATH|latest")]
+    pub restart: Option<String>,
+}
+
+/// `SOLVER check CASE [--set KEY=VALUE].. [--participant]`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct CheckArgs {
+    /// The case file (TOML).
+    pub case: PathBuf,
+    /// Override any case key by its dotted path.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Check this solver's part of a coupled case (the header and its own section; the others belong
+    /// to the other participant and the coupler).
+    #[arg(long)]
+    pub participant: bool,
+}
+
+/// `SOLVER participant CASE --run-id ID --out DIR [--set KEY=VALUE].. [--restart PATH]`, as `coupler
+/// run` starts a participant.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ParticipantArgs {
+    /// The coupled case file (TOML).
+    pub case: PathBuf,
+    /// The coupled run's id (names its shared-memory services).
+    #[arg(long)]
+    pub run_id: String,
+    /// Output folder of this participant's side.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override any case key by its dotted path.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Continue from this checkpoint (`OUT/<role>/checkpoints/<role>_w<window>.ckpt`; the coupler
+    /// passes it on `coupler run --restart`).
+    #[arg(long, value_name = "PATH")]
+    pub restart: Option<PathBuf>,
+}
+
+/// Logs to stderr, `RUST_LOG` filtering (default `info`).
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_target(false)
+        .init();
+}
