@@ -226,6 +226,12 @@ fn bad_fem_keys_are_located_errors() {
         assert!(err.contains(key), "{key} missing in:\n{err}");
     }
     assert!(err.contains("3 errors"), "{err}");
+    // a standalone run takes whole steps: an interval that is not a multiple of the step is refused
+    let err = refused(&["check", c, "--set", "solid.fem.time_step=0.0003"]);
+    assert!(
+        err.contains("solid.fem.time_step") && err.contains("probe_interval = 0.0005"),
+        "{err}"
+    );
     // a mesh beyond the machine's memory is refused before it is built, at the key that sizes it
     let err = refused(&["check", c, "--set", "solid.fem.element_size=1e-6"]);
     assert!(

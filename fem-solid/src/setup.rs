@@ -123,7 +123,12 @@ struct Built {
 /// Loads and checks `path` (top-level keys in `ignore` left to other participants), meshes the blocks.
 pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
     let mut built: Option<Built> = None;
+    // A standalone run steps `time_step`; a coupled one steps the coupler's windows.
+    let standalone = ignore.is_empty();
     let mut hook = |c: &SolidCase, m: &Material, ck: &mut Checker| {
+        if standalone {
+            check_schedule(c, ck);
+        }
         built = check_and_mesh(c, m, ck);
     };
     let base = prepare_with(path, overrides, ignore, &mut hook)?;
@@ -234,6 +239,40 @@ fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
         }
     }
     out
+}
+
+/// A standalone run's probe, output and checkpoint intervals must be whole numbers of time steps.
+fn check_schedule(c: &SolidCase, ck: &mut Checker) {
+    let f = filled(c);
+    let dt = f.time_step.unwrap_or(0.0);
+    if dt.is_nan() || dt <= 0.0 {
+        return; // reported by the range check
+    }
+    let probe = c.probe_interval.unwrap_or(c.output_interval);
+    for (key, every) in [
+        ("probe_interval", Some(probe)),
+        ("output_interval", Some(c.output_interval)),
+        ("checkpoint_interval", c.checkpoint_interval),
+    ] {
+        let Some(every) = every.filter(|e| *e > 0.0) else {
+            continue;
+        };
+        let k = (every / dt).round();
+        if k < 1.0 || (k * dt - every).abs() > 1e-6 * every {
+            let at = if c.solid.fem.as_ref().and_then(|f| f.time_step).is_some() {
+                "solid.fem.time_step"
+            } else {
+                key
+            };
+            ck.error(
+                at,
+                format!(
+                    "{key} = {every} s is not a whole multiple of solid.fem.time_step = {dt} s: a standalone run takes whole steps (the default step is the smaller of probe_interval and output_interval)"
+                ),
+            );
+            return;
+        }
+    }
 }
 
 fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Option<Built> {
