@@ -223,9 +223,6 @@ fn print_check<const D: usize>(
                 return ExitCode::from(2);
             }
         }
-    } else if let Err(e) = s.schedule() {
-        eprintln!("{}: error: {e}", path.display());
-        return ExitCode::from(2);
     }
     for p in &s.probes {
         println!(

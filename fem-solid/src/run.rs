@@ -332,18 +332,8 @@ pub fn run<const D: usize>(
     out: &Path,
     restart: Option<&Path>,
 ) -> anyhow::Result<FemSummary> {
-    let (probe_every, out_every) = s.schedule().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (probe_every, out_every, ckpt_every) = s.schedule();
     let dt = s.fem.time_step.unwrap();
-    let ckpt_every = match s.base.case.checkpoint_interval {
-        None => None,
-        Some(c) => {
-            let k = (c / dt).round();
-            if k < 1.0 || (k * dt - c).abs() > 1e-6 * c {
-                bail!("checkpoint_interval = {c} s is not a whole multiple of solid.fem.time_step = {dt} s");
-            }
-            Some(k as u64)
-        }
-    };
     let hash = case_hash(s);
     let mut solid = build_solid(s)?;
     let mut rec = match restart {

@@ -477,27 +477,16 @@ impl<const D: usize> FemSetup<D> {
         Ok((set, sp.powi(D as i32)))
     }
 
-    /// Steps per probe sample and per output of a standalone run, or the key that is not a whole
-    /// multiple of the time step.
-    pub fn schedule(&self) -> Result<(u64, u64), String> {
+    /// Steps per probe sample, per output and per checkpoint of a standalone run (whole numbers:
+    /// [`prepare`] refuses a standalone case whose intervals are not).
+    pub fn schedule(&self) -> (u64, u64, Option<u64>) {
         let dt = self.fem.time_step.unwrap();
         let c = &self.base.case;
-        let whole = |every: f64, key: &str| -> Result<u64, String> {
-            let k = (every / dt).round();
-            if k < 1.0 || (k * dt - every).abs() > 1e-6 * every {
-                Err(format!(
-                    "{key} = {every} s is not a whole multiple of solid.fem.time_step = {dt} s"
-                ))
-            } else {
-                Ok(k as u64)
-            }
-        };
-        Ok((
-            whole(
-                c.probe_interval.unwrap_or(c.output_interval),
-                "probe_interval",
-            )?,
-            whole(c.output_interval, "output_interval")?,
-        ))
+        let steps = |every: f64| ((every / dt).round() as u64).max(1);
+        (
+            steps(c.probe_interval.unwrap_or(c.output_interval)),
+            steps(c.output_interval),
+            c.checkpoint_interval.map(steps),
+        )
     }
 }
