@@ -182,6 +182,46 @@ impl Mesh {
         None
     }
 
+    /// The first pair of blocks `(i, j)` that touch but whose nodes do not coincide there: a node of
+    /// block `i` on block `j`'s closed box that is not on `j`'s node lattice (the mesh would be cracked
+    /// along their common face). `None` when every touching pair conforms.
+    pub fn nonconforming(&self) -> Option<(usize, usize)> {
+        let p = self.re.order as f64;
+        for (i, gi) in self.blocks.iter().enumerate() {
+            for (j, gj) in self.blocks.iter().enumerate() {
+                if i == j {
+                    continue;
+                }
+                let tol = 1e-9 * (gj.max - gj.min).norm();
+                let inside = |x: &Vector3<f64>| {
+                    (0..self.dim).all(|d| x[d] >= gj.min[d] - tol && x[d] <= gj.max[d] + tol)
+                };
+                let on_lattice = |x: &Vector3<f64>| {
+                    (0..self.dim).all(|d| {
+                        let step = (gj.max[d] - gj.min[d]) / (gj.n[d] as f64 * p);
+                        let s = (x[d] - gj.min[d]) / step;
+                        (s - s.round()).abs() < 1e-6
+                    })
+                };
+                // the nodes of block i's elements
+                let last = if i + 1 < self.blocks.len() {
+                    self.blocks[i + 1].first
+                } else {
+                    self.elements.len()
+                };
+                for e in &self.elements[gi.first..last] {
+                    for &n in &e.nodes {
+                        let x = &self.nodes[n as usize];
+                        if inside(x) && !on_lattice(x) {
+                            return Some((i, j));
+                        }
+                    }
+                }
+            }
+        }
+        None
+    }
+
     /// The smallest element side, m.
     pub fn min_size(&self) -> f64 {
         self.elements
@@ -269,5 +309,13 @@ mod tests {
         assert_eq!(e, 2);
         assert!((xi[0] - 0.0).abs() < 1e-12 && (xi[1] + 0.5).abs() < 1e-12);
         assert!(m.locate(&Vector3::new(3.5, 0.5, 0.0)).is_none());
+        assert_eq!(m.nonconforming(), None);
+        // blocks 0.1 and 0.2 high side by side, element size 0.03: 3 and 7 divisions, which do not meet
+        let b = [
+            (Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.1, 0.0)),
+            (Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.2, 0.2, 0.0)),
+        ];
+        let m = Mesh::build(2, 2, 0.03, &b, &[]);
+        assert!(m.nonconforming().is_some());
     }
 }

@@ -4,15 +4,10 @@
 
 use std::path::Path;
 
+use solid_solver::solver::von_mises;
 use sph_core::io::vtu::{write_vtu_mesh, Cells, Field};
 
 use crate::solver::FemSolid;
-
-/// von Mises stress of a Cauchy stress tensor, Pa.
-pub fn von_mises(s: &nalgebra::Matrix3<f64>) -> f64 {
-    let d = s - nalgebra::Matrix3::identity() * (s.trace() / 3.0);
-    (1.5 * d.component_mul(&d).sum()).sqrt()
-}
 
 /// Writes `solid`'s mesh to `path`.
 pub fn write_mesh(path: &Path, solid: &FemSolid) -> std::io::Result<()> {

@@ -94,10 +94,9 @@ pub struct FemSummary {
     pub coupling: Option<serde_json::Value>,
 }
 
-/// The output folder `results/<name>` unless `out` is given.
+/// The output folder `results/<name>` unless `out` is given (the SPH solid's rule).
 pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &FemSetup<D>) -> PathBuf {
-    out.clone()
-        .unwrap_or_else(|| Path::new("results").join(&s.base.case.name))
+    solid_solver::run::out_dir(out, &s.base)
 }
 
 /// The solver for a setup.
@@ -142,7 +141,7 @@ impl Recorder {
         source: &Path,
         out: &Path,
     ) -> anyhow::Result<Self> {
-        let (csv, pvd) = open_outputs(&s.base, source, out)?;
+        let (csv, pvd) = open_outputs(&s.base, "fem-solid", source, out)?;
         Ok(Self {
             csv,
             pvd,
@@ -163,7 +162,8 @@ impl Recorder {
         out: &Path,
         ls: &LoopState,
     ) -> anyhow::Result<Self> {
-        let (csv, pvd, history_t, history) = resume_outputs(&s.base, source, out, ls.t)?;
+        let (csv, pvd, history_t, history) =
+            resume_outputs(&s.base, "fem-solid", source, out, ls.t)?;
         Ok(Self {
             csv,
             pvd,

@@ -218,10 +218,8 @@ fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
     };
     let mut out = Vec::new();
     if let Some(s) = v.get("solid").and_then(|s| s.as_table()) {
-        for k in ["h_factor", "kernel"] {
-            if s.contains_key(k) {
-                out.push(format!("solid.{k}"));
-            }
+        if s.contains_key("kernel") {
+            out.push("solid.kernel".to_string());
         }
         if let Some(n) = s.get("numerics").and_then(|n| n.as_table()) {
             for k in n.keys().filter(|k| k.as_str() != "damping") {
@@ -231,8 +229,7 @@ fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
     }
     for o in overrides {
         let key = o.split('=').next().unwrap_or("").trim();
-        let sph = key == "solid.h_factor"
-            || key == "solid.kernel"
+        let sph = key == "solid.kernel"
             || (key.starts_with("solid.numerics.") && key != "solid.numerics.damping");
         if sph && !out.iter().any(|k| k == key) {
             out.push(key.to_string());
@@ -302,16 +299,22 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
         if let Some(v) = f.newmark_gamma {
             ck.in_range("solid.fem.newmark_gamma", v, 0.5, 1.0, false);
         }
-        if let (Some(b), Some(g)) = (f.newmark_beta, f.newmark_gamma) {
-            if b < 0.25 * (0.5 + g).powi(2) - 1e-12 && b > 0.0 && (0.5..=1.0).contains(&g) {
-                ck.error(
-                    "solid.fem.newmark_beta",
-                    format!(
-                        "beta = {b} with gamma = {g} is only conditionally stable; unconditional stability needs beta >= (1/2 + gamma)^2 / 4 = {:.4}",
-                        0.25 * (0.5 + g).powi(2)
-                    ),
-                );
-            }
+        let (b, g) = (
+            f.newmark_beta.unwrap_or(defaults::BETA),
+            f.newmark_gamma.unwrap_or(defaults::GAMMA),
+        );
+        if b < 0.5 * g - 1e-12 && b > 0.0 && (0.5..=1.0).contains(&g) {
+            ck.error(
+                if f.newmark_beta.is_some() {
+                    "solid.fem.newmark_beta"
+                } else {
+                    "solid.fem.newmark_gamma"
+                },
+                format!(
+                    "beta = {b} with gamma = {g} is only conditionally stable; unconditional stability needs beta >= gamma / 2 = {:.4}",
+                    0.5 * g
+                ),
+            );
         }
         if let Some(v) = f.newton_tolerance {
             ck.in_range("solid.fem.newton_tolerance", v, 0.0, 1e-3, false);
@@ -326,7 +329,7 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
             ck.positive("solid.fem.interface_spacing", v, "m");
         }
     }
-    if !ck.is_empty() || !(dim == 2 || dim == 3) {
+    if !ck.is_empty() {
         return None;
     }
     let f = filled(c);
@@ -353,7 +356,7 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
         .iter()
         .map(|b| {
             (0..dim)
-                .map(|d| (order * crate::mesh::divisions(b.max[d] - b.min[d], h) + 1) as f64)
+                .map(|d| order as f64 * ((b.max[d] - b.min[d]) / h).round().max(1.0) + 1.0)
                 .product::<f64>()
         })
         .sum();
@@ -378,6 +381,15 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
         .map(|b| (to3(&b.min), to3(&b.max)))
         .collect();
     let mesh = Mesh::build(dim, order, h, &blocks, &clamps);
+    if let Some((i, j)) = mesh.nonconforming() {
+        ck.error(
+            &format!("solid.blocks[{i}]"),
+            format!(
+                "its elements do not meet those of solid.blocks[{j}] where the two touch (element size {h} m gives the two blocks different divisions there): choose solid.fem.element_size so that it divides the touching sides of both"
+            ),
+        );
+        return None;
+    }
     let tol = 1e-6 * mesh.min_size();
     for (i, (a, b)) in clamps.iter().enumerate() {
         let any = mesh
@@ -424,20 +436,18 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
             continue;
         };
         let component = p.component.index();
-        let v_at = if mesh.locate(&x).is_some() {
-            let clamped = clamps
-                .iter()
-                .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
-            match (&s.initial_velocity, clamped) {
-                (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
-                _ => Vector3::zeros(),
-            }
-        } else {
-            Vector3::zeros()
+        let clamped = clamps
+            .iter()
+            .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
+        let v_at = match (&s.initial_velocity, clamped) {
+            (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
+            _ => Vector3::zeros(),
         };
-        let analytic = p.analytic.as_ref().filter(|_| component < dim).map(|a| {
-            resolve_analytic(a, material, &gravity, component, &x, v_at[component.min(2)])
-        });
+        let analytic = p
+            .analytic
+            .as_ref()
+            .filter(|_| component < dim)
+            .map(|a| resolve_analytic(a, material, &gravity, component, &x, v_at[component]));
         probes.push(FemProbe {
             name: p.name.clone(),
             kind: p.kind,
@@ -469,7 +479,7 @@ impl<const D: usize> FemSetup<D> {
             }
             pts
         };
-        let radius = 2.0 * 2.0 * s.h_factor.unwrap_or(1.3) * sp;
+        let radius = 2.0 * 2.0 * s.h_factor.expect("defaults filled") * sp;
         let ids = solid_solver::interface::surface_particles(&x0, D, sp, radius);
         let pts: Vec<Vector3<f64>> = ids.iter().map(|&i| x0[i as usize]).collect();
         let set = PointSet::locate(&self.mesh, pts)

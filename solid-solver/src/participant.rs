@@ -96,7 +96,7 @@ fn drive<const D: usize>(
     };
     let (mut csv, mut pvd, history_t, history, ls) = match restored {
         None => {
-            let (csv, pvd) = open_outputs(setup, source, out)?;
+            let (csv, pvd) = open_outputs(setup, "solid-solver", source, out)?;
             (
                 csv,
                 pvd,
@@ -107,7 +107,7 @@ fn drive<const D: usize>(
         }
         Some((restored, ls)) => {
             solid = restored;
-            let (csv, pvd, t, v) = resume_outputs(setup, source, out, ls.t)?;
+            let (csv, pvd, t, v) = resume_outputs(setup, "solid-solver", source, out, ls.t)?;
             tracing::info!(
                 "{}: solid participant restarted from window {first} (t = {} s)",
                 case.name,

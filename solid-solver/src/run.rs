@@ -234,7 +234,7 @@ fn run_with<const D: usize>(
     let t_build = Instant::now();
     let (mut csv, mut pvd, mut history_t, mut history, mut solid, mut ls) = match resume {
         None => {
-            let (csv, pvd) = open_outputs(setup, source, out)?;
+            let (csv, pvd) = open_outputs(setup, "solid-solver", source, out)?;
             let solid = setup.solid();
             let ls = LoopState {
                 dt_range: [f64::INFINITY, 0.0],
@@ -251,7 +251,7 @@ fn run_with<const D: usize>(
             )
         }
         Some((solid, ls)) => {
-            let (csv, pvd, t, v) = resume_outputs(setup, source, out, ls.t)?;
+            let (csv, pvd, t, v) = resume_outputs(setup, "solid-solver", source, out, ls.t)?;
             (csv, pvd, t, v, solid, ls)
         }
     };
@@ -425,6 +425,7 @@ pub type Resumed = (ProbeCsv, PvdSeries, Vec<f64>, Vec<Vec<f64>>);
 /// probe samples kept, for the summary.
 pub fn resume_outputs<const D: usize>(
     setup: &Setup<D>,
+    solver: &str,
     source: &Path,
     out: &Path,
     t: f64,
@@ -435,17 +436,18 @@ pub fn resume_outputs<const D: usize>(
     let names: Vec<String> = setup.probes.iter().map(|p| p.name.clone()).collect();
     let (csv, ts, vals) = ProbeCsv::resume(&out.join("probes.csv"), &names, t + tol)
         .with_context(|| format!("reading {}", out.join("probes.csv").display()))?;
-    write_case(setup, source, out)?;
+    write_case(setup, solver, source, out)?;
     Ok((csv, pvd, ts, vals))
 }
 
 /// Writes `out/case.toml`: the case as run, defaults filled in.
-fn write_case<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> anyhow::Result<()> {
+fn write_case<const D: usize>(
+    setup: &Setup<D>,
+    solver: &str,
+    source: &Path,
+    out: &Path,
+) -> anyhow::Result<()> {
     let toml = toml::to_string_pretty(&setup.case).context("serialising the resolved case")?;
-    let solver = std::env::current_exe()
-        .ok()
-        .and_then(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
-        .unwrap_or_else(|| "solid-solver".into());
     let header = format!(
         "# The case as run by {solver} {}, defaults filled in.\n# Source: {}\n\n",
         env!("CARGO_PKG_VERSION"),
@@ -458,12 +460,13 @@ fn write_case<const D: usize>(setup: &Setup<D>, source: &Path, out: &Path) -> an
 /// Creates `out` and `out/solid`, writes `case.toml`, and opens `probes.csv` and `solid.pvd`.
 pub fn open_outputs<const D: usize>(
     setup: &Setup<D>,
+    solver: &str,
     source: &Path,
     out: &Path,
 ) -> anyhow::Result<(ProbeCsv, PvdSeries)> {
     std::fs::create_dir_all(out.join("solid"))
         .with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    write_case(setup, source, out)?;
+    write_case(setup, solver, source, out)?;
     let names: Vec<String> = setup.probes.iter().map(|p| p.name.clone()).collect();
     let csv = ProbeCsv::create(&out.join("probes.csv"), &names)?;
     let pvd = PvdSeries::new(&out.join("solid.pvd"));
