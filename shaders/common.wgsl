@@ -29,13 +29,17 @@ struct Params {
     adami: u32,          // 1: Adami wall pressure, 0: EOS walls
     no_slip: u32,        // 1: no-slip walls in the viscous term
     inv_rho0: f32,       // 1 / rho0 (the EOS multiplies by it)
+    n_structure: u32,    // structure particles (moving walls of a coupled run; 0 standalone)
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct Step {
     gravity: vec4<f32>,
     half_dt: f32,
     dt: f32,
-    _pad0: f32,
+    tau: f32,            // time since the coupling window's start at the step's end
     _pad1: f32,
 }
 

@@ -1,6 +1,7 @@
-// Summation density (K-2), as cpu::density: rho_i = m (sum_f W + sum_w W), self included, over the
-// same cells and in the same order as the CPU; `summation-corrected` takes max(rho, rho0). Not run
-// with the continuity density.
+// Summation density (K-2), as cpu::density: rho_i = m (sum_f W + (sum_w W + sum_s s_k W)), self
+// included, over the same cells and in the same order as the CPU (fluid, fixed walls, then the
+// structure particles of a coupled run, each with its mass scale s_k); `summation-corrected` takes
+// max(rho, rho0). Not run with the continuity density.
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<storage, read> fpos: array<vec4<f32>>;
@@ -10,6 +11,10 @@
 @group(0) @binding(5) var<storage, read> wsorted: array<u32>;
 @group(0) @binding(6) var<storage, read> wcell: array<u32>;
 @group(0) @binding(7) var<storage, read_write> rho: array<f32>;
+@group(0) @binding(8) var<storage, read> spos: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> ssorted: array<u32>;
+@group(0) @binding(10) var<storage, read> scell: array<u32>;
+@group(0) @binding(11) var<storage, read> sscale: array<f32>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -49,7 +54,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             }
         }
     }
-    let rr = prm.mass * (sum_f + sum_w);
+    var sum_s = 0.0;
+    if (prm.n_structure > 0u) {
+        for (var z = b.lo.z; z <= b.hi.z; z++) {
+            for (var y = b.lo.y; y <= b.hi.y; y++) {
+                let s0 = scell[cell_linear(vec3<u32>(b.lo.x, y, z))];
+                let s1 = scell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+                for (var s = s0; s < s1; s++) {
+                    let j = ssorted[s];
+                    let r = xi - spos[j];
+                    let r2 = dot(r, r);
+                    if (r2 < prm.s2) {
+                        sum_s += kernel_w(sqrt(r2)) * sscale[j];
+                    }
+                }
+            }
+        }
+    }
+    let rr = prm.mass * (sum_f + (sum_w + sum_s));
     if (prm.density == 0u) {
         rho[i] = max(rr, prm.rho0);
     } else if (prm.density == 1u) {

@@ -1,5 +1,6 @@
 // Accelerations (K-3..K-5) and, with the continuity density, density rates with delta-SPH, as
-// cpu::forces (same pairs, same order, same expression order).
+// cpu::forces (same pairs, same order, same expression order). In a coupled run the sums go on over
+// the structure particles in `structure.wgsl` (`forces_on_fluid`), which adds gravity last.
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<uniform> stp: Step;
@@ -93,7 +94,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             }
         }
     }
-    acc[i] = a + stp.gravity;
+    if (prm.n_structure == 0u) {
+        acc[i] = a + stp.gravity;
+    } else {
+        // the structure's terms and gravity follow (structure.wgsl, forces_on_fluid)
+        acc[i] = a;
+    }
     drho[i] = dr;
     nbrs[i] = count;
 }

@@ -3,7 +3,7 @@
 
 use sph_core::{Real, Vect};
 
-use crate::state::{FluidState, WallState};
+use crate::state::{FluidState, StructureMotion, WallState};
 
 /// What one step tells the loop.
 #[derive(Clone, Copy, Debug, Default)]
@@ -33,8 +33,44 @@ pub trait FluidBackend<const D: usize> {
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>);
 }
 
+/// A backend that can take part in a coupled run (docs/physics.md, "Fluid-structure coupling"): its
+/// last wall particles are the structure, moved by the solid once per window, and it returns the
+/// fluid's force on each. Within window `n` the structure moves as `x + v tau + a tau^2 / 2`,
+/// `v + a tau` from the state given at the window's start (`tau` the time since `t_n`), so a GPU
+/// backend needs that state only once per window and the forces only at its end.
+pub trait CoupledFluid<const D: usize>: FluidBackend<D> {
+    /// An exact in-memory copy of the state at a window's start (implicit schemes repeat the window
+    /// from it).
+    type Snapshot;
+    /// Number of structure particles.
+    fn structure_count(&self) -> usize;
+    /// The structure's positions, velocities and (constant over the window) accelerations at the
+    /// window's start, in interface order.
+    fn begin_structure_window(&mut self, base: &StructureMotion<D>);
+    /// Places the structure `tau` seconds into the window and takes one step of `dt`.
+    fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats;
+    /// The fluid's force on each structure particle (N, N/m in 2D) from the last evaluation, in
+    /// interface order.
+    fn structure_forces(&mut self, out: &mut Vec<Vect<D>>);
+    /// The snapshot of the state now.
+    fn save_snapshot(&self) -> Self::Snapshot;
+    /// Back to a snapshot of this backend.
+    fn restore_snapshot(&mut self, s: &Self::Snapshot);
+}
+
 /// Which backend a run or benchmark uses (`--backend`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum BackendKind {
     /// The rayon CPU backend.
     #[default]

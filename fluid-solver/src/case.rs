@@ -1,6 +1,8 @@
 //! The fluid case file: schema, defaults and checks. Every key is documented in `cases/README.md`.
 
 use serde::{Deserialize, Serialize};
+
+pub use crate::backend::BackendKind;
 use sph_core::io::reference::ReferenceSpec;
 use sph_core::kernel::KernelKind;
 
@@ -49,6 +51,9 @@ pub struct FluidSection {
     pub domain: Option<BoxSpec>,
     /// Numerical options.
     pub numerics: Option<Numerics>,
+    /// Compute backend (default `"cpu"`; `"gpu"`: wgpu, standalone and coupled); `--backend`
+    /// overrides it.
+    pub backend: Option<BackendKind>,
     /// Boxes filled with fluid particles at rest.
     pub blocks: Vec<BoxSpec>,
     /// Fixed walls.
@@ -308,6 +313,7 @@ impl FluidCase {
             defaults::H_FACTOR_2D
         });
         f.kernel.get_or_insert(KernelKind::WendlandC2);
+        f.backend.get_or_insert(BackendKind::Cpu);
         let n = f.numerics.get_or_insert_with(Numerics::default);
         n.density.get_or_insert(DensityMethod::SummationCorrected);
         n.wall_pressure.get_or_insert(WallPressure::Eos);

@@ -71,6 +71,8 @@ pub fn case_hash(case: &FluidCase) -> String {
     c.probe_interval = None;
     c.checkpoint_interval = None;
     c.fluid.probes = None;
+    // either backend continues the other's checkpoint (they hold the same state)
+    c.fluid.backend = None;
     let text = toml::to_string(&c).unwrap_or_default();
     format!("{:016x}", fnv1a(text.as_bytes()))
 }

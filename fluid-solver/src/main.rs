@@ -30,14 +30,22 @@ enum Command {
     Run {
         #[command(flatten)]
         run: RunArgs,
-        /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
-        #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
-        backend: BackendKind,
+        /// Compute backend, overriding the case's `fluid.backend` (default cpu; `gpu`: wgpu,
+        /// `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
+        #[arg(long, value_enum)]
+        backend: Option<BackendKind>,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
     Check(CheckArgs),
     /// Run as the fluid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant(ParticipantArgs),
+    Participant {
+        #[command(flatten)]
+        args: ParticipantArgs,
+        /// Compute backend, overriding the case's `fluid.backend` (`coupler run CASE --set
+        /// fluid.backend="gpu"` sets it for a coupled run).
+        #[arg(long, value_enum)]
+        backend: Option<BackendKind>,
+    },
     /// Measure particle-steps per second at several particle counts.
     Bench {
         /// 2D case to scale.
@@ -89,6 +97,9 @@ fn main() -> ExitCode {
             if let Some(t) = checkpoint_every {
                 set.push(format!("checkpoint_interval={t}"));
             }
+            if let Some(b) = backend {
+                set.push(backend_override(b));
+            }
             let setup = match prepare(&case, &set) {
                 Ok(s) => s,
                 Err(e) => {
@@ -96,6 +107,7 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let backend = case_backend(&setup);
             if let Some(arg) = restart {
                 let gpu = match open_gpu(backend) {
                     Ok(g) => g,
@@ -165,13 +177,20 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Participant(ParticipantArgs {
-            case,
-            run_id,
-            out,
-            set,
-            restart,
-        }) => {
+        Command::Participant {
+            args:
+                ParticipantArgs {
+                    case,
+                    run_id,
+                    out,
+                    mut set,
+                    restart,
+                },
+            backend,
+        } => {
+            if let Some(b) = backend {
+                set.push(backend_override(b));
+            }
             let setup = match prepare_ignoring(&case, &set, OTHER_SECTIONS) {
                 Ok(s) => s,
                 Err(e) => {
@@ -179,12 +198,20 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let gpu = match open_gpu(case_backend(&setup)) {
+                Ok(g) => g,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            let dq = gpu.as_ref().map(|g| (&g.device, &g.queue));
             let result = match setup {
                 AnySetup::D2(s) => {
-                    run_participant(s, &case, &out, &run_id, restart.as_deref()).map(|_| ())
+                    run_participant(s, &case, &out, &run_id, restart.as_deref(), dq).map(|_| ())
                 }
                 AnySetup::D3(s) => {
-                    run_participant(s, &case, &out, &run_id, restart.as_deref()).map(|_| ())
+                    run_participant(s, &case, &out, &run_id, restart.as_deref(), dq).map(|_| ())
                 }
             };
             match result {
@@ -274,6 +301,23 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+/// The `--set` that puts a `--backend` into the case (so the resolved case.toml records it).
+fn backend_override(b: BackendKind) -> String {
+    match b {
+        BackendKind::Cpu => "fluid.backend=\"cpu\"".to_string(),
+        BackendKind::Gpu => "fluid.backend=\"gpu\"".to_string(),
+    }
+}
+
+/// The backend a checked case asks for (`fluid.backend`, default cpu).
+fn case_backend(setup: &AnySetup) -> BackendKind {
+    let b = match setup {
+        AnySetup::D2(s) => s.case.fluid.backend,
+        AnySetup::D3(s) => s.case.fluid.backend,
+    };
+    b.unwrap_or_default()
 }
 
 /// The GPU device when `backend` asks for one.

@@ -28,14 +28,16 @@ use coupler::{Command, Hello, Participant, Role, Scheme, WindowState};
 use sph_core::grid::CellGrid;
 use sph_core::{Real, Vect};
 
-use crate::backend::{FluidBackend, StepStats};
+use crate::backend::{CoupledFluid, FluidBackend, StepStats};
 use crate::checkpoint::{self as ckpt, LoopState};
-use crate::cpu::{CpuFluid, StructureMotion};
+use crate::cpu::CpuFluid;
+use crate::gpu::GpuFluid;
 use crate::output::{Outputs, Summary};
 use crate::physics::timestep::stable_dt;
 use crate::probes::Probe;
 use crate::run::{write_summary, Record};
 use crate::setup::Setup;
+use crate::state::{FluidState, StructureMotion, WallState};
 
 /// Floats per interface particle from the solid: position, velocity, acceleration (xyz each).
 const SOLID_STRIDE: usize = 9;
@@ -50,13 +52,37 @@ pub fn proposed_window<const D: usize>(setup: &Setup<D>) -> f64 {
     stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.1 * p.c0, 0.0) as f64
 }
 
-/// Runs the fluid side of coupled run `run_id`, writing into `out`.
+/// What a participant's backend starts from.
+pub enum Start<const D: usize> {
+    /// The case's initial particles, the structure at the solid's first state.
+    Fresh {
+        /// The structure at t = 0.
+        motion: StructureMotion<D>,
+        /// Each structure particle's mass scale ([`mass_scales`]).
+        scale: Vec<Real>,
+    },
+    /// A checkpointed state (walls then structure), as saved.
+    Restored {
+        /// Fluid particles.
+        fluid: FluidState<D>,
+        /// Fixed walls then the structure.
+        walls: WallState<D>,
+        /// The reorder phase.
+        phase: u32,
+        /// Each structure particle's mass scale.
+        scale: Vec<Real>,
+    },
+}
+
+/// Runs the fluid side of coupled run `run_id`, writing into `out`, on the CPU backend or, given a
+/// device, on the GPU backend.
 pub fn run_participant<const D: usize>(
     setup: Setup<D>,
     source: &Path,
     out: &Path,
     run_id: &str,
     restart: Option<&Path>,
+    gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
 ) -> anyhow::Result<Summary> {
     let hello = Hello {
         role: Role::Fluid,
@@ -66,18 +92,86 @@ pub fn run_participant<const D: usize>(
         stable_dt: proposed_window(&setup),
         pid: std::process::id(),
     };
-    Participant::take_part(run_id, hello, OPEN_TIMEOUT, |iface, plan| {
-        drive(&setup, source, out, iface, plan, restart)
+    let (params, fluid0, walls0, domain) =
+        (&setup.params, &setup.fluid, &setup.walls, setup.domain);
+    Participant::take_part(run_id, hello, OPEN_TIMEOUT, |iface, plan| match gpu {
+        None => drive(&setup, source, out, iface, plan, restart, |start| {
+            Ok(match start {
+                Start::Fresh { motion, scale } => CpuFluid::with_structure(
+                    params.clone(),
+                    fluid0.clone(),
+                    walls0.clone(),
+                    &motion,
+                    &scale,
+                    domain,
+                ),
+                Start::Restored {
+                    fluid,
+                    walls,
+                    phase,
+                    scale,
+                } => {
+                    let n_s = scale.len();
+                    CpuFluid::restore_with_structure(
+                        params.clone(),
+                        fluid,
+                        walls,
+                        n_s,
+                        &scale,
+                        phase,
+                        domain,
+                    )
+                }
+            })
+        }),
+        Some((device, queue)) => {
+            drive(
+                &setup,
+                source,
+                out,
+                iface,
+                plan,
+                restart,
+                |start| match start {
+                    Start::Fresh { motion, scale } => GpuFluid::with_structure(
+                        device,
+                        queue,
+                        params.clone(),
+                        fluid0.clone(),
+                        walls0.clone(),
+                        &motion,
+                        &scale,
+                        domain,
+                    ),
+                    Start::Restored {
+                        fluid,
+                        walls,
+                        phase,
+                        scale,
+                    } => GpuFluid::restore_with_structure(
+                        device,
+                        queue,
+                        params.clone(),
+                        fluid,
+                        walls,
+                        &scale,
+                        phase,
+                        domain,
+                    ),
+                },
+            )
+        }
     })
 }
 
-fn drive<const D: usize>(
+fn drive<const D: usize, B: CoupledFluid<D>>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
     iface: &mut Participant,
     plan: &coupler::Plan,
     restart: Option<&Path>,
+    make: impl FnOnce(Start<D>) -> anyhow::Result<B>,
 ) -> anyhow::Result<Summary> {
     let n_s = plan.interface_count as usize;
     let dt_w = plan.time_window;
@@ -123,14 +217,10 @@ fn drive<const D: usize>(
     let (mut fluid, mut outputs, history_t, history, mut ls) = match restored {
         None => {
             check_overlap(setup, &base)?;
-            let fluid = CpuFluid::with_structure(
-                params.clone(),
-                setup.fluid.clone(),
-                setup.walls.clone(),
-                &base,
-                &scale,
-                setup.domain,
-            );
+            let fluid = make(Start::Fresh {
+                motion: base.clone(),
+                scale,
+            })?;
             let outputs = Outputs::create(out, case, source, &names)?;
             let ls = LoopState {
                 dt_range: [f64::INFINITY, 0.0],
@@ -145,15 +235,12 @@ fn drive<const D: usize>(
             )
         }
         Some(r) => {
-            let fluid = CpuFluid::restore_with_structure(
-                params.clone(),
-                r.fluid,
-                r.walls,
-                n_s,
-                &scale,
-                r.steps_since_reorder,
-                setup.domain,
-            );
+            let fluid = make(Start::Restored {
+                fluid: r.fluid,
+                walls: r.walls,
+                phase: r.steps_since_reorder,
+                scale,
+            })?;
             let (o, t, v) = Outputs::resume(out, case, source, &names, r.state.t)?;
             tracing::info!(
                 "{}: fluid participant restarted from window {first} (t = {} s)",
@@ -166,6 +253,7 @@ fn drive<const D: usize>(
     let mut forces = Vec::new();
     let mut packed = Vec::new();
     let implicit = plan.scheme.is_implicit();
+    tracing::info!("fluid backend: {}", fluid.describe());
     if plan.scheme == Scheme::ParallelExplicit {
         fluid.structure_forces(&mut forces);
         pack_forces(&forces, &mut packed);
@@ -199,7 +287,7 @@ fn drive<const D: usize>(
     } else {
         fluid.stats()
     };
-    let mut motion = StructureMotion::<D>::default();
+    let mut window_base = StructureMotion::<D>::default();
     let result: anyhow::Result<()> = (|| {
         if first == 0 {
             sample(&mut fluid, setup, &probes, &mut outputs, &mut rec, 0.0)?;
@@ -252,14 +340,14 @@ fn drive<const D: usize>(
                     end = Some(unpack::<D>(&buf, n_s)?);
                 }
                 let t0 = Instant::now();
+                match &end {
+                    Some(e) => toward(&base, e, dt_w as Real, &mut window_base),
+                    None => window_base.clone_from(&base),
+                }
+                w.fluid.begin_structure_window(&window_base);
                 for s in 0..m {
                     let tau = (s + 1) as f64 * dt;
-                    match &end {
-                        Some(e) => interpolate(&base, e, tau as Real, dt_w as Real, &mut motion),
-                        None => predict(&base, tau as Real, &mut motion),
-                    }
-                    w.fluid.set_structure(&motion);
-                    *w.stats = w.fluid.step(dt as Real);
+                    *w.stats = w.fluid.step_coupled(dt as Real, tau as Real);
                     w.ls.steps += 1;
                     w.ls.dt_range = [w.ls.dt_range[0].min(dt), w.ls.dt_range[1].max(dt)];
                     if !(w.stats.u_max.is_finite() && w.stats.a_max.is_finite()) {
@@ -348,23 +436,24 @@ fn drive<const D: usize>(
     }
 }
 
-/// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the whole
-/// backend, cloned), the loop's counters and the maxima that set the next step.
-struct Window<'a, const D: usize> {
-    fluid: &'a mut CpuFluid<D>,
+/// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the backend's
+/// snapshot: a clone on the CPU, device-side copies on the GPU), the loop's counters and the maxima
+/// that set the next step.
+struct Window<'a, const D: usize, B: CoupledFluid<D>> {
+    fluid: &'a mut B,
     ls: &'a mut LoopState,
     stats: &'a mut StepStats,
 }
 
-impl<const D: usize> WindowState for Window<'_, D> {
-    type Snapshot = (CpuFluid<D>, LoopState, StepStats);
+impl<const D: usize, B: CoupledFluid<D>> WindowState for Window<'_, D, B> {
+    type Snapshot = (B::Snapshot, LoopState, StepStats);
 
     fn save_window(&self) -> Self::Snapshot {
-        (self.fluid.clone(), self.ls.clone(), *self.stats)
+        (self.fluid.save_snapshot(), self.ls.clone(), *self.stats)
     }
 
     fn restore_window(&mut self, s: &Self::Snapshot) {
-        self.fluid.clone_from(&s.0);
+        self.fluid.restore_snapshot(&s.0);
         self.ls.clone_from(&s.1);
         *self.stats = s.2;
     }
@@ -372,8 +461,8 @@ impl<const D: usize> WindowState for Window<'_, D> {
 
 /// The checkpoint of window boundary `window` (`fluid_w<window>.ckpt`): the state now, the loop's
 /// counters and the maxima that set the next step.
-fn save<const D: usize>(
-    fluid: &mut CpuFluid<D>,
+fn save<const D: usize, B: FluidBackend<D>>(
+    fluid: &mut B,
     out: &Path,
     hash: &str,
     ls: &mut LoopState,
@@ -382,7 +471,9 @@ fn save<const D: usize>(
 ) -> anyhow::Result<()> {
     ls.u_max_bits = stats.u_max.to_bits();
     ls.a_max_bits = stats.a_max.to_bits();
-    let phase = fluid.steps_since_reorder();
+    let phase = fluid
+        .reorder_phase()
+        .context("this fluid backend cannot be checkpointed exactly")?;
     let (f, w) = fluid.state();
     let path = ckpt::write_named(
         out,
@@ -399,8 +490,8 @@ fn save<const D: usize>(
 }
 
 /// Probes at time `t`.
-fn sample<const D: usize>(
-    fluid: &mut CpuFluid<D>,
+fn sample<const D: usize, B: FluidBackend<D>>(
+    fluid: &mut B,
     setup: &Setup<D>,
     probes: &[Probe<D>],
     outputs: &mut Outputs,
@@ -418,8 +509,8 @@ fn sample<const D: usize>(
 }
 
 /// A particle output at time `t`, unless one was written there already.
-fn write_output<const D: usize>(
-    fluid: &mut CpuFluid<D>,
+fn write_output<const D: usize, B: FluidBackend<D>>(
+    fluid: &mut B,
     outputs: &mut Outputs,
     ls: &mut LoopState,
     t: f64,
@@ -508,43 +599,24 @@ fn pack_forces<const D: usize>(forces: &[Vect<D>], out: &mut Vec<f32>) {
     }
 }
 
-/// The structure's motion `tau` after the state `base` (constant acceleration over the window).
-fn predict<const D: usize>(base: &StructureMotion<D>, tau: Real, out: &mut StructureMotion<D>) {
-    out.pos.clear();
-    out.vel.clear();
-    out.acc.clear();
-    for k in 0..base.len() {
-        let (x, v, a) = (base.pos[k], base.vel[k], base.acc[k]);
-        out.pos.push(x + v * tau + a * (0.5 * tau * tau));
-        out.vel.push(v + a * tau);
-        out.acc.push(a);
-    }
-}
-
-/// The structure's motion `tau` into a window of length `dt_w` from the state `a` at its start to the
-/// velocity of `b` at its end (implicit schemes): the velocity linear from `v_a` to `v_b`, the
-/// position its integral `x_a + v_a tau + (v_b - v_a) tau^2 / (2 dt_w)`, the acceleration
-/// `(v_b - v_a) / dt_w`. Only the end velocities are iterated (their f32 rounding, unlike the
-/// positions', is far below what the wall pressure's acceleration resolves); `b`'s position and
-/// acceleration are not used. With `b` the constant-acceleration prediction from `a` it is
-/// [`predict`]'s motion.
-fn interpolate<const D: usize>(
+/// The motion over a window of length `dt_w` from the state `a` at its start to the velocity of `b`
+/// at its end (implicit schemes), as the state at the start that [`StructureMotion::predict`] moves:
+/// `a`'s positions and velocities, the acceleration `(v_b - v_a) / dt_w`, so the velocity is linear
+/// from `v_a` to `v_b` and the position its integral `x_a + v_a tau + (v_b - v_a) tau^2 / (2 dt_w)`.
+/// Only the end velocities are iterated (their f32 rounding, unlike the positions', is far below what
+/// the wall pressure's acceleration resolves); `b`'s position and acceleration are not used. With `b`
+/// the constant-acceleration prediction from `a` it is `a`'s own motion.
+fn toward<const D: usize>(
     a: &StructureMotion<D>,
     b: &StructureMotion<D>,
-    tau: Real,
     dt_w: Real,
     out: &mut StructureMotion<D>,
 ) {
-    out.pos.clear();
-    out.vel.clear();
+    out.pos.clone_from(&a.pos);
+    out.vel.clone_from(&a.vel);
     out.acc.clear();
-    for k in 0..a.len() {
-        let (x0, v0) = (a.pos[k], a.vel[k]);
-        let acc = (b.vel[k] - v0) / dt_w;
-        out.pos.push(x0 + v0 * tau + acc * (0.5 * tau * tau));
-        out.vel.push(v0 + acc * tau);
-        out.acc.push(acc);
-    }
+    out.acc
+        .extend(a.vel.iter().zip(&b.vel).map(|(va, vb)| (vb - va) / dt_w));
 }
 
 /// Refuses a structure that sits on fluid particles (closer than half a spacing) or outside the grid.

@@ -127,3 +127,41 @@ impl<const D: usize> WallState<D> {
         self.pos.is_empty()
     }
 }
+
+/// Positions, velocities and accelerations of the structure particles of a coupled run, in interface
+/// order.
+#[derive(Clone, Debug, Default)]
+pub struct StructureMotion<const D: usize> {
+    /// Positions, m.
+    pub pos: Vec<Vect<D>>,
+    /// Velocities, m/s.
+    pub vel: Vec<Vect<D>>,
+    /// Accelerations, m/s^2 (the `a_w` of the Adami wall pressure).
+    pub acc: Vec<Vect<D>>,
+}
+
+impl<const D: usize> StructureMotion<D> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// The motion `tau` after this state at constant acceleration: `x + v tau + a tau^2 / 2`,
+    /// `v + a tau`, `a` (the structure's motion over a coupling window).
+    pub fn predict(&self, tau: Real, out: &mut StructureMotion<D>) {
+        out.pos.clear();
+        out.vel.clear();
+        out.acc.clear();
+        for k in 0..self.len() {
+            let (x, v, a) = (self.pos[k], self.vel[k], self.acc[k]);
+            out.pos.push(x + v * tau + a * (0.5 * tau * tau));
+            out.vel.push(v + a * tau);
+            out.acc.push(a);
+        }
+    }
+}

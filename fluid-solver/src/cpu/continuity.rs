@@ -16,7 +16,7 @@ use sph_core::Real;
 
 use super::density::CHUNK;
 use super::CpuFluid;
-use crate::case::WallPressure;
+use crate::case::{StructurePressure, WallPressure};
 
 impl<const D: usize> CpuFluid<D> {
     /// `rho += dt drho/dt` for fluid and EOS walls, from the current velocities and the neighbour lists
@@ -65,7 +65,12 @@ impl<const D: usize> CpuFluid<D> {
             .with_min_len(4096)
             .for_each(|(r, d)| *r += d * dt);
 
-        if prm.wall_pressure == WallPressure::Eos {
+        // EOS walls integrate their density: the fixed walls with `wall_pressure = "eos"`, the
+        // structure with `structure_pressure = "paper"`
+        let eos_fixed = prm.wall_pressure == WallPressure::Eos;
+        let eos_structure = prm.structure_pressure == StructurePressure::Paper;
+        let start = self.structure_start;
+        if eos_fixed || eos_structure {
             let fg = &self.fluid_grid;
             let (fpos, fvel) = (&self.fluid.pos, &self.fluid.vel);
             let wl = &mut self.walls;
@@ -76,6 +81,9 @@ impl<const D: usize> CpuFluid<D> {
                 .enumerate()
                 .with_min_len(256)
                 .for_each(|(i, (drho, rho))| {
+                    if !(if i < start { eos_fixed } else { eos_structure }) {
+                        return;
+                    }
                     let (xw, vw) = (wpos[i], wvel[i]);
                     let mut dr: Real = 0.0;
                     fg.for_each_candidate(&xw, |j| {

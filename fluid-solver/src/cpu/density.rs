@@ -50,13 +50,17 @@ impl Scratch {
     }
 }
 
-/// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`; returns `sum W`,
-/// each term times the neighbour's mass scale when `scale` is given (walls of unequal mass).
+/// Appends the neighbours of `xi` among `pos` (within `s2`, except `skip`) to `list`, each as its
+/// index plus `offset` (the structure's cell list indexes the walls from `structure_start`); returns
+/// `sum W`, each term times the neighbour's mass scale when `scale` is given (walls of unequal mass,
+/// indexed as `pos`).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn gather<const D: usize>(
     grid: &CellGrid<D>,
     pos: &[Vect<D>],
     scale: Option<&[Real]>,
+    offset: u32,
     xi: &Vect<D>,
     skip: usize,
     k: &Kernel,
@@ -85,7 +89,7 @@ fn gather<const D: usize>(
             if r2 < s2 && j != skip {
                 let r = r2.sqrt();
                 sum += k.w(r) * weight(j);
-                list.j.push(j as u32);
+                list.j.push(j as u32 + offset);
                 list.gf.push(k.grad_factor(r));
             }
         });
@@ -94,7 +98,7 @@ fn gather<const D: usize>(
     for m in 0..n {
         let r = br[m].sqrt();
         sum += k.w(r) * weight(bj[m] as usize);
-        list.j.push(bj[m]);
+        list.j.push(bj[m] + offset);
         list.gf.push(k.grad_factor(r));
     }
     sum
@@ -109,9 +113,14 @@ impl<const D: usize> CpuFluid<D> {
         let rho0 = self.params.rho0;
         let method = self.params.density;
         let n = self.fluid.len();
-        let (pos, wpos) = (&self.fluid.pos, &self.walls.pos);
-        let wscale = self.walls.mass_scale.as_deref();
-        let (fg, wg) = (&self.fluid_grid, &self.wall_grid);
+        let start = self.structure_start;
+        let (pos, wpos, spos) = (
+            &self.fluid.pos,
+            &self.walls.pos[..start],
+            &self.walls.pos[start..],
+        );
+        let sscale = self.walls.mass_scale.as_deref().map(|s| &s[start..]);
+        let (fg, wg, sg) = (&self.fluid_grid, &self.wall_grid, &self.structure_grid);
         self.lists
             .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
         self.fluid
@@ -128,12 +137,26 @@ impl<const D: usize> CpuFluid<D> {
                 for (kk, rho) in rho_c.iter_mut().enumerate() {
                     let i = c * CHUNK + kk;
                     let xi = pos[i];
-                    let sum_f = gather(fg, pos, None, &xi, i, &k, s2, list, &mut scratch);
+                    let sum_f = gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch);
                     list.offs.push(list.j.len() as u32);
+                    // fixed walls, then the structure (the wall list holds both, in this order)
                     let sum_w = gather(
                         wg,
                         wpos,
-                        wscale,
+                        None,
+                        0,
+                        &xi,
+                        usize::MAX,
+                        &k,
+                        s2,
+                        list,
+                        &mut scratch,
+                    );
+                    let sum_s = gather(
+                        sg,
+                        spos,
+                        sscale,
+                        start as u32,
                         &xi,
                         usize::MAX,
                         &k,
@@ -142,7 +165,7 @@ impl<const D: usize> CpuFluid<D> {
                         &mut scratch,
                     );
                     list.offs.push(list.j.len() as u32);
-                    let r = m * (sum_f + sum_w);
+                    let r = m * (sum_f + (sum_w + sum_s));
                     match method {
                         DensityMethod::SummationCorrected => *rho = r.max(rho0),
                         DensityMethod::Summation => *rho = r,
@@ -152,30 +175,45 @@ impl<const D: usize> CpuFluid<D> {
             });
     }
 
-    /// The wall-wall part of each wall particle's summation density (walls are fixed: computed once).
+    /// The wall-wall part of each wall particle's summation density: `sum_k s_k W(x_w - x_k)` over
+    /// the fixed walls (self included; `s_k` = 1), then over the structure (`s_k` its mass scale),
+    /// the fixed walls' own part taken from `fixed_sums`. Recomputed whenever the structure moves.
     pub(crate) fn init_wall_sums(&mut self) {
-        self.walls.wall_sum = wall_sums(
-            &self.params.kernel,
-            &self.wall_grid,
-            &self.walls.pos,
-            self.walls.mass_scale.as_deref(),
-        );
+        let k = &self.params.kernel;
+        let start = self.structure_start;
+        let w = &self.walls;
+        let (fixed, structure) = (&w.pos[..start], &w.pos[start..]);
+        let sscale = w.mass_scale.as_deref().map(|s| &s[start..]);
+        let mut sums = self.fixed_sums.clone();
+        if !structure.is_empty() {
+            let fs = sums_over(k, &self.structure_grid, structure, sscale, fixed);
+            for (a, b) in sums.iter_mut().zip(fs) {
+                *a += b;
+            }
+            let sf = sums_over(k, &self.wall_grid, fixed, None, structure);
+            let ss = sums_over(k, &self.structure_grid, structure, sscale, structure);
+            sums.extend(sf.iter().zip(&ss).map(|(a, b)| a + b));
+        }
+        self.walls.wall_sum = sums;
     }
 }
 
-/// `sum_k s_k W(x_w - x_k)` over the wall candidates of each wall particle (self included), `s_k` the
-/// mass scale (1 without `scale`); shared with the GPU backend, which computes it on the host once too.
-pub(crate) fn wall_sums<const D: usize>(
+/// `sum_j s_j W(x - y_j)` over the candidates `j` of `grid` (built over `src`) of each `x` of
+/// `targets`, `s_j` the mass scale (1 without `scale`); shared with the GPU backend, which computes the
+/// fixed walls' part on the host once too.
+pub(crate) fn sums_over<const D: usize>(
     k: &Kernel,
-    wg: &CellGrid<D>,
-    wpos: &[Vect<D>],
+    grid: &CellGrid<D>,
+    src: &[Vect<D>],
     scale: Option<&[Real]>,
+    targets: &[Vect<D>],
 ) -> Vec<Real> {
-    wpos.par_iter()
+    targets
+        .par_iter()
         .map(|xi| {
             let mut sum = 0.0;
-            wg.for_each_candidate(xi, |j| {
-                let w = k.w((xi - wpos[j]).norm());
+            grid.for_each_candidate(xi, |j| {
+                let w = k.w((xi - src[j]).norm());
                 sum += match scale {
                     Some(s) => w * s[j],
                     None => w,

@@ -12,9 +12,10 @@ mod integrate;
 mod structure;
 mod walls;
 
-pub use structure::StructureMotion;
+pub use crate::state::StructureMotion;
+pub(crate) use structure::{needs_wall_sums, structure_scale};
 
-pub(crate) use density::wall_sums;
+pub(crate) use density::sums_over;
 pub(crate) use forces::{wall_pair, PairConsts};
 
 use rayon::prelude::*;
@@ -41,7 +42,18 @@ pub struct CpuFluid<const D: usize> {
     pub(crate) fluid: FluidState<D>,
     pub(crate) walls: WallState<D>,
     pub(crate) fluid_grid: CellGrid<D>,
+    /// Cell list of the fixed walls (`walls[..structure_start]`), built once.
     pub(crate) wall_grid: CellGrid<D>,
+    /// Cell list of the structure particles (`walls[structure_start..]`, indices from
+    /// `structure_start`), rebuilt whenever they move.
+    pub(crate) structure_grid: CellGrid<D>,
+    /// The fixed walls' part of the fixed walls' wall sums (constant).
+    pub(crate) fixed_sums: Vec<Real>,
+    /// The structure's state at the start of the current coupling window (see
+    /// [`crate::backend::CoupledFluid`]).
+    pub(crate) structure_base: StructureMotion<D>,
+    /// Scratch of [`crate::backend::CoupledFluid::step_coupled`].
+    pub(crate) structure_now: StructureMotion<D>,
     /// `1 / rho` of each fluid particle (scratch of the force pass, saves divisions per pair).
     pub(crate) inv_rho: Vec<Real>,
     /// Neighbour lists of the current evaluation, by chunk of particles.
@@ -83,7 +95,7 @@ impl<const D: usize> CpuFluid<D> {
         walls: WallState<D>,
         domain: Aabb<D>,
     ) -> Self {
-        let mut s = Self::with_grids(params, fluid, walls, u32::MAX, domain);
+        let mut s = Self::with_grids(params, fluid, walls, u32::MAX, domain, 0);
         s.evaluate();
         s
     }
@@ -98,7 +110,26 @@ impl<const D: usize> CpuFluid<D> {
         steps_since_reorder: u32,
         domain: Aabb<D>,
     ) -> Self {
-        let mut s = Self::with_grids(params, fluid, walls, steps_since_reorder, domain);
+        Self::restore_split(params, fluid, walls, steps_since_reorder, domain, 0)
+    }
+
+    /// [`CpuFluid::restore`] with the last `n_structure` wall particles the structure.
+    pub(crate) fn restore_split(
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        steps_since_reorder: u32,
+        domain: Aabb<D>,
+        n_structure: usize,
+    ) -> Self {
+        let mut s = Self::with_grids(
+            params,
+            fluid,
+            walls,
+            steps_since_reorder,
+            domain,
+            n_structure,
+        );
         s.fluid_grid.build(&s.fluid.pos);
         // Summation recomputes the same densities from the same positions; keep the saved ones anyway.
         let rho = s.fluid.rho.clone();
@@ -108,7 +139,8 @@ impl<const D: usize> CpuFluid<D> {
         s
     }
 
-    /// The solver around a state: grids over `domain`, the wall grid and wall sums built, nothing
+    /// The solver around a state whose last `n_structure` wall particles are the structure: grids
+    /// over `domain`, the fixed walls' and the structure's cell lists and the wall sums built, nothing
     /// evaluated.
     fn with_grids(
         params: FluidParams<D>,
@@ -116,14 +148,27 @@ impl<const D: usize> CpuFluid<D> {
         walls: WallState<D>,
         steps_since_reorder: u32,
         domain: Aabb<D>,
+        n_structure: usize,
     ) -> Self {
         let eos = Tait::new(params.rho0, params.c0, params.gamma);
         let cell = params.kernel.support();
+        let start = walls.len() - n_structure;
         let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
-        wall_grid.build(&walls.pos);
+        wall_grid.build(&walls.pos[..start]);
+        let fixed_sums = density::sums_over(
+            &params.kernel,
+            &wall_grid,
+            &walls.pos[..start],
+            None,
+            &walls.pos[..start],
+        );
         let mut s = Self {
             fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
             wall_grid,
+            structure_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
+            fixed_sums,
+            structure_base: StructureMotion::default(),
+            structure_now: StructureMotion::default(),
             fluid,
             walls,
             eos,
@@ -131,9 +176,9 @@ impl<const D: usize> CpuFluid<D> {
             inv_rho: Vec::new(),
             lists: Vec::new(),
             steps_since_reorder,
-            structure_start: 0,
+            structure_start: start,
         };
-        s.structure_start = s.walls.len();
+        s.structure_grid.build(&s.walls.pos[start..]);
         s.init_wall_sums();
         s
     }

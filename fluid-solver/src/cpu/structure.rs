@@ -21,35 +21,22 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use super::{wall_pair, CpuFluid, PairConsts};
+use crate::backend::{CoupledFluid, FluidBackend, StepStats};
+use crate::case::{DensityMethod, StructurePressure, WallPressure};
 use crate::physics::params::FluidParams;
-use crate::state::{FluidState, WallState};
+use crate::state::{FluidState, StructureMotion, WallState};
 
-/// Positions, velocities and accelerations of the structure particles, in interface order.
-#[derive(Clone, Debug, Default)]
-pub struct StructureMotion<const D: usize> {
-    /// Positions, m.
-    pub pos: Vec<Vect<D>>,
-    /// Velocities, m/s.
-    pub vel: Vec<Vect<D>>,
-    /// Accelerations, m/s^2 (the `a_w` of the Adami wall pressure).
-    pub acc: Vec<Vect<D>>,
-}
-
-impl<const D: usize> StructureMotion<D> {
-    /// Number of particles.
-    pub fn len(&self) -> usize {
-        self.pos.len()
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.pos.is_empty()
-    }
+/// Whether any wall particle's pressure comes from a summation density (EOS fixed walls or `paper`
+/// structure, summation methods), so the wall-wall sums must follow the moving structure.
+pub(crate) fn needs_wall_sums<const D: usize>(p: &FluidParams<D>) -> bool {
+    p.density != DensityMethod::Continuity
+        && (p.wall_pressure == WallPressure::Eos
+            || p.structure_pressure == StructurePressure::Paper)
 }
 
 /// The walls' mass scales: 1 for the `start` fixed walls, `scale` for the `n` structure particles
 /// after them; `None` (all 1) when `scale` is empty or all ones.
-fn structure_scale(start: usize, n: usize, scale: &[Real]) -> Option<Vec<Real>> {
+pub(crate) fn structure_scale(start: usize, n: usize, scale: &[Real]) -> Option<Vec<Real>> {
     if scale.iter().all(|&s| s == 1.0) {
         return None;
     }
@@ -95,8 +82,9 @@ impl<const D: usize> CpuFluid<D> {
             ws,
             u32::MAX,
             domain,
+            motion.len(),
         );
-        s.structure_start = start;
+        s.structure_base = motion.clone();
         s.evaluate();
         s
     }
@@ -116,9 +104,14 @@ impl<const D: usize> CpuFluid<D> {
         let start = walls.len() - n_structure;
         let mut walls = walls;
         walls.mass_scale = structure_scale(start, n_structure, mass_scale);
-        let mut s = Self::restore(params, fluid, walls, steps_since_reorder, domain);
-        s.structure_start = start;
-        s
+        Self::restore_split(
+            params,
+            fluid,
+            walls,
+            steps_since_reorder,
+            domain,
+            n_structure,
+        )
     }
 
     /// Number of structure particles.
@@ -127,7 +120,8 @@ impl<const D: usize> CpuFluid<D> {
     }
 
     /// Moves the structure particles to `motion` (interface order); the next step's evaluation sees
-    /// them there. Rebuilds the wall cell list and the wall-wall density sums.
+    /// them there. Rebuilds the structure's cell list and (where a wall takes the EOS pressure of a
+    /// summation density) the wall-wall density sums.
     pub fn set_structure(&mut self, motion: &StructureMotion<D>) {
         let s = self.structure_start;
         assert_eq!(
@@ -138,8 +132,10 @@ impl<const D: usize> CpuFluid<D> {
         self.walls.pos[s..].copy_from_slice(&motion.pos);
         self.walls.vel[s..].copy_from_slice(&motion.vel);
         self.walls.acc[s..].copy_from_slice(&motion.acc);
-        self.wall_grid.build(&self.walls.pos);
-        self.init_wall_sums();
+        self.structure_grid.build(&self.walls.pos[s..]);
+        if needs_wall_sums(&self.params) {
+            self.init_wall_sums();
+        }
     }
 
     /// The fluid's force on each structure particle (N, N/m in 2D), in interface order, from the last
@@ -176,6 +172,43 @@ impl<const D: usize> CpuFluid<D> {
                 -a * m
             })
             .collect_into_vec(out);
+    }
+}
+
+impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
+    type Snapshot = CpuFluid<D>;
+
+    fn structure_count(&self) -> usize {
+        CpuFluid::structure_count(self)
+    }
+
+    fn begin_structure_window(&mut self, base: &StructureMotion<D>) {
+        assert_eq!(
+            base.len(),
+            self.structure_count(),
+            "structure particle count"
+        );
+        self.structure_base.clone_from(base);
+    }
+
+    fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats {
+        let mut now = std::mem::take(&mut self.structure_now);
+        self.structure_base.predict(tau, &mut now);
+        self.set_structure(&now);
+        self.structure_now = now;
+        self.step(dt)
+    }
+
+    fn structure_forces(&mut self, out: &mut Vec<Vect<D>>) {
+        CpuFluid::structure_forces(self, out)
+    }
+
+    fn save_snapshot(&self) -> Self::Snapshot {
+        self.clone()
+    }
+
+    fn restore_snapshot(&mut self, s: &Self::Snapshot) {
+        self.clone_from(s);
     }
 }
 

@@ -19,6 +19,10 @@ pub(crate) fn stage(dev: &wgpu::Device, b: &Buffers) -> Stage {
             (5, &b.wsorted),
             (6, &b.wcell),
             (7, &b.rho),
+            (8, &b.spos),
+            (9, &b.ssorted),
+            (10, &b.s_cell_start),
+            (11, &b.sscale),
         ],
     )
 }

@@ -21,6 +21,7 @@ mod reduce;
 pub mod shaders;
 mod sort;
 pub mod stage;
+mod structure;
 pub mod uniforms;
 mod walls;
 
@@ -38,7 +39,7 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::backend::{FluidBackend, StepStats};
-use crate::case::{DensityMethod, WallPressure, WallVelocity};
+use crate::case::{DensityMethod, StructurePressure, WallPressure, WallVelocity};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
 use stage::{storage, uniform, zeroed, Stage};
@@ -86,6 +87,31 @@ pub(crate) struct Buffers {
     pub wvisc: wgpu::Buffer,
     pub wsorted: wgpu::Buffer,
     pub wcell: wgpu::Buffer,
+    /// The fixed walls' part of their wall sums (host-computed once).
+    pub ff: wgpu::Buffer,
+    // structure particles (coupled runs; 16-byte stubs standalone)
+    /// The parameters of the structure's own stages (`n_fluid` = `n_wall` = structure count, `adami`
+    /// from `structure_pressure`).
+    pub sprm: wgpu::Buffer,
+    pub spos: wgpu::Buffer,
+    pub svel: wgpu::Buffer,
+    pub sacc: wgpu::Buffer,
+    pub srho: wgpu::Buffer,
+    pub sdrho: wgpu::Buffer,
+    pub sp: wgpu::Buffer,
+    pub svisc: wgpu::Buffer,
+    pub ssum: wgpu::Buffer,
+    pub sscale: wgpu::Buffer,
+    pub sforce: wgpu::Buffer,
+    pub sforce_read: wgpu::Buffer,
+    /// The structure's state at the window's start (x, v, a).
+    pub base: [wgpu::Buffer; 3],
+    pub s_cell_of: wgpu::Buffer,
+    pub s_cell_start: wgpu::Buffer,
+    pub s_cursor: wgpu::Buffer,
+    pub ssorted: wgpu::Buffer,
+    pub s_scan_levels: Vec<wgpu::Buffer>,
+    pub s_scan_top: wgpu::Buffer,
     // reduction
     pub maxima: wgpu::Buffer,
     pub maxima_read: wgpu::Buffer,
@@ -100,6 +126,8 @@ pub(crate) struct Stages {
     pub forces: Stage,
     pub integrate: integrate::Integrate,
     pub reduce: Stage,
+    /// The structure's stages (coupled runs only).
+    pub structure: Option<structure::StructureStages>,
 }
 
 /// The GPU fluid solver.
@@ -109,7 +137,12 @@ pub struct GpuFluid<const D: usize> {
     info: wgpu::AdapterInfo,
     pub(crate) params: FluidParams<D>,
     pub(crate) n: usize,
+    /// Fixed wall particles.
     pub(crate) nw: usize,
+    /// Structure particles (after the fixed walls in the host's `WallState`).
+    pub(crate) ns: usize,
+    /// Whether the wall sums follow the structure (see `cpu::needs_wall_sums`).
+    pub(crate) needs_sums: bool,
     pub(crate) ncells: usize,
     /// Elements at each level of the prefix sum (level 0: `ncells + 1`).
     pub(crate) scan_sizes: Vec<usize>,
@@ -120,6 +153,10 @@ pub struct GpuFluid<const D: usize> {
     host_fluid: FluidState<D>,
     host_walls: WallState<D>,
     bytes: u64,
+    /// Device copies of the state for an implicit scheme's window snapshot (made on first use) and
+    /// the number of the snapshot they hold.
+    snap: std::cell::OnceCell<Vec<wgpu::Buffer>>,
+    snap_gen: std::cell::Cell<u64>,
 }
 
 /// `vec4` storage of `D`-vectors (z = 0 in 2D, w = 0).
@@ -182,7 +219,7 @@ impl<const D: usize> GpuFluid<D> {
         walls: WallState<D>,
         domain: Aabb<D>,
     ) -> anyhow::Result<Self> {
-        let mut s = Self::upload(device, queue, params, fluid, walls, domain)?;
+        let mut s = Self::upload(device, queue, params, fluid, walls, &[], domain)?;
         let mut enc = s.device.create_command_encoder(&Default::default());
         s.encode_evaluate(&mut enc);
         s.queue.submit([enc.finish()]);
@@ -202,7 +239,7 @@ impl<const D: usize> GpuFluid<D> {
         steps_since_reorder: u32,
         domain: Aabb<D>,
     ) -> anyhow::Result<Self> {
-        let mut s = Self::upload(device, queue, params, fluid, walls, domain)?;
+        let mut s = Self::upload(device, queue, params, fluid, walls, &[], domain)?;
         s.steps_since_reorder = steps_since_reorder;
         let mut enc = s.device.create_command_encoder(&Default::default());
         s.encode_cell_lists(&mut enc, false);
@@ -211,13 +248,15 @@ impl<const D: usize> GpuFluid<D> {
         Ok(s)
     }
 
-    /// Creates the buffers and pipelines for a state, without evaluating it.
+    /// Creates the buffers and pipelines for a state, without evaluating it; the last
+    /// `structure_scale.len()` wall particles are the structure, each with that mass scale.
     pub(crate) fn upload(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         params: FluidParams<D>,
         mut fluid: FluidState<D>,
         mut walls: WallState<D>,
+        structure_scale: &[Real],
         domain: Aabb<D>,
     ) -> anyhow::Result<Self> {
         if !(D == 2 || D == 3) {
@@ -232,15 +271,18 @@ impl<const D: usize> GpuFluid<D> {
             );
         }
         let n = fluid.len();
-        let nw = walls.len();
+        let ns = structure_scale.len();
+        let nw = walls.len() - ns;
         if fluid.neighbours.len() != n {
             fluid.neighbours.resize(n, 0);
         }
         let k = params.kernel;
         let cell = k.support();
         let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
-        wall_grid.build(&walls.pos);
-        walls.wall_sum = crate::cpu::wall_sums(&k, &wall_grid, &walls.pos, None);
+        wall_grid.build(&walls.pos[..nw]);
+        let ff = crate::cpu::sums_over(&k, &wall_grid, &walls.pos[..nw], None, &walls.pos[..nw]);
+        walls.wall_sum[..nw].copy_from_slice(&ff);
+        walls.mass_scale = crate::cpu::structure_scale(nw, ns, structure_scale);
         let dims = wall_grid.dims();
         let ncells = wall_grid.num_cells();
         let mut scan_sizes = vec![ncells + 1];
@@ -255,7 +297,7 @@ impl<const D: usize> GpuFluid<D> {
                 stage::MAX_GROUPS_PER_DIM
             );
         }
-        let biggest = (16 * n.max(nw)).max(4 * (ncells + 1)) as u64;
+        let biggest = (16 * n.max(nw).max(ns)).max(4 * (ncells + 1)) as u64;
         if biggest > limits.max_storage_buffer_binding_size {
             bail!(
                 "a {biggest}-byte buffer exceeds the device's storage binding limit of {} bytes",
@@ -305,14 +347,32 @@ impl<const D: usize> GpuFluid<D> {
             adami: u32::from(params.wall_pressure == WallPressure::Adami),
             no_slip: u32::from(params.wall_velocity == WallVelocity::NoSlip),
             inv_rho0: 1.0 / params.rho0,
+            n_structure: ns as u32,
+            ..Default::default()
+        };
+        let sprm = Params {
+            n_fluid: ns as u32,
+            n_wall: ns as u32,
+            adami: u32::from(params.structure_pressure == StructurePressure::Adami),
+            ..prm
         };
         let dev = device;
         let v4 = |v: &[Vect<D>]| to_vec4(v);
         let wsorted: Vec<u32> = wall_grid.sorted().to_vec();
-        let scan_levels: Vec<wgpu::Buffer> = scan_sizes[1..]
-            .iter()
-            .map(|&m| zeroed(dev, "scan level", 4 * m))
-            .collect();
+        let levels = |label| -> Vec<wgpu::Buffer> {
+            scan_sizes[1..]
+                .iter()
+                .map(|&m| zeroed(dev, label, 4 * m))
+                .collect()
+        };
+        let scan_levels = levels("scan level");
+        let fw = |v: &[Vect<D>]| v4(&v[..nw]);
+        let sv = |v: &[Vect<D>]| v4(&v[nw..]);
+        let sscale: Vec<f32> = if structure_scale.iter().all(|&x| x == 1.0) {
+            vec![1.0; ns]
+        } else {
+            structure_scale.to_vec()
+        };
         let scan_params = scan_sizes
             .iter()
             .map(|&m| {
@@ -360,16 +420,57 @@ impl<const D: usize> GpuFluid<D> {
             scan_levels,
             scan_params,
             scan_top: zeroed(dev, "scan top", 16),
-            wpos: storage(dev, "wpos", cast_slice(&v4(&walls.pos))),
-            wvel: storage(dev, "wvel", cast_slice(&v4(&walls.vel))),
-            wacc: storage(dev, "wacc", cast_slice(&v4(&walls.acc))),
-            wrho: storage(dev, "wrho", cast_slice(&walls.rho)),
-            wdrho: storage(dev, "wdrho", cast_slice(&walls.drho)),
-            wp: storage(dev, "wp", cast_slice(&walls.p)),
-            wsum: storage(dev, "wall_sum", cast_slice(&walls.wall_sum)),
-            wvisc: storage(dev, "wvisc", cast_slice(&v4(&walls.vel_visc))),
+            wpos: storage(dev, "wpos", cast_slice(&fw(&walls.pos))),
+            wvel: storage(dev, "wvel", cast_slice(&fw(&walls.vel))),
+            wacc: storage(dev, "wacc", cast_slice(&fw(&walls.acc))),
+            wrho: storage(dev, "wrho", cast_slice(&walls.rho[..nw])),
+            wdrho: storage(dev, "wdrho", cast_slice(&walls.drho[..nw])),
+            wp: storage(dev, "wp", cast_slice(&walls.p[..nw])),
+            wsum: storage(dev, "wall_sum", cast_slice(&ff)),
+            wvisc: storage(dev, "wvisc", cast_slice(&fw(&walls.vel_visc))),
             wsorted: storage(dev, "wsorted", cast_slice(&wsorted)),
             wcell: storage(dev, "wcell_start", cast_slice(wall_grid.cell_starts())),
+            ff: storage(dev, "fixed wall sums", cast_slice(&ff)),
+            sprm: uniform(dev, "structure params", bytemuck::bytes_of(&sprm)),
+            spos: storage(dev, "spos", cast_slice(&sv(&walls.pos))),
+            svel: storage(dev, "svel", cast_slice(&sv(&walls.vel))),
+            sacc: storage(dev, "sacc", cast_slice(&sv(&walls.acc))),
+            srho: storage(dev, "srho", cast_slice(&walls.rho[nw..])),
+            sdrho: storage(dev, "sdrho", cast_slice(&walls.drho[nw..])),
+            sp: storage(dev, "sp", cast_slice(&walls.p[nw..])),
+            svisc: storage(dev, "svisc", cast_slice(&sv(&walls.vel_visc))),
+            ssum: storage(
+                dev,
+                "structure wall sums",
+                cast_slice(&walls.wall_sum[nw..]),
+            ),
+            sscale: storage(dev, "structure mass scale", cast_slice(&sscale)),
+            sforce: zeroed(dev, "structure force", 16 * ns),
+            sforce_read: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("structure force read-back"),
+                size: (16 * ns).max(16) as u64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            base: [
+                storage(dev, "structure x_n", cast_slice(&sv(&walls.pos))),
+                storage(dev, "structure v_n", cast_slice(&sv(&walls.vel))),
+                storage(dev, "structure a_n", cast_slice(&sv(&walls.acc))),
+            ],
+            s_cell_of: zeroed(dev, "s_cell_of", 4 * ns),
+            s_cell_start: zeroed(
+                dev,
+                "s_cell_start",
+                if ns > 0 { 4 * (ncells + 1) } else { 16 },
+            ),
+            s_cursor: zeroed(dev, "s_cursor", if ns > 0 { 4 * ncells } else { 16 }),
+            ssorted: zeroed(dev, "ssorted", 4 * ns),
+            s_scan_levels: if ns > 0 {
+                levels("structure scan level")
+            } else {
+                Vec::new()
+            },
+            s_scan_top: zeroed(dev, "structure scan top", 16),
             maxima: zeroed(dev, "maxima", 8),
             maxima_read: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("maxima read-back"),
@@ -386,11 +487,12 @@ impl<const D: usize> GpuFluid<D> {
             forces: forces::stage(dev, &bufs),
             integrate: integrate::Integrate::new(dev, &bufs),
             reduce: reduce::stage(dev, &bufs),
+            structure: (ns > 0).then(|| structure::StructureStages::new(dev, &bufs)),
         };
         let bytes = buffer_bytes(&bufs);
         let info = device.adapter_info();
         tracing::info!(
-            "GPU backend on `{}` ({:?}, {:?}), driver {} {}: {} fluid + {} wall particles, {} cells, {:.1} MiB of buffers",
+            "GPU backend on `{}` ({:?}, {:?}), driver {} {}: {} fluid + {} wall + {} structure particles, {} cells, {:.1} MiB of buffers",
             info.name,
             info.device_type,
             info.backend,
@@ -398,6 +500,7 @@ impl<const D: usize> GpuFluid<D> {
             info.driver_info,
             n,
             nw,
+            ns,
             ncells,
             bytes as f64 / (1 << 20) as f64
         );
@@ -405,9 +508,11 @@ impl<const D: usize> GpuFluid<D> {
             device: device.clone(),
             queue: queue.clone(),
             info,
+            needs_sums: ns > 0 && crate::cpu::needs_wall_sums(&params),
             params,
             n,
             nw,
+            ns,
             ncells,
             scan_sizes,
             bufs,
@@ -417,6 +522,8 @@ impl<const D: usize> GpuFluid<D> {
             host_fluid: fluid,
             host_walls: walls,
             bytes,
+            snap: std::cell::OnceCell::new(),
+            snap_gen: std::cell::Cell::new(0),
         })
     }
 
@@ -439,15 +546,8 @@ impl<const D: usize> GpuFluid<D> {
         enc.clear_buffer(&b.cursor, 0, None);
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            st.cell_index.dispatch(&mut pass, self.n);
-            for (stage, &m) in st.scan.iter().zip(&self.scan_sizes) {
-                stage.dispatch(&mut pass, m);
-            }
-            for (stage, &m) in st.add.iter().zip(&self.scan_sizes).rev() {
-                stage.dispatch(&mut pass, m);
-            }
-            st.scatter.dispatch(&mut pass, self.n);
-            st.cell_sort.dispatch(&mut pass, self.ncells);
+            st.lists
+                .dispatch(&mut pass, self.n, self.ncells, &self.scan_sizes);
             if reorder {
                 st.permute.dispatch(&mut pass, self.n);
             }
@@ -482,7 +582,13 @@ impl<const D: usize> GpuFluid<D> {
         }
         s.eos.dispatch(pass, self.n);
         s.walls.dispatch(pass, self.nw);
+        if let Some(st) = &s.structure {
+            st.walls.dispatch(pass, self.ns);
+        }
         s.forces.dispatch(pass, self.n);
+        if let Some(st) = &s.structure {
+            st.forces_on_fluid.dispatch(pass, self.n);
+        }
     }
 
     /// Encodes a half kick of the fluid velocities.
@@ -500,10 +606,21 @@ impl<const D: usize> GpuFluid<D> {
         }
         let s = &self.stages;
         s.walls.dispatch(pass, self.nw);
+        if let Some(st) = &s.structure {
+            st.walls.dispatch(pass, self.ns);
+        }
         s.forces.dispatch(pass, self.n);
+        if let Some(st) = &s.structure {
+            st.forces_on_fluid.dispatch(pass, self.n);
+        }
         s.integrate.advance_fluid_density.dispatch(pass, self.n);
         if self.params.wall_pressure == WallPressure::Eos {
             s.integrate.advance_wall_density.dispatch(pass, self.nw);
+        }
+        if let Some(st) = &s.structure {
+            if self.params.structure_pressure == StructurePressure::Paper {
+                st.advance_density.dispatch(pass, self.ns);
+            }
         }
     }
 
@@ -535,11 +652,12 @@ impl<const D: usize> GpuFluid<D> {
         }
     }
 
-    fn write_step(&self, dt: Real) {
+    fn write_step(&self, dt: Real, tau: Real) {
         let s = Step {
             gravity: padded(self.params.gravity),
             half_dt: 0.5 * dt,
             dt,
+            tau,
             ..Default::default()
         };
         self.queue
@@ -587,9 +705,9 @@ impl<const D: usize> GpuFluid<D> {
 
     /// Copies the device state into the host mirrors.
     fn sync_host(&mut self) {
-        let (n, nw) = (self.n, self.nw);
+        let (n, nw, ns) = (self.n, self.nw, self.ns);
         let b = &self.bufs;
-        let got = self.download_many(&[
+        let mut got = self.download_many(&[
             (&b.pos, 16 * n),
             (&b.vel, 16 * n),
             (&b.acc, 16 * n),
@@ -602,7 +720,21 @@ impl<const D: usize> GpuFluid<D> {
             (&b.wdrho, 4 * nw),
             (&b.wp, 4 * nw),
             (&b.wvisc, 16 * nw),
+            (&b.wsum, 4 * nw),
+            (&b.spos, 16 * ns),
+            (&b.svel, 16 * ns),
+            (&b.sacc, 16 * ns),
+            (&b.srho, 4 * ns),
+            (&b.sdrho, 4 * ns),
+            (&b.sp, 4 * ns),
+            (&b.svisc, 16 * ns),
+            (&b.ssum, 4 * ns),
         ]);
+        // the structure's arrays follow the fixed walls' (the CPU backend's layout)
+        for (fixed, st) in [(8, 16), (9, 17), (10, 18), (11, 19), (12, 20)] {
+            let tail = std::mem::take(&mut got[st]);
+            got[fixed].extend_from_slice(&tail);
+        }
         let f = &mut self.host_fluid;
         f.pos = from_vec4(&vec_of::<[f32; 4]>(&got[0]));
         f.vel = from_vec4(&vec_of::<[f32; 4]>(&got[1]));
@@ -617,6 +749,13 @@ impl<const D: usize> GpuFluid<D> {
         w.drho = vec_of(&got[9]);
         w.p = vec_of(&got[10]);
         w.vel_visc = from_vec4(&vec_of::<[f32; 4]>(&got[11]));
+        w.wall_sum = vec_of(&got[12]);
+        if ns > 0 {
+            let v = |g: &[u8]| from_vec4::<D>(&vec_of::<[f32; 4]>(g));
+            w.pos[nw..].copy_from_slice(&v(&got[13]));
+            w.vel[nw..].copy_from_slice(&v(&got[14]));
+            w.acc[nw..].copy_from_slice(&v(&got[15]));
+        }
     }
 }
 
@@ -652,9 +791,29 @@ fn buffer_bytes(b: &Buffers) -> u64 {
         &b.wvisc,
         &b.wsorted,
         &b.wcell,
+        &b.ff,
+        &b.sprm,
+        &b.spos,
+        &b.svel,
+        &b.sacc,
+        &b.srho,
+        &b.sdrho,
+        &b.sp,
+        &b.svisc,
+        &b.ssum,
+        &b.sscale,
+        &b.sforce,
+        &b.sforce_read,
+        &b.s_cell_of,
+        &b.s_cell_start,
+        &b.s_cursor,
+        &b.ssorted,
+        &b.s_scan_top,
         &b.maxima,
         &b.maxima_read,
     ];
+    all.extend(b.base.iter());
+    all.extend(b.s_scan_levels.iter());
     all.extend(b.scratch.iter());
     all.extend(b.scan_levels.iter());
     all.extend(b.scan_params.iter());
@@ -674,24 +833,7 @@ impl<const D: usize> FluidBackend<D> for GpuFluid<D> {
     }
 
     fn step(&mut self, dt: Real) -> StepStats {
-        self.write_step(dt);
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&self.bufs.maxima, 0, None);
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.encode_kick(&mut pass);
-            self.encode_advance_density(&mut pass);
-            self.stages.integrate.drift.dispatch(&mut pass, self.n);
-        }
-        self.encode_evaluate(&mut enc);
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.encode_kick(&mut pass);
-        }
-        self.encode_reduce(&mut enc);
-        self.queue.submit([enc.finish()]);
-        self.stats = self.maxima_from_readback();
-        self.stats
+        self.step_moving(dt, None)
     }
 
     fn stats(&self) -> StepStats {
@@ -709,5 +851,33 @@ impl<const D: usize> FluidBackend<D> for GpuFluid<D> {
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
         self.sync_host();
         (&self.host_fluid, &self.host_walls)
+    }
+}
+
+impl<const D: usize> GpuFluid<D> {
+    /// One step of `dt`; with `tau`, the structure is first moved `tau` into the window (its cell
+    /// list and the wall sums rebuilt), all in the step's one submission.
+    pub(crate) fn step_moving(&mut self, dt: Real, tau: Option<Real>) -> StepStats {
+        self.write_step(dt, tau.unwrap_or(0.0));
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.bufs.maxima, 0, None);
+        if tau.is_some() {
+            self.encode_structure(&mut enc, true);
+        }
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.encode_kick(&mut pass);
+            self.encode_advance_density(&mut pass);
+            self.stages.integrate.drift.dispatch(&mut pass, self.n);
+        }
+        self.encode_evaluate(&mut enc);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.encode_kick(&mut pass);
+        }
+        self.encode_reduce(&mut enc);
+        self.queue.submit([enc.finish()]);
+        self.stats = self.maxima_from_readback();
+        self.stats
     }
 }

@@ -43,6 +43,11 @@ pub const STAGES: &[(&str, &str, bool)] = &[
         true,
     ),
     ("reduce", include_str!("../../../shaders/reduce.wgsl"), true),
+    (
+        "structure",
+        include_str!("../../../shaders/structure.wgsl"),
+        true,
+    ),
 ];
 
 /// The full source of stage `name` (with `common.wgsl` where it needs it).

@@ -8,8 +8,22 @@ use super::shaders::module;
 use super::stage::{Stage, WG};
 use super::Buffers;
 
-/// The sort's stages.
-pub(crate) struct Sort {
+/// The buffers one set of cell lists works on.
+pub(crate) struct ListBufs<'a> {
+    /// The parameters (`n_fluid` is the count of particles sorted).
+    pub prm: &'a wgpu::Buffer,
+    pub pos: &'a wgpu::Buffer,
+    pub cell_of: &'a wgpu::Buffer,
+    pub cell_start: &'a wgpu::Buffer,
+    pub cursor: &'a wgpu::Buffer,
+    pub sorted: &'a wgpu::Buffer,
+    pub scan_levels: &'a [wgpu::Buffer],
+    pub scan_params: &'a [wgpu::Buffer],
+    pub scan_top: &'a wgpu::Buffer,
+}
+
+/// The stages that build one set of cell lists (no reorder).
+pub(crate) struct CellLists {
     pub cell_index: Stage,
     /// Block scans, level 0 (the cell counts) up.
     pub scan: Vec<Stage>,
@@ -17,33 +31,26 @@ pub(crate) struct Sort {
     pub add: Vec<Stage>,
     pub scatter: Stage,
     pub cell_sort: Stage,
-    pub identity: Stage,
-    pub permute: Stage,
 }
 
-impl Sort {
-    pub fn new(dev: &wgpu::Device, b: &Buffers) -> Self {
+impl CellLists {
+    pub fn new(dev: &wgpu::Device, b: &ListBufs<'_>) -> Self {
         let ci = module(dev, "cell_index");
         let cell_index = Stage::new(
             dev,
             &ci,
             "main",
             WG,
-            &[
-                (0, &b.prm),
-                (1, &b.pos),
-                (2, &b.cell_of),
-                (3, &b.cell_start),
-            ],
+            &[(0, b.prm), (1, b.pos), (2, b.cell_of), (3, b.cell_start)],
         );
         let ps = module(dev, "prefix_sum");
-        let levels: Vec<&wgpu::Buffer> = std::iter::once(&b.cell_start)
+        let levels: Vec<&wgpu::Buffer> = std::iter::once(b.cell_start)
             .chain(b.scan_levels.iter())
             .collect();
         let mut scan = Vec::new();
         let mut add = Vec::new();
         for l in 0..levels.len() {
-            let sums = levels.get(l + 1).copied().unwrap_or(&b.scan_top);
+            let sums = levels.get(l + 1).copied().unwrap_or(b.scan_top);
             let bind = [(0, &b.scan_params[l]), (1, levels[l]), (2, sums)];
             scan.push(Stage::new(dev, &ps, "scan_blocks", 256, &bind));
             if l + 1 < levels.len() {
@@ -57,11 +64,11 @@ impl Sort {
             "scatter",
             WG,
             &[
-                (0, &b.prm),
-                (1, &b.cell_of),
-                (2, &b.cell_start),
-                (3, &b.cursor),
-                (4, &b.sorted),
+                (0, b.prm),
+                (1, b.cell_of),
+                (2, b.cell_start),
+                (3, b.cursor),
+                (4, b.sorted),
             ],
         );
         let cell_sort = Stage::new(
@@ -69,8 +76,62 @@ impl Sort {
             &sc,
             "cell_sort",
             WG,
-            &[(0, &b.prm), (2, &b.cell_start), (4, &b.sorted)],
+            &[(0, b.prm), (2, b.cell_start), (4, b.sorted)],
         );
+        Self {
+            cell_index,
+            scan,
+            add,
+            scatter,
+            cell_sort,
+        }
+    }
+
+    /// Encodes the lists of `n` particles over `ncells` cells (`scan_sizes` the prefix sum's levels);
+    /// `cell_start` and `cursor` must be cleared before, outside the pass.
+    pub fn dispatch(
+        &self,
+        pass: &mut wgpu::ComputePass<'_>,
+        n: usize,
+        ncells: usize,
+        scan_sizes: &[usize],
+    ) {
+        self.cell_index.dispatch(pass, n);
+        for (stage, &m) in self.scan.iter().zip(scan_sizes) {
+            stage.dispatch(pass, m);
+        }
+        for (stage, &m) in self.add.iter().zip(scan_sizes).rev() {
+            stage.dispatch(pass, m);
+        }
+        self.scatter.dispatch(pass, n);
+        self.cell_sort.dispatch(pass, ncells);
+    }
+}
+
+/// The fluid's sort: its cell lists, the reorder and the identity after it.
+pub(crate) struct Sort {
+    pub lists: CellLists,
+    pub identity: Stage,
+    pub permute: Stage,
+}
+
+impl Sort {
+    pub fn new(dev: &wgpu::Device, b: &Buffers) -> Self {
+        let lists = CellLists::new(
+            dev,
+            &ListBufs {
+                prm: &b.prm,
+                pos: &b.pos,
+                cell_of: &b.cell_of,
+                cell_start: &b.cell_start,
+                cursor: &b.cursor,
+                sorted: &b.sorted,
+                scan_levels: &b.scan_levels,
+                scan_params: &b.scan_params,
+                scan_top: &b.scan_top,
+            },
+        );
+        let sc = module(dev, "scatter");
         let identity = Stage::new(dev, &sc, "identity", WG, &[(0, &b.prm), (4, &b.sorted)]);
         let ro = module(dev, "reorder");
         let s = &b.scratch;
@@ -99,11 +160,7 @@ impl Sort {
             ],
         );
         Self {
-            cell_index,
-            scan,
-            add,
-            scatter,
-            cell_sort,
+            lists,
             identity,
             permute,
         }

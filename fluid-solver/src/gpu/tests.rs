@@ -196,6 +196,7 @@ fn sort_case<const D: usize>(g: &Gpu, s: &Setup<D>, steps: usize) {
         s.params.clone(),
         f.clone(),
         c.walls.clone(),
+        &[],
         s.domain,
     )
     .unwrap();
@@ -290,6 +291,7 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
         s.params.clone(),
         f.clone(),
         w.clone(),
+        &[],
         s.domain,
     )
     .unwrap();
@@ -375,7 +377,7 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
         cpu_stats.a_max,
     );
     gf.write_state(&f, &w);
-    gf.write_step(dt);
+    gf.write_step(dt, 0.0);
     gf.run_pass(|g, p| {
         g.encode_kick(p);
         g.stages.integrate.drift.dispatch(p, g.n);
@@ -510,4 +512,203 @@ fn evaluation_without_walls_equals_cpu() {
         check("acceleration", max_rel_v(&fg.acc, &fc.acc));
         check("density rate", max_rel(&fg.drho, &fc.drho));
     }
+}
+
+/// The coarse rubber gate's fluid side (fluid and walls of `cases/rubber_gate_2d.toml`).
+fn gate_setup(extra: &[&str]) -> Setup<2> {
+    let mut o = vec!["fluid.dx=0.0025".to_string()];
+    o.extend(extra.iter().map(|s| s.to_string()));
+    match crate::setup::prepare_ignoring(
+        &case_path("rubber_gate_2d.toml"),
+        &o,
+        crate::setup::OTHER_SECTIONS,
+    )
+    .expect("case")
+    {
+        AnySetup::D2(s) => s,
+        AnySetup::D3(_) => unreachable!(),
+    }
+}
+
+/// The gate (x in [0.1, 0.105], y in [0, 0.085]) as structure particles at spacing `dx_s`, swinging
+/// open about its clamp as a rigid body with angle `theta(t) = alpha t^2 / 2` (a prescribed motion
+/// that pushes on the water from the first step), state at time `t`.
+fn swinging_gate(dx_s: Real, t: Real) -> crate::state::StructureMotion<2> {
+    let bx = Aabb::new(Vect::<2>::new(0.1, 0.0), Vect::<2>::new(0.105, 0.085));
+    let pivot = Vect::<2>::new(0.1025, 0.085);
+    let alpha: Real = 40.0; // rad/s^2
+    let (th, om) = (0.5 * alpha * t * t, alpha * t);
+    let (s, c) = th.sin_cos();
+    let mut m = crate::state::StructureMotion::default();
+    for x in sph_core::lattice::fill_box(&bx, dx_s) {
+        let r0 = x - pivot;
+        // rotated by -theta (the free end moves downstream, +x)
+        let r = Vect::<2>::new(c * r0[0] + s * r0[1], -s * r0[0] + c * r0[1]);
+        let perp = Vect::<2>::new(r[1], -r[0]); // d r / d theta
+        m.pos.push(pivot + r);
+        m.vel.push(perp * om);
+        m.acc.push(perp * alpha - r * (om * om));
+    }
+    m
+}
+
+/// Coupled stepping of the CPU and GPU backends side by side: the structure's motion given per
+/// window, `steps_per_window` equal steps each; returns the largest relative differences of the
+/// structure forces (of their largest magnitude) and of the fluid positions (of dx) at each window's
+/// end.
+fn coupled_twin(
+    g: &Gpu,
+    s: &Setup<2>,
+    dx_s: Real,
+    windows: usize,
+    steps_per_window: usize,
+) -> (f64, f64) {
+    use crate::backend::CoupledFluid;
+    let p = &s.params;
+    let m0 = swinging_gate(dx_s, 0.0);
+    let scale = vec![(dx_s / p.dx).powi(2); m0.len()];
+    let scale = if dx_s == p.dx { Vec::new() } else { scale };
+    let mut c = CpuFluid::with_structure(
+        p.clone(),
+        s.fluid.clone(),
+        s.walls.clone(),
+        &m0,
+        &scale,
+        s.domain,
+    );
+    let mut gf = GpuFluid::with_structure(
+        &g.device,
+        &g.queue,
+        p.clone(),
+        s.fluid.clone(),
+        s.walls.clone(),
+        &m0,
+        &scale,
+        s.domain,
+    )
+    .unwrap();
+    let (mut fc, mut fg) = (Vec::new(), Vec::new());
+    CoupledFluid::structure_forces(&mut c, &mut fc);
+    CoupledFluid::structure_forces(&mut gf, &mut fg);
+    let (mut f_err, mut x_err) = (max_rel_v(&fg, &fc), 0.0f64);
+    let dt_w: Real = 5.0e-5;
+    let dt = dt_w / steps_per_window as Real;
+    for n in 0..windows {
+        let base = swinging_gate(dx_s, n as Real * dt_w);
+        c.begin_structure_window(&base);
+        gf.begin_structure_window(&base);
+        for k in 0..steps_per_window {
+            let tau = (k + 1) as Real * dt;
+            c.step_coupled(dt, tau);
+            gf.step_coupled(dt, tau);
+        }
+        CoupledFluid::structure_forces(&mut c, &mut fc);
+        CoupledFluid::structure_forces(&mut gf, &mut fg);
+        f_err = f_err.max(max_rel_v(&fg, &fc));
+        let (a, _) = c.state();
+        let xa: Vec<(u32, Vect<2>)> = a.id.iter().copied().zip(a.pos.iter().copied()).collect();
+        let (b, _) = gf.state();
+        let mut xb: Vec<(u32, Vect<2>)> = b.id.iter().copied().zip(b.pos.iter().copied()).collect();
+        let mut xa = xa;
+        xa.sort_by_key(|e| e.0);
+        xb.sort_by_key(|e| e.0);
+        let e = xa
+            .iter()
+            .zip(&xb)
+            .map(|(u, v)| (u.1 - v.1).norm() as f64)
+            .fold(0.0, f64::max);
+        x_err = x_err.max(e / p.dx as f64);
+    }
+    let total: Vect<2> = fc.iter().sum();
+    eprintln!(
+        "    {} structure particles, load on the gate after {windows} windows ({:.3}, {:.3}) N/m",
+        fc.len(),
+        total[0],
+        total[1]
+    );
+    (f_err, x_err)
+}
+
+/// The GPU's structure particles against the CPU's (issue 13): a gate swinging into the coarse
+/// gate's water column, for the default numerics (EOS fixed walls and Adami structure, so the wall
+/// sums follow the structure), the `paper` structure pressure, a structure twice as fine as the
+/// fluid (mass scale 1/4), and a window of 3 steps: the forces on the structure (of their largest
+/// magnitude) and the fluid positions (of dx) agree to `TOL` after one window and after 40 (the
+/// load grows from 0 to ~14 N/m; measured on lavapipe: 0 to 4e-7).
+#[test]
+fn structure_stages_equal_cpu() {
+    let Some(g) = for_test() else { return };
+    for (label, extra, dx_s, steps) in [
+        ("EOS walls, Adami structure", &[][..], 0.0025, 1),
+        (
+            "EOS walls, paper structure",
+            &["fluid.numerics.structure_pressure=\"paper\""][..],
+            0.0025,
+            1,
+        ),
+        ("structure at dx/2 (mass scale 1/4)", &[][..], 0.00125, 1),
+        (
+            "Adami walls, no-slip, 3 steps a window",
+            &[
+                "fluid.numerics.wall_pressure=\"adami\"",
+                "fluid.numerics.wall_velocity=\"no-slip\"",
+            ][..],
+            0.0025,
+            3,
+        ),
+    ] {
+        eprintln!("{label}:");
+        let s = gate_setup(extra);
+        let (f1, x1) = coupled_twin(&g, &s, dx_s, 1, steps);
+        check("one window: structure forces", f1);
+        check("one window: fluid positions (of dx)", x1);
+        let (f, x) = coupled_twin(&g, &s, dx_s, 40, steps);
+        check("40 windows: structure forces", f);
+        check("40 windows: fluid positions (of dx)", x);
+    }
+}
+
+/// An implicit scheme's window snapshot on the GPU is exact: stepping a window, restoring the
+/// snapshot taken at its start and stepping it again gives bit-identical forces and particles (as the
+/// CPU's clone does).
+#[test]
+fn window_snapshot_restores_exactly() {
+    use crate::backend::CoupledFluid;
+    let Some(g) = for_test() else { return };
+    let s = gate_setup(&[]);
+    let p = &s.params;
+    let m0 = swinging_gate(p.dx, 0.0);
+    let mut gf = GpuFluid::with_structure(
+        &g.device,
+        &g.queue,
+        p.clone(),
+        s.fluid.clone(),
+        s.walls.clone(),
+        &m0,
+        &[],
+        s.domain,
+    )
+    .unwrap();
+    let dt_w: Real = 5.0e-5;
+    // a few windows first, with a reorder (every 20 evaluations) inside the repeated one
+    let run_window = |gf: &mut GpuFluid<2>, n: usize| {
+        gf.begin_structure_window(&swinging_gate(p.dx, n as Real * dt_w));
+        for k in 0..4 {
+            gf.step_coupled(dt_w / 4.0, (k + 1) as Real * dt_w / 4.0);
+        }
+        let mut f = Vec::new();
+        gf.structure_forces(&mut f);
+        f
+    };
+    for n in 0..4 {
+        run_window(&mut gf, n);
+    }
+    let snap = gf.save_snapshot();
+    let f1 = run_window(&mut gf, 4);
+    let x1 = gf.state().0.pos.clone();
+    gf.restore_snapshot(&snap);
+    let f2 = run_window(&mut gf, 4);
+    let x2 = gf.state().0.pos.clone();
+    assert_eq!(f1, f2, "structure forces after the repeated window");
+    assert_eq!(x1, x2, "fluid positions after the repeated window");
 }

@@ -58,8 +58,16 @@ pub struct Params {
     pub adami: u32,
     /// 1: no-slip walls.
     pub no_slip: u32,
-    /// `1 / rho0` (the EOS multiplies by it; this field ends the struct at 128 bytes, no padding).
+    /// `1 / rho0` (the EOS multiplies by it).
     pub inv_rho0: f32,
+    /// Structure particles (moving walls of a coupled run; 0 standalone).
+    pub n_structure: u32,
+    /// Padding to 144 bytes.
+    pub _pad0: u32,
+    /// Padding to 144 bytes.
+    pub _pad1: u32,
+    /// Padding to 144 bytes.
+    pub _pad2: u32,
 }
 
 /// What changes from step to step (`struct Step`).
@@ -72,8 +80,8 @@ pub struct Step {
     pub half_dt: f32,
     /// The step, for the drift.
     pub dt: f32,
-    /// Padding to 32 bytes.
-    pub _pad0: f32,
+    /// Time since the coupling window's start at the step's end (the structure's motion).
+    pub tau: f32,
     /// Padding to 32 bytes.
     pub _pad1: f32,
 }
@@ -99,7 +107,7 @@ mod tests {
     /// The sizes the WGSL structs have (naga's layout of `common.wgsl`, checked in `shaders`).
     #[test]
     fn sizes() {
-        assert_eq!(std::mem::size_of::<Params>(), 128);
+        assert_eq!(std::mem::size_of::<Params>(), 144);
         assert_eq!(std::mem::size_of::<Step>(), 32);
         assert_eq!(std::mem::size_of::<ScanParams>(), 16);
     }
