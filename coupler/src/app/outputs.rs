@@ -224,6 +224,8 @@ pub fn write_summary(out: &Path, s: &Summary<'_>) -> std::io::Result<()> {
         "wall_time_s": s.wall_s,
         "window_loop_s": s.window_loop_s,
         "interface_count": s.plan.map(|p| p.interface_count),
+        // which compute backend the fluid ran on (the fluid participant's own words)
+        "fluid_backend": fluid.as_ref().and_then(|f| f.get("backend")).cloned(),
         "spacings": {
             "fluid_dx": s.case.spacings[0],
             "solid_dx": s.case.spacings[1],
