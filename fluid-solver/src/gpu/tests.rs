@@ -563,10 +563,24 @@ fn coupled_twin(
     windows: usize,
     steps_per_window: usize,
 ) -> (f64, f64) {
+    coupled_twin_with(g, s, dx_s, windows, steps_per_window, |t| {
+        swinging_gate(dx_s, t)
+    })
+}
+
+/// [`coupled_twin`] for any dimension and prescribed `motion(t)`.
+fn coupled_twin_with<const D: usize>(
+    g: &Gpu,
+    s: &Setup<D>,
+    dx_s: Real,
+    windows: usize,
+    steps_per_window: usize,
+    motion: impl Fn(Real) -> crate::state::StructureMotion<D>,
+) -> (f64, f64) {
     use crate::backend::CoupledFluid;
     let p = &s.params;
-    let m0 = swinging_gate(dx_s, 0.0);
-    let scale = vec![(dx_s / p.dx).powi(2); m0.len()];
+    let m0 = motion(0.0);
+    let scale = vec![(dx_s / p.dx).powi(D as i32); m0.len()];
     let scale = if dx_s == p.dx { Vec::new() } else { scale };
     let mut c = CpuFluid::with_structure(
         p.clone(),
@@ -594,7 +608,7 @@ fn coupled_twin(
     let dt_w: Real = 5.0e-5;
     let dt = dt_w / steps_per_window as Real;
     for n in 0..windows {
-        let base = swinging_gate(dx_s, n as Real * dt_w);
+        let base = motion(n as Real * dt_w);
         c.begin_structure_window(&base);
         gf.begin_structure_window(&base);
         for k in 0..steps_per_window {
@@ -606,9 +620,9 @@ fn coupled_twin(
         CoupledFluid::structure_forces(&mut gf, &mut fg);
         f_err = f_err.max(max_rel_v(&fg, &fc));
         let (a, _) = c.state();
-        let xa: Vec<(u32, Vect<2>)> = a.id.iter().copied().zip(a.pos.iter().copied()).collect();
+        let xa: Vec<(u32, Vect<D>)> = a.id.iter().copied().zip(a.pos.iter().copied()).collect();
         let (b, _) = gf.state();
-        let mut xb: Vec<(u32, Vect<2>)> = b.id.iter().copied().zip(b.pos.iter().copied()).collect();
+        let mut xb: Vec<(u32, Vect<D>)> = b.id.iter().copied().zip(b.pos.iter().copied()).collect();
         let mut xa = xa;
         xa.sort_by_key(|e| e.0);
         xb.sort_by_key(|e| e.0);
@@ -619,12 +633,11 @@ fn coupled_twin(
             .fold(0.0, f64::max);
         x_err = x_err.max(e / p.dx as f64);
     }
-    let total: Vect<2> = fc.iter().sum();
+    let total: Vect<D> = fc.iter().sum();
     eprintln!(
-        "    {} structure particles, load on the gate after {windows} windows ({:.3}, {:.3}) N/m",
+        "    {} structure particles, load on the structure after {windows} windows {:?}",
         fc.len(),
-        total[0],
-        total[1]
+        total.as_slice()
     );
     (f_err, x_err)
 }
@@ -711,4 +724,33 @@ fn window_snapshot_restores_exactly() {
     let x2 = gf.state().0.pos.clone();
     assert_eq!(f1, f2, "structure forces after the repeated window");
     assert_eq!(x1, x2, "fluid positions after the repeated window");
+}
+
+/// The same in 3D: a plate across the coarse 3D dam break's tank (dx 0.02 m) pushed into the water
+/// column at 0.5 m/s, accelerating at 20 m/s^2, over 40 windows: structure forces and fluid
+/// positions equal the CPU's to `TOL`.
+#[test]
+fn structure_stages_equal_cpu_3d() {
+    let Some(g) = for_test() else { return };
+    let s = setup3();
+    let dx = s.params.dx;
+    let plate = Aabb::new(
+        Vect::<3>::new(0.146 + 0.5 * dx, 0.0, 0.0),
+        Vect::<3>::new(0.146 + 2.5 * dx, 0.146, 0.2),
+    );
+    let x0 = sph_core::lattice::fill_box(&plate, dx);
+    let (v0, a0): (Real, Real) = (-0.5, -20.0);
+    let motion = |t: Real| {
+        let n = x0.len();
+        let shift = Vect::<3>::new(v0 * t + 0.5 * a0 * t * t, 0.0, 0.0);
+        crate::state::StructureMotion {
+            pos: x0.iter().map(|x| x + shift).collect(),
+            vel: vec![Vect::<3>::new(v0 + a0 * t, 0.0, 0.0); n],
+            acc: vec![Vect::<3>::new(a0, 0.0, 0.0); n],
+        }
+    };
+    eprintln!("3D plate pushed into the dam-break column:");
+    let (f, x) = coupled_twin_with(&g, &s, dx, 40, 1, motion);
+    check("40 windows: structure forces", f);
+    check("40 windows: fluid positions (of dx)", x);
 }
