@@ -130,3 +130,24 @@ fn search_box(x: vec4<f32>) -> SearchBox {
     let r = vec3<u32>(prm.reach);
     return SearchBox(c - min(c, r), min(c + r, prm.dims.xyz - vec3<u32>(1u)));
 }
+
+// The same three for another grid (the structure's cell list of a coupled run, `sgrid`).
+fn cell_coords_g(g: Params, x: vec4<f32>) -> vec3<u32> {
+    var c = vec3<u32>(0u);
+    for (var d = 0u; d < 3u; d++) {
+        var f = (x[d] - g.origin[d]) * g.inv_cell;
+        f = select(0.0, f, f > 0.0);
+        c[d] = u32(min(f, f32(g.dims[d] - 1u)));
+    }
+    return c;
+}
+
+fn cell_linear_g(g: Params, c: vec3<u32>) -> u32 {
+    return (c.z * g.dims.y + c.y) * g.dims.x + c.x;
+}
+
+fn search_box_g(g: Params, x: vec4<f32>) -> SearchBox {
+    let c = cell_coords_g(g, x);
+    let r = vec3<u32>(g.reach);
+    return SearchBox(c - min(c, r), min(c + r, g.dims.xyz - vec3<u32>(1u)));
+}

@@ -15,6 +15,7 @@
 @group(0) @binding(9) var<storage, read> ssorted: array<u32>;
 @group(0) @binding(10) var<storage, read> scell: array<u32>;
 @group(0) @binding(11) var<storage, read> sscale: array<f32>;
+@group(0) @binding(12) var<uniform> sgrid: Params;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -56,10 +57,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     var sum_s = 0.0;
     if (prm.n_structure > 0u) {
-        for (var z = b.lo.z; z <= b.hi.z; z++) {
-            for (var y = b.lo.y; y <= b.hi.y; y++) {
-                let s0 = scell[cell_linear(vec3<u32>(b.lo.x, y, z))];
-                let s1 = scell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+        let g = sgrid;
+        let bs = search_box_g(g, xi);
+        for (var z = bs.lo.z; z <= bs.hi.z; z++) {
+            for (var y = bs.lo.y; y <= bs.hi.y; y++) {
+                let s0 = scell[cell_linear_g(g, vec3<u32>(bs.lo.x, y, z))];
+                let s1 = scell[cell_linear_g(g, vec3<u32>(bs.hi.x, y, z)) + 1u];
                 for (var s = s0; s < s1; s++) {
                     let j = ssorted[s];
                     let r = xi - spos[j];

@@ -7,7 +7,9 @@
 //   velocities v, accelerations a uploaded once per window): x + v tau + a tau^2/2, v + a tau, a.
 // `wall_sums_fixed`, `wall_sums_structure`: the wall-wall part of the summation density of EOS walls,
 //   sum over fixed walls (1 each) then over the structure (its mass scale s_k), the fixed walls'
-//   own part precomputed on the host (`ff`).
+//   own part precomputed on the host (`ff`), their structure part for those the structure can reach
+//   (`snear`, `sgrid.n_wall` of them).
+// The structure's cell list covers its own grid, `sgrid` (fluid.structure_region, or the domain).
 // `forces_on_fluid`: the structure's terms of the fluid's momentum (and continuity) sums, continuing
 //   the sums of forces.wgsl, then gravity, as cpu::forces's wall loop (wall_pair, each term times s_k).
 // `force_on_structure`: the fluid's force on each structure particle, -m times what its terms give
@@ -42,6 +44,8 @@
 @group(0) @binding(26) var<storage, read> base_a: array<vec4<f32>>;
 @group(0) @binding(27) var<storage, read_write> acc: array<vec4<f32>>;
 @group(0) @binding(28) var<storage, read_write> drho: array<f32>;
+@group(0) @binding(29) var<uniform> sgrid: Params;
+@group(0) @binding(30) var<storage, read> snear: array<u32>;
 
 @compute @workgroup_size(64)
 fn move_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -61,11 +65,12 @@ fn move_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
 // sum_k s_k W(x - x_k) over the structure's cell list.
 fn structure_sum(x: vec4<f32>) -> f32 {
     var sum = 0.0;
-    let b = search_box(x);
+    let g = sgrid;
+    let b = search_box_g(g, x);
     for (var z = b.lo.z; z <= b.hi.z; z++) {
         for (var y = b.lo.y; y <= b.hi.y; y++) {
-            let s0 = scell[cell_linear(vec3<u32>(b.lo.x, y, z))];
-            let s1 = scell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+            let s0 = scell[cell_linear_g(g, vec3<u32>(b.lo.x, y, z))];
+            let s1 = scell[cell_linear_g(g, vec3<u32>(b.hi.x, y, z)) + 1u];
             for (var s = s0; s < s1; s++) {
                 let j = ssorted[s];
                 let r = x - spos[j];
@@ -81,10 +86,12 @@ fn structure_sum(x: vec4<f32>) -> f32 {
 
 @compute @workgroup_size(64)
 fn wall_sums_fixed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
-    if (i >= prm.n_wall) {
+    let k = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
+    if (k >= sgrid.n_wall) {
         return;
     }
+    // the fixed walls the structure can reach (the others keep their fixed part)
+    let i = snear[k];
     wsum[i] = ff[i] + structure_sum(wpos[i]);
 }
 
@@ -128,11 +135,12 @@ fn forces_on_fluid(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     let inv_rhoi = 1.0 / rhoi;
     var a = acc[i];
     var dr = drho[i];
-    let b = search_box(xi);
+    let g = sgrid;
+    let b = search_box_g(g, xi);
     for (var z = b.lo.z; z <= b.hi.z; z++) {
         for (var y = b.lo.y; y <= b.hi.y; y++) {
-            let s0 = scell[cell_linear(vec3<u32>(b.lo.x, y, z))];
-            let s1 = scell[cell_linear(vec3<u32>(b.hi.x, y, z)) + 1u];
+            let s0 = scell[cell_linear_g(g, vec3<u32>(b.lo.x, y, z))];
+            let s1 = scell[cell_linear_g(g, vec3<u32>(b.hi.x, y, z)) + 1u];
             for (var s = s0; s < s1; s++) {
                 let j = ssorted[s];
                 let r = xi - spos[j];

@@ -130,3 +130,230 @@ fn time_steps<const D: usize, B: FluidBackend<D>>(
         gpu_bytes_per_particle,
     }
 }
+
+/// One measured coupled configuration (`fluid-solver bench --coupled CASE`).
+#[derive(Clone, Debug, Serialize)]
+pub struct CoupledBenchRow {
+    /// Case name.
+    pub case: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Fluid spacing, m.
+    pub dx: f64,
+    /// Fluid particles.
+    pub fluid: usize,
+    /// Fixed wall particles.
+    pub walls: usize,
+    /// Structure particles (the case's `[[solid.blocks]]` filled at `solid.dx`).
+    pub structure: usize,
+    /// Timed windows.
+    pub windows: u64,
+    /// Fluid steps per window.
+    pub steps_per_window: u64,
+    /// Seconds per coupled step (the structure moved, its cell list and wall sums rebuilt).
+    pub coupled_step_s: f64,
+    /// Seconds per step with the structure left where it is (no per-step structure update).
+    pub frozen_step_s: f64,
+    /// Seconds per window of the structure's upload and the forces' computation and read-back.
+    pub window_exchange_s: f64,
+    /// The coupling's share of a window's time: `(coupled - frozen) * m + exchange` over
+    /// `coupled * m + exchange`.
+    pub coupling_share: f64,
+    /// Backend.
+    pub backend: String,
+}
+
+/// The case's `[[solid.blocks]]` filled at `solid.dx` (overridden by a `solid.dx=` in `set`), the
+/// stand-in structure of [`bench_coupled`] (a real solid sends only its particles near the surface;
+/// a thin gate is all surface).
+fn structure_lattice<const D: usize>(
+    case: &Path,
+    set: &[String],
+    fluid_dx: f64,
+) -> anyhow::Result<Vec<sph_core::Vect<D>>> {
+    let text = std::fs::read_to_string(case)
+        .map_err(|e| anyhow!("cannot read {}: {e}", case.display()))?;
+    let v: toml::Table = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", case.display()))?;
+    let solid = v.get("solid").ok_or_else(|| {
+        anyhow!(
+            "{}: no [solid] section (bench --coupled needs a coupled case)",
+            case.display()
+        )
+    })?;
+    let dx = set
+        .iter()
+        .filter_map(|s| s.strip_prefix("solid.dx="))
+        .next_back()
+        .and_then(|x| x.parse::<f64>().ok())
+        .or_else(|| solid.get("dx").and_then(|x| x.as_float()))
+        .unwrap_or(fluid_dx);
+    let corner = |b: &toml::Value, key: &str| -> anyhow::Result<sph_core::Vect<D>> {
+        let a = b
+            .get(key)
+            .and_then(|x| x.as_array())
+            .filter(|a| a.len() == D)
+            .ok_or_else(|| {
+                anyhow!(
+                    "{}: solid.blocks[].{key} must have {D} numbers",
+                    case.display()
+                )
+            })?;
+        Ok(sph_core::Vect::<D>::from_fn(|d, _| {
+            a[d].as_float()
+                .or_else(|| a[d].as_integer().map(|i| i as f64))
+                .unwrap_or(f64::NAN) as Real
+        }))
+    };
+    let mut pts = Vec::new();
+    for b in solid
+        .get("blocks")
+        .and_then(|b| b.as_array())
+        .into_iter()
+        .flatten()
+    {
+        let bx = sph_core::lattice::Aabb::new(corner(b, "min")?, corner(b, "max")?);
+        pts.extend(sph_core::lattice::fill_box(&bx, dx as Real));
+    }
+    if pts.is_empty() {
+        anyhow::bail!(
+            "{}: no [[solid.blocks]] to stand in for the structure",
+            case.display()
+        );
+    }
+    Ok(pts)
+}
+
+/// Measures the coupling's cost on the fluid side: the coupled case's fluid with its solid blocks as
+/// structure particles moving slowly downstream, `windows` windows of `m` steps (after `warmup`
+/// windows), against the same number of steps with the structure frozen.
+pub fn bench_coupled(
+    case: &Path,
+    set: &[String],
+    m: u64,
+    warmup: u64,
+    windows: u64,
+    gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
+) -> anyhow::Result<CoupledBenchRow> {
+    let setup = crate::setup::prepare_ignoring(case, set, crate::setup::OTHER_SECTIONS)
+        .map_err(|e| anyhow!("{e}"))?;
+    match setup {
+        AnySetup::D2(s) => {
+            let x = structure_lattice::<2>(case, set, s.params.dx as f64)?;
+            coupled_setup(&s, x, m, warmup, windows, gpu)
+        }
+        AnySetup::D3(s) => {
+            let x = structure_lattice::<3>(case, set, s.params.dx as f64)?;
+            coupled_setup(&s, x, m, warmup, windows, gpu)
+        }
+    }
+}
+
+fn coupled_setup<const D: usize>(
+    s: &Setup<D>,
+    x: Vec<sph_core::Vect<D>>,
+    m: u64,
+    warmup: u64,
+    windows: u64,
+    gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
+) -> anyhow::Result<CoupledBenchRow> {
+    let p = &s.params;
+    let n = x.len();
+    let mut v = sph_core::Vect::<D>::zeros();
+    v[0] = 0.01; // m/s: slow, so the structure stays clear of the fluid's particles
+    let motion = crate::state::StructureMotion {
+        pos: x,
+        vel: vec![v; n],
+        acc: vec![sph_core::Vect::<D>::zeros(); n],
+    };
+    Ok(match gpu {
+        None => time_coupled(
+            s,
+            CpuFluid::with_structure(
+                p.clone(),
+                s.fluid.clone(),
+                s.walls.clone(),
+                &motion,
+                &[],
+                s.domain,
+            ),
+            &motion,
+            m,
+            warmup,
+            windows,
+        ),
+        Some((device, queue)) => time_coupled(
+            s,
+            GpuFluid::with_structure(
+                device,
+                queue,
+                p.clone(),
+                s.fluid.clone(),
+                s.walls.clone(),
+                &motion,
+                &[],
+                s.domain,
+            )?,
+            &motion,
+            m,
+            warmup,
+            windows,
+        ),
+    })
+}
+
+fn time_coupled<const D: usize, B: crate::backend::CoupledFluid<D>>(
+    s: &Setup<D>,
+    mut b: B,
+    motion: &crate::state::StructureMotion<D>,
+    m: u64,
+    warmup: u64,
+    windows: u64,
+) -> CoupledBenchRow {
+    let p = &s.params;
+    // the participant's window: the acoustic step at the weak-compressibility speed bound
+    let dt_w = m as f64 * stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.1 * p.c0, 0.0) as f64;
+    let dt = (dt_w / m as f64) as Real;
+    let mut base = motion.clone();
+    let mut forces = Vec::new();
+    let (mut step_s, mut exchange_s) = (0.0, 0.0);
+    for w in 0..warmup + windows {
+        let t_n = (w as f64 * dt_w) as Real;
+        motion.predict(t_n, &mut base);
+        let t0 = Instant::now();
+        b.begin_structure_window(&base);
+        let t1 = Instant::now();
+        for k in 0..m {
+            b.step_coupled(dt, (k + 1) as Real * dt);
+        }
+        let t2 = Instant::now();
+        b.structure_forces(&mut forces);
+        let t3 = Instant::now();
+        if w >= warmup {
+            step_s += (t2 - t1).as_secs_f64();
+            exchange_s += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+        }
+    }
+    let t0 = Instant::now();
+    for _ in 0..windows * m {
+        b.step(dt);
+    }
+    let frozen = t0.elapsed().as_secs_f64() / (windows * m) as f64;
+    let coupled = step_s / (windows * m) as f64;
+    let exchange = exchange_s / windows as f64;
+    let per_window = coupled * m as f64 + exchange;
+    CoupledBenchRow {
+        case: s.case.name.clone(),
+        dimension: D,
+        dx: p.dx as f64,
+        fluid: s.fluid.len(),
+        walls: s.walls.len(),
+        structure: motion.len(),
+        windows,
+        steps_per_window: m,
+        coupled_step_s: coupled,
+        frozen_step_s: frozen,
+        window_exchange_s: exchange,
+        coupling_share: ((coupled - frozen) * m as f64 + exchange) / per_window,
+        backend: b.describe(),
+    }
+}

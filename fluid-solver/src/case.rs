@@ -51,6 +51,10 @@ pub struct FluidSection {
     pub domain: Option<BoxSpec>,
     /// Numerical options.
     pub numerics: Option<Numerics>,
+    /// Coupled runs: the box the structure particles' cell list covers (default: `domain`). The
+    /// structure must stay inside it (checked at every window); a box just around where the structure
+    /// moves makes its per-step cell list and wall sums cheaper.
+    pub structure_region: Option<BoxSpec>,
     /// Compute backend (default `"cpu"`; `"gpu"`: wgpu, standalone and coupled); `--backend`
     /// overrides it.
     pub backend: Option<BackendKind>,

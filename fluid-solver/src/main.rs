@@ -72,6 +72,17 @@ enum Command {
         /// Compute backend (`gpu`: wgpu; `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
         #[arg(long, value_enum, default_value_t = BackendKind::Cpu)]
         backend: BackendKind,
+        /// Instead of the sizes: the coupling's cost on the fluid side of this coupled case (its
+        /// `[[solid.blocks]]` as moving structure particles), `--steps` timed windows after
+        /// `--warmup` windows, against as many steps with the structure frozen.
+        #[arg(long)]
+        coupled: Option<PathBuf>,
+        /// Fluid steps per window (`--coupled`).
+        #[arg(long, default_value_t = 1)]
+        steps_per_window: u64,
+        /// Case overrides (`--coupled`), as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
 }
 
@@ -249,6 +260,9 @@ fn main() -> ExitCode {
             warmup,
             json,
             backend,
+            coupled,
+            steps_per_window,
+            set,
         } => {
             let gpu = match open_gpu(backend) {
                 Ok(g) => g,
@@ -258,6 +272,9 @@ fn main() -> ExitCode {
                 }
             };
             let dq = gpu.as_ref().map(|g| (&g.device, &g.queue));
+            if let Some(case) = coupled {
+                return coupled_bench(&case, &set, steps_per_window, warmup, steps, dq, json);
+            }
             let mut rows = Vec::new();
             println!(
                 "| case | dim | dx [m] | fluid | walls | steps/s | particle-steps/s | GPU bytes/particle | backend |"
@@ -301,6 +318,51 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+/// `fluid-solver bench --coupled CASE`: one row, printed and optionally written as JSON.
+fn coupled_bench(
+    case: &Path,
+    set: &[String],
+    m: u64,
+    warmup: u64,
+    windows: u64,
+    dq: Option<(&wgpu::Device, &wgpu::Queue)>,
+    json: Option<PathBuf>,
+) -> ExitCode {
+    let r =
+        match fluid_solver::bench::bench_coupled(case, set, m.max(1), warmup, windows.max(1), dq) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                return ExitCode::FAILURE;
+            }
+        };
+    println!("| case | dim | dx [m] | fluid | walls | structure | steps/window | coupled step [ms] | frozen step [ms] | upload + forces per window [ms] | coupling share | backend |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| {} | {} | {:.3e} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.1}% | {} |",
+        r.case,
+        r.dimension,
+        r.dx,
+        r.fluid,
+        r.walls,
+        r.structure,
+        r.steps_per_window,
+        1e3 * r.coupled_step_s,
+        1e3 * r.frozen_step_s,
+        1e3 * r.window_exchange_s,
+        100.0 * r.coupling_share,
+        r.backend
+    );
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&r).expect("row serialises");
+        if let Err(e) = std::fs::write(&path, text) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    }
+    ExitCode::SUCCESS
 }
 
 /// The `--set` that puts a `--backend` into the case (so the resolved case.toml records it).

@@ -311,6 +311,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                 iface.read(n, &mut buf)?;
                 base = unpack::<D>(&buf, n_s)?;
             }
+            check_region(params, &base, n)?;
             let t_n = n as f64 * dt_w;
             let dt_s = stable_dt(
                 params.h(),
@@ -617,6 +618,32 @@ fn toward<const D: usize>(
     out.acc.clear();
     out.acc
         .extend(a.vel.iter().zip(&b.vel).map(|(va, vb)| (vb - va) / dt_w));
+}
+
+/// Refuses a structure that has left `fluid.structure_region` at the start of window `n` (its cell
+/// list covers that box, and only the fixed walls near it follow the structure's wall sums).
+fn check_region<const D: usize>(
+    params: &crate::physics::params::FluidParams<D>,
+    base: &StructureMotion<D>,
+    n: u64,
+) -> anyhow::Result<()> {
+    let Some(r) = &params.structure_region else {
+        return Ok(());
+    };
+    if let Some((k, x)) = base
+        .pos
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !r.contains(x, 0.0))
+    {
+        bail!(
+            "structure particle {k} at {:?} m has left fluid.structure_region {:?} .. {:?} m at the start of window {n}: enlarge the region (or remove the key: the whole domain)",
+            x.as_slice(),
+            r.min.as_slice(),
+            r.max.as_slice()
+        );
+    }
+    Ok(())
 }
 
 /// Refuses a structure that sits on fluid particles (closer than half a spacing) or outside the grid.

@@ -386,6 +386,23 @@ fn build<const D: usize>(
         }),
     };
 
+    // The structure's cell-list box (coupled runs): inside the domain.
+    let structure_region = match (&f.structure_region, &domain) {
+        (Some(r), Some(dom)) => {
+            let b = check_box::<D>(&mut ck, "fluid.structure_region", &r.min, &r.max);
+            if let Some(b) = b {
+                if !dom.contains(&b.min, 1e-6 * dx) || !dom.contains(&b.max, 1e-6 * dx) {
+                    ck.error(
+                        "fluid.structure_region",
+                        "lies (partly) outside fluid.domain (the box the neighbour grid covers)",
+                    );
+                }
+            }
+            b
+        }
+        _ => None,
+    };
+
     // Sound speed: c0 = 10 sqrt(2 |g| H), H the fluid's initial extent along gravity.
     let c0 = match f.sound_speed {
         Some(c) => c,
@@ -521,6 +538,7 @@ fn build<const D: usize>(
         wall_velocity: numerics.wall_velocity.unwrap(),
         cfl: numerics.cfl.unwrap() as Real,
         reorder_every: numerics.reorder_every.unwrap(),
+        structure_region,
     };
     let mut case = c;
     case.fluid.sound_speed = Some(c0);

@@ -177,7 +177,8 @@ impl<const D: usize> CpuFluid<D> {
 
     /// The wall-wall part of each wall particle's summation density: `sum_k s_k W(x_w - x_k)` over
     /// the fixed walls (self included; `s_k` = 1), then over the structure (`s_k` its mass scale),
-    /// the fixed walls' own part taken from `fixed_sums`. Recomputed whenever the structure moves.
+    /// the fixed walls' own part taken from `fixed_sums`, their structure part computed for the fixed
+    /// walls the structure can reach. Recomputed whenever the structure moves.
     pub(crate) fn init_wall_sums(&mut self) {
         let k = &self.params.kernel;
         let start = self.structure_start;
@@ -186,9 +187,21 @@ impl<const D: usize> CpuFluid<D> {
         let sscale = w.mass_scale.as_deref().map(|s| &s[start..]);
         let mut sums = self.fixed_sums.clone();
         if !structure.is_empty() {
-            let fs = sums_over(k, &self.structure_grid, structure, sscale, fixed);
-            for (a, b) in sums.iter_mut().zip(fs) {
-                *a += b;
+            match &self.near_walls {
+                None => {
+                    let fs = sums_over(k, &self.structure_grid, structure, sscale, fixed);
+                    for (a, b) in sums.iter_mut().zip(fs) {
+                        *a += b;
+                    }
+                }
+                Some(near) => {
+                    // the other fixed walls are beyond the structure's reach (its region)
+                    let x: Vec<Vect<D>> = near.iter().map(|&i| fixed[i as usize]).collect();
+                    let fs = sums_over(k, &self.structure_grid, structure, sscale, &x);
+                    for (&i, b) in near.iter().zip(fs) {
+                        sums[i as usize] += b;
+                    }
+                }
             }
             let sf = sums_over(k, &self.wall_grid, fixed, None, structure);
             let ss = sums_over(k, &self.structure_grid, structure, sscale, structure);

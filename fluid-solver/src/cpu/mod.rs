@@ -13,7 +13,7 @@ mod structure;
 mod walls;
 
 pub use crate::state::StructureMotion;
-pub(crate) use structure::{needs_wall_sums, structure_scale};
+pub(crate) use structure::{near_fixed_walls, needs_wall_sums, structure_grid, structure_scale};
 
 pub(crate) use density::sums_over;
 pub(crate) use forces::{wall_pair, PairConsts};
@@ -49,6 +49,8 @@ pub struct CpuFluid<const D: usize> {
     pub(crate) structure_grid: CellGrid<D>,
     /// The fixed walls' part of the fixed walls' wall sums (constant).
     pub(crate) fixed_sums: Vec<Real>,
+    /// The fixed walls the structure can reach (see [`structure::near_fixed_walls`]; `None`: all).
+    pub(crate) near_walls: Option<Vec<u32>>,
     /// The structure's state at the start of the current coupling window (see
     /// [`crate::backend::CoupledFluid`]).
     pub(crate) structure_base: StructureMotion<D>,
@@ -165,7 +167,8 @@ impl<const D: usize> CpuFluid<D> {
         let mut s = Self {
             fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
             wall_grid,
-            structure_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
+            structure_grid: structure::structure_grid(&params, &domain),
+            near_walls: structure::near_fixed_walls(&params, &walls.pos[..start]),
             fixed_sums,
             structure_base: StructureMotion::default(),
             structure_now: StructureMotion::default(),
@@ -311,6 +314,7 @@ mod tests {
             wall_velocity: WallVelocity::FreeSlip,
             cfl: 0.25,
             reorder_every: 20,
+            structure_region: None,
         }
     }
 
@@ -406,6 +410,7 @@ mod stability_tests {
                 wall_velocity: WallVelocity::FreeSlip,
                 cfl: 0.25,
                 reorder_every: 20,
+                structure_region: None,
             };
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
             let mut state = FluidState::at_rest(fill_box(&bx, dx), 1000.0);

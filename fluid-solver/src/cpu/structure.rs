@@ -26,6 +26,30 @@ use crate::case::{DensityMethod, StructurePressure, WallPressure};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, StructureMotion, WallState};
 
+/// The structure's cell list: over `fluid.structure_region`, or the domain.
+pub(crate) fn structure_grid<const D: usize>(
+    p: &FluidParams<D>,
+    domain: &Aabb<D>,
+) -> sph_core::grid::CellGrid<D> {
+    let b = p.structure_region.unwrap_or(*domain);
+    sph_core::grid::CellGrid::with_reach(b.min, b.max, p.kernel.support(), super::GRID_REACH)
+}
+
+/// With a `fluid.structure_region`, the fixed walls within two kernel supports of it (the structure,
+/// kept inside the region at every window's start, moves far less than a support within a window):
+/// the only fixed walls whose wall sums the structure changes. `None` (all) without a region.
+pub(crate) fn near_fixed_walls<const D: usize>(
+    p: &FluidParams<D>,
+    fixed: &[Vect<D>],
+) -> Option<Vec<u32>> {
+    let r = p.structure_region?.grown(2.0 * p.kernel.support());
+    Some(
+        (0..fixed.len() as u32)
+            .filter(|&i| r.contains(&fixed[i as usize], 0.0))
+            .collect(),
+    )
+}
+
 /// Whether any wall particle's pressure comes from a summation density (EOS fixed walls or `paper`
 /// structure, summation methods), so the wall-wall sums must follow the moving structure.
 pub(crate) fn needs_wall_sums<const D: usize>(p: &FluidParams<D>) -> bool {
@@ -242,6 +266,7 @@ mod tests {
             wall_velocity: WallVelocity::NoSlip,
             cfl: 0.25,
             reorder_every: 20,
+            structure_region: None,
         }
     }
 

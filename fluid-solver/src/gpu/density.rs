@@ -23,6 +23,7 @@ pub(crate) fn stage(dev: &wgpu::Device, b: &Buffers) -> Stage {
             (9, &b.ssorted),
             (10, &b.s_cell_start),
             (11, &b.sscale),
+            (12, &b.sgrid),
         ],
     )
 }

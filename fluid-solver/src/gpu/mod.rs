@@ -111,7 +111,13 @@ pub(crate) struct Buffers {
     pub s_cursor: wgpu::Buffer,
     pub ssorted: wgpu::Buffer,
     pub s_scan_levels: Vec<wgpu::Buffer>,
+    pub s_scan_params: Vec<wgpu::Buffer>,
     pub s_scan_top: wgpu::Buffer,
+    /// The structure's cell grid (`origin`, `dims`, `inv_cell`, `reach`; `n_fluid` = structure count,
+    /// `n_wall` = the fixed walls it can reach).
+    pub sgrid: wgpu::Buffer,
+    /// The fixed walls the structure can reach (their wall sums follow it).
+    pub snear: wgpu::Buffer,
     // reduction
     pub maxima: wgpu::Buffer,
     pub maxima_read: wgpu::Buffer,
@@ -146,6 +152,11 @@ pub struct GpuFluid<const D: usize> {
     pub(crate) ncells: usize,
     /// Elements at each level of the prefix sum (level 0: `ncells + 1`).
     pub(crate) scan_sizes: Vec<usize>,
+    /// Cells of the structure's grid and its prefix sum's levels.
+    pub(crate) s_ncells: usize,
+    pub(crate) s_scan_sizes: Vec<usize>,
+    /// Fixed walls the structure can reach.
+    pub(crate) n_near: usize,
     pub(crate) bufs: Buffers,
     pub(crate) stages: Stages,
     stats: StepStats,
@@ -285,11 +296,25 @@ impl<const D: usize> GpuFluid<D> {
         walls.mass_scale = crate::cpu::structure_scale(nw, ns, structure_scale);
         let dims = wall_grid.dims();
         let ncells = wall_grid.num_cells();
-        let mut scan_sizes = vec![ncells + 1];
-        while *scan_sizes.last().unwrap() > 256 {
-            let last = *scan_sizes.last().unwrap();
-            scan_sizes.push(last.div_ceil(256));
-        }
+        let levels_of = |ncells: usize| {
+            let mut sizes = vec![ncells + 1];
+            while *sizes.last().unwrap() > 256 {
+                let last = *sizes.last().unwrap();
+                sizes.push(last.div_ceil(256));
+            }
+            sizes
+        };
+        let scan_sizes = levels_of(ncells);
+        // the structure's own grid (its region, or the domain) and the fixed walls it can reach
+        let sg = crate::cpu::structure_grid(&params, &domain);
+        let s_ncells = if ns > 0 { sg.num_cells() } else { 0 };
+        let s_scan_sizes = if ns > 0 {
+            levels_of(s_ncells)
+        } else {
+            Vec::new()
+        };
+        let near: Vec<u32> = crate::cpu::near_fixed_walls(&params, &walls.pos[..nw])
+            .unwrap_or_else(|| (0..nw as u32).collect());
         if limits.max_compute_workgroups_per_dimension < stage::MAX_GROUPS_PER_DIM {
             bail!(
                 "the device allows {} workgroups per dispatch dimension; the backend needs {}",
@@ -356,16 +381,33 @@ impl<const D: usize> GpuFluid<D> {
             adami: u32::from(params.structure_pressure == StructurePressure::Adami),
             ..prm
         };
+        let mut sdims = [1u32; 4];
+        for d in 0..D {
+            sdims[d] = sg.dims()[d] as u32;
+        }
+        sdims[3] = sg.num_cells() as u32;
+        let mut sorigin = [0.0f32; 4];
+        sorigin[..D].copy_from_slice(sg.origin().as_slice());
+        let sgrid = Params {
+            origin: sorigin,
+            dims: sdims,
+            inv_cell: sg.inv_cell(),
+            reach: sg.reach() as u32,
+            n_fluid: ns as u32,
+            n_wall: near.len() as u32,
+            ..prm
+        };
         let dev = device;
         let v4 = |v: &[Vect<D>]| to_vec4(v);
         let wsorted: Vec<u32> = wall_grid.sorted().to_vec();
-        let levels = |label| -> Vec<wgpu::Buffer> {
-            scan_sizes[1..]
+        let levels = |label, sizes: &[usize]| -> Vec<wgpu::Buffer> {
+            sizes
                 .iter()
+                .skip(1)
                 .map(|&m| zeroed(dev, label, 4 * m))
                 .collect()
         };
-        let scan_levels = levels("scan level");
+        let scan_levels = levels("scan level", &scan_sizes);
         let fw = |v: &[Vect<D>]| v4(&v[..nw]);
         let sv = |v: &[Vect<D>]| v4(&v[nw..]);
         let sscale: Vec<f32> = if structure_scale.iter().all(|&x| x == 1.0) {
@@ -373,19 +415,22 @@ impl<const D: usize> GpuFluid<D> {
         } else {
             structure_scale.to_vec()
         };
-        let scan_params = scan_sizes
-            .iter()
-            .map(|&m| {
-                uniform(
-                    dev,
-                    "scan params",
-                    bytemuck::bytes_of(&uniforms::ScanParams {
-                        n: m as u32,
-                        ..Default::default()
-                    }),
-                )
-            })
-            .collect();
+        let scan_params_of = |sizes: &[usize]| -> Vec<wgpu::Buffer> {
+            sizes
+                .iter()
+                .map(|&m| {
+                    uniform(
+                        dev,
+                        "scan params",
+                        bytemuck::bytes_of(&uniforms::ScanParams {
+                            n: m as u32,
+                            ..Default::default()
+                        }),
+                    )
+                })
+                .collect()
+        };
+        let scan_params = scan_params_of(&scan_sizes);
         let bufs = Buffers {
             prm: uniform(dev, "params", bytemuck::bytes_of(&prm)),
             stp: uniform(
@@ -461,16 +506,15 @@ impl<const D: usize> GpuFluid<D> {
             s_cell_start: zeroed(
                 dev,
                 "s_cell_start",
-                if ns > 0 { 4 * (ncells + 1) } else { 16 },
+                if ns > 0 { 4 * (s_ncells + 1) } else { 16 },
             ),
-            s_cursor: zeroed(dev, "s_cursor", if ns > 0 { 4 * ncells } else { 16 }),
+            s_cursor: zeroed(dev, "s_cursor", 4 * s_ncells),
             ssorted: zeroed(dev, "ssorted", 4 * ns),
-            s_scan_levels: if ns > 0 {
-                levels("structure scan level")
-            } else {
-                Vec::new()
-            },
+            s_scan_levels: levels("structure scan level", &s_scan_sizes),
+            s_scan_params: scan_params_of(&s_scan_sizes),
             s_scan_top: zeroed(dev, "structure scan top", 16),
+            sgrid: uniform(dev, "structure grid", bytemuck::bytes_of(&sgrid)),
+            snear: storage(dev, "near fixed walls", cast_slice(&near)),
             maxima: zeroed(dev, "maxima", 8),
             maxima_read: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("maxima read-back"),
@@ -515,6 +559,9 @@ impl<const D: usize> GpuFluid<D> {
             ns,
             ncells,
             scan_sizes,
+            s_ncells,
+            s_scan_sizes,
+            n_near: near.len(),
             bufs,
             stages,
             stats: StepStats::default(),
@@ -809,11 +856,14 @@ fn buffer_bytes(b: &Buffers) -> u64 {
         &b.s_cursor,
         &b.ssorted,
         &b.s_scan_top,
+        &b.sgrid,
+        &b.snear,
         &b.maxima,
         &b.maxima_read,
     ];
     all.extend(b.base.iter());
     all.extend(b.s_scan_levels.iter());
+    all.extend(b.s_scan_params.iter());
     all.extend(b.scratch.iter());
     all.extend(b.scan_levels.iter());
     all.extend(b.scan_params.iter());

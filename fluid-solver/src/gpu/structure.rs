@@ -53,13 +53,19 @@ impl StructureStages {
                 (26, &b.base[2]),
             ],
         );
-        let structure_lists = [(19, &b.sscale), (20, &b.ssorted), (21, &b.s_cell_start)];
+        let structure_lists = [
+            (19, &b.sscale),
+            (20, &b.ssorted),
+            (21, &b.s_cell_start),
+            (29, &b.sgrid),
+        ];
         let mut bind = vec![
             (0, &b.prm),
             (8, &b.wpos),
             (11, &b.ff),
             (12, &b.wsum),
             (13, &b.spos),
+            (30, &b.snear),
         ];
         bind.extend(structure_lists);
         let sums_fixed = st("wall_sums_fixed", &bind);
@@ -141,14 +147,14 @@ impl StructureStages {
         let lists = CellLists::new(
             dev,
             &ListBufs {
-                prm: &b.sprm,
+                prm: &b.sgrid,
                 pos: &b.spos,
                 cell_of: &b.s_cell_of,
                 cell_start: &b.s_cell_start,
                 cursor: &b.s_cursor,
                 sorted: &b.ssorted,
                 scan_levels: &b.s_scan_levels,
-                scan_params: &b.scan_params,
+                scan_params: &b.s_scan_params,
                 scan_top: &b.s_scan_top,
             },
         );
@@ -258,9 +264,9 @@ impl<const D: usize> GpuFluid<D> {
             st.moving.dispatch(&mut pass, self.ns);
         }
         st.lists
-            .dispatch(&mut pass, self.ns, self.ncells, &self.scan_sizes);
+            .dispatch(&mut pass, self.ns, self.s_ncells, &self.s_scan_sizes);
         if self.needs_sums {
-            st.sums_fixed.dispatch(&mut pass, self.nw);
+            st.sums_fixed.dispatch(&mut pass, self.n_near);
             st.sums_structure.dispatch(&mut pass, self.ns);
         }
     }

@@ -661,6 +661,12 @@ fn structure_stages_equal_cpu() {
         ),
         ("structure at dx/2 (mass scale 1/4)", &[][..], 0.00125, 1),
         (
+            "fluid.structure_region around the gate",
+            &["fluid.structure_region={min=[0.05,-0.005],max=[0.2,0.11]}"][..],
+            0.0025,
+            1,
+        ),
+        (
             "Adami walls, no-slip, 3 steps a window",
             &[
                 "fluid.numerics.wall_pressure=\"adami\"",

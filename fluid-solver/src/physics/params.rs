@@ -1,6 +1,7 @@
 //! The resolved physical and numerical parameters of a fluid run, in the solver's `f32`.
 
 use sph_core::kernel::Kernel;
+use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::case::{DensityMethod, StructurePressure, WallPressure, WallVelocity};
@@ -43,6 +44,9 @@ pub struct FluidParams<const D: usize> {
     pub cfl: Real,
     /// Steps between reorders.
     pub reorder_every: u32,
+    /// Coupled runs: the box of the structure's cell list (`fluid.structure_region`; `None`: the
+    /// domain, and no containment check).
+    pub structure_region: Option<Aabb<D>>,
 }
 
 impl<const D: usize> FluidParams<D> {
