@@ -288,3 +288,43 @@ fn gpu_coupled_restart_is_bit_identical() {
         }
     }
 }
+
+/// `fluid.structure_region` (either backend; here the CPU's): a gate whose free end swings out of a
+/// region drawn too tight stops the run with an error naming the key, the particle and the window,
+/// and the coupler's summary says the fluid failed (the structure's cell list and the walls whose sums
+/// follow it cover only the region, so going on would be wrong, not merely slow).
+#[test]
+fn structure_leaving_its_region_is_a_clear_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tight");
+    let o = Command::new(binary("coupler"))
+        .arg("run")
+        .arg(case("rubber_gate_2d.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--set",
+            "fluid.dx=0.0025",
+            "--set",
+            "solid.dx=0.0025",
+            "--end-time",
+            "0.02",
+            "--set",
+            "fluid.structure_region={min=[0.09,-0.005],max=[0.1065,0.11]}",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "the run should fail");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("has left fluid.structure_region")
+            && err.contains("the fluid failed in window"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let s = read_summary(&out);
+    assert!(
+        s["status"].as_str().unwrap_or("").starts_with("failed"),
+        "{s}"
+    );
+}

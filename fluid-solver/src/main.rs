@@ -422,9 +422,20 @@ fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
         s.domain.min.as_slice(),
         s.domain.max.as_slice()
     );
+    if let Some(r) = &p.structure_region {
+        println!(
+            "  structure region   {:?} .. {:?} m",
+            r.min.as_slice(),
+            r.max.as_slice()
+        );
+    }
     println!(
         "  density method     {:?}; wall pressure {:?}; wall velocity {:?}",
         p.density, p.wall_pressure, p.wall_velocity
+    );
+    println!(
+        "  backend            {:?}",
+        s.case.fluid.backend.unwrap_or_default()
     );
     println!(
         "\n# resolved case\n{}",
