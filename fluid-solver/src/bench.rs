@@ -315,29 +315,44 @@ fn time_coupled<const D: usize, B: crate::backend::CoupledFluid<D>>(
     let dt = (dt_w / m as f64) as Real;
     let mut base = motion.clone();
     let mut forces = Vec::new();
-    let (mut step_s, mut exchange_s) = (0.0, 0.0);
-    for w in 0..warmup + windows {
-        let t_n = (w as f64 * dt_w) as Real;
-        motion.predict(t_n, &mut base);
-        let t0 = Instant::now();
-        b.begin_structure_window(&base);
-        let t1 = Instant::now();
-        for k in 0..m {
-            b.step_coupled(dt, (k + 1) as Real * dt);
+    let (mut step_s, mut exchange_s, mut frozen_s) = (0.0, 0.0, 0.0);
+    // Timed windows alternate with as many frozen steps, in ten blocks, so that a slow drift of the
+    // machine's speed (other jobs) falls on both alike.
+    let blocks = windows.clamp(1, 10);
+    let mut w = 0u64;
+    for block in 0..=blocks {
+        let count = if block == 0 {
+            warmup
+        } else {
+            windows / blocks + u64::from(block <= windows % blocks)
+        };
+        for _ in 0..count {
+            let t_n = (w as f64 * dt_w) as Real;
+            w += 1;
+            motion.predict(t_n, &mut base);
+            let t0 = Instant::now();
+            b.begin_structure_window(&base);
+            let t1 = Instant::now();
+            for k in 0..m {
+                b.step_coupled(dt, (k + 1) as Real * dt);
+            }
+            let t2 = Instant::now();
+            b.structure_forces(&mut forces);
+            let t3 = Instant::now();
+            if block > 0 {
+                step_s += (t2 - t1).as_secs_f64();
+                exchange_s += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+            }
         }
-        let t2 = Instant::now();
-        b.structure_forces(&mut forces);
-        let t3 = Instant::now();
-        if w >= warmup {
-            step_s += (t2 - t1).as_secs_f64();
-            exchange_s += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+        if block > 0 {
+            let t0 = Instant::now();
+            for _ in 0..count * m {
+                b.step(dt);
+            }
+            frozen_s += t0.elapsed().as_secs_f64();
         }
     }
-    let t0 = Instant::now();
-    for _ in 0..windows * m {
-        b.step(dt);
-    }
-    let frozen = t0.elapsed().as_secs_f64() / (windows * m) as f64;
+    let frozen = frozen_s / (windows * m) as f64;
     let coupled = step_s / (windows * m) as f64;
     let exchange = exchange_s / windows as f64;
     let per_window = coupled * m as f64 + exchange;
