@@ -102,6 +102,35 @@ fn tait_density(p: f32) -> f32 {
     return prm.rho0 * pow(y, prm.inv_gamma);
 }
 
+// The acceleration of fluid particle i due to wall (or structure) particle w, added to `*a` in the
+// order of cpu::forces::wall_pair: pressure and artificial viscosity, then the laminar viscosity with
+// the wall's viscous velocity `vw_visc`; r = x_i - x_w, gf = W'(|r|)/|r|, `sw` the wall particle's mass
+// over the fluid's (1 for fixed walls: every term is linear in it). The wall feels -m times it.
+fn wall_pair(
+    a: ptr<function, vec4<f32>>,
+    r: vec4<f32>,
+    r2: f32,
+    gf: f32,
+    vi: vec4<f32>,
+    rhoi: f32,
+    pi: f32,
+    inv_rhoi: f32,
+    vw: vec4<f32>,
+    vw_visc: vec4<f32>,
+    rhow: f32,
+    pw: f32,
+    sw: f32,
+) {
+    let grad = r * gf;
+    let vr = dot(vi - vw, r);
+    let inv_sum = 1.0 / (rhoi + rhow);
+    let inv_r2e = 1.0 / (r2 + prm.eta2);
+    let scal = -prm.mass * (pi + pw) * inv_rhoi / rhow
+        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+    *a += grad * (scal * sw);
+    *a += (vi - vw_visc) * (prm.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
+}
+
 // Cell coordinates, clamped into the grid, as CellGrid::cell_coords (negative and NaN offsets go to 0).
 fn cell_coords(x: vec4<f32>) -> vec3<u32> {
     var c = vec3<u32>(0u);

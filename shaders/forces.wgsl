@@ -76,19 +76,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let r2 = dot(r, r);
                 if (r2 < prm.s2) {
                     let gf = kernel_gf(sqrt(r2));
-                    let grad = r * gf;
-                    let rhoj = wrho[j];
-                    let vij = vi - wvel[j];
-                    let vr = dot(vij, r);
-                    let inv_sum = 1.0 / (rhoi + rhoj);
-                    let inv_r2e = 1.0 / (r2 + prm.eta2);
-                    let scal = -prm.mass * (pi + wp[j]) * inv_rhoi / rhoj
-                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
-                    a += grad * scal;
-                    let vij_visc = vi - wvisc[j];
-                    a += vij_visc * (prm.nu4m * gf * r2 * inv_sum * inv_r2e);
+                    let vw = wvel[j];
+                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, wvisc[j], wrho[j], wp[j], 1.0);
                     if (continuity) {
-                        dr += prm.mass * dot(vij, grad);
+                        dr += prm.mass * dot(vi - vw, r * gf);
                     }
                 }
             }

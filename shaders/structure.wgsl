@@ -147,19 +147,11 @@ fn forces_on_fluid(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
                 let r2 = dot(r, r);
                 if (r2 < prm.s2) {
                     let gf = kernel_gf(sqrt(r2));
-                    let grad = r * gf;
-                    let rhoj = srho[j];
                     let sw = sscale[j];
-                    let vij = vi - svel[j];
-                    let vr = dot(vij, r);
-                    let inv_sum = 1.0 / (rhoi + rhoj);
-                    let inv_r2e = 1.0 / (r2 + prm.eta2);
-                    let scal = -prm.mass * (pi + sp[j]) * inv_rhoi / rhoj
-                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
-                    a += grad * (scal * sw);
-                    a += (vi - svisc[j]) * (prm.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
+                    let vw = svel[j];
+                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, svisc[j], srho[j], sp[j], sw);
                     if (continuity) {
-                        dr += prm.mass * sw * dot(vij, grad);
+                        dr += prm.mass * sw * dot(vi - vw, r * gf);
                     }
                 }
             }
@@ -194,16 +186,7 @@ fn force_on_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(nu
                 if (r2 < prm.s2) {
                     let gf = kernel_gf(sqrt(r2));
                     let rhoi = frho[i];
-                    let inv_rhoi = 1.0 / rhoi;
-                    let vi = fvel[i];
-                    let grad = r * gf;
-                    let vr = dot(vi - vw, r);
-                    let inv_sum = 1.0 / (rhoi + rhow);
-                    let inv_r2e = 1.0 / (r2 + prm.eta2);
-                    let scal = -prm.mass * (fp[i] + pw) * inv_rhoi / rhow
-                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
-                    a += grad * (scal * sw);
-                    a += (vi - vw_visc) * (prm.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
+                    wall_pair(&a, r, r2, gf, fvel[i], rhoi, fp[i], 1.0 / rhoi, vw, vw_visc, rhow, pw, sw);
                 }
             }
         }
