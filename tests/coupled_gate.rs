@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use spillway_tests::{binary, case, pvd_files, read_summary};
+use spillway_tests::{binary, case, pvd_files, read_summary, rms_vs_experiment};
 
 /// The coarse resolution of CI: 1.25 mm, the gate 4 particles thick (the validation runs 1 mm).
 const COARSE: [&str; 4] = ["--set", "fluid.dx=0.00125", "--set", "solid.dx=0.00125"];
@@ -19,19 +19,6 @@ fn coupler(out: &Path, extra: &[&str]) -> Command {
         .args(COARSE)
         .args(extra);
     c
-}
-
-/// The RMS error of `probe`'s displacement against the experiment (the first reference), m.
-fn rms_vs_experiment(solid_summary: &serde_json::Value, probe: &str) -> f64 {
-    let errs = &solid_summary["probe_errors"][probe];
-    let exp = errs
-        .as_array()
-        .and_then(|a| {
-            a.iter()
-                .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
-        })
-        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
-    exp["rms_abs_error"].as_f64().unwrap()
 }
 
 /// Source: Antoci, Gallati & Sibilla 2007, the experiment's gate-tip displacement (digitised, in

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use spillway_tests::{binary, case, read_probes, read_summary};
+use spillway_tests::{binary, case, read_probes, read_summary, rms_vs_experiment};
 
 /// The coarse resolution of CI (as `coupled_gate.rs`).
 const COARSE: [&str; 4] = ["--set", "fluid.dx=0.00125", "--set", "solid.dx=0.00125"];
@@ -30,19 +30,6 @@ fn gate(out: &Path, extra: &[&str]) -> serde_json::Value {
     let s = read_summary(out);
     assert_eq!(s["status"], "completed", "{s}");
     s
-}
-
-/// The RMS error of `probe` against the experiment (the first reference), m.
-fn rms_vs_experiment(s: &serde_json::Value, probe: &str) -> f64 {
-    let errs = &s["probe_errors"][probe];
-    let exp = errs
-        .as_array()
-        .and_then(|a| {
-            a.iter()
-                .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
-        })
-        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
-    exp["rms_abs_error"].as_f64().unwrap()
 }
 
 /// The gate tip's horizontal displacement at the last probe row, m.

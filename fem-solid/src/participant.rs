@@ -222,14 +222,7 @@ fn drive<const D: usize>(
         "newton_max": newton_max,
     });
     let summary = rec.summary(s, &solid, out, dt, status, Some(coupling));
-    match (result, summary) {
-        (Ok(()), _) => Ok(()),
-        (Err(e), Err(w)) => {
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-    }
+    sph_core::cli::run_outcome(result, summary).map(|_| ())
 }
 
 /// What a window changes, for an implicit scheme's in-memory snapshot: the displacements, velocities

@@ -423,12 +423,5 @@ pub fn run<const D: usize>(
         let _ = rec.output(out, &solid, t);
     }
     let summary = rec.summary(s, &solid, out, dt, status, None);
-    match (result, summary) {
-        (Ok(()), s) => s,
-        (Err(e), Err(w)) => {
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-    }
+    sph_core::cli::run_outcome(result, summary)
 }

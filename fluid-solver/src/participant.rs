@@ -52,7 +52,8 @@ pub fn proposed_window<const D: usize>(setup: &Setup<D>) -> f64 {
     stable_dt(p.h(), p.c0, p.nu, p.cfl, 0.1 * p.c0, 0.0) as f64
 }
 
-/// What a participant's backend starts from.
+/// What a participant's backend starts from (made once per run, so its variants' sizes do not matter).
+#[allow(clippy::large_enum_variant)]
 pub enum Start<const D: usize> {
     /// The case's initial particles, the structure at the solid's first state.
     Fresh {
@@ -427,14 +428,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
         status,
         Some(coupling),
     );
-    match (result, summary) {
-        (Ok(()), s) => s,
-        (Err(e), Err(w)) => {
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-    }
+    sph_core::cli::run_outcome(result, summary)
 }
 
 /// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the backend's

@@ -294,16 +294,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         step_time,
     };
     let summary = write_summary(&mut backend, setup, &outputs, &rec, &ls, status, None);
-    match (result, summary) {
-        (Ok(()), Ok(s)) => Ok(s),
-        (Err(e), Err(w)) => {
-            // keep the run's own failure as the error: it is the one the user needs
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-        (Ok(()), Err(w)) => Err(w),
-    }
+    sph_core::cli::run_outcome(result, summary)
 }
 
 /// What a stepping loop recorded, for its summary.

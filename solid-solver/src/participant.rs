@@ -275,14 +275,7 @@ fn drive<const D: usize>(
         "exchange_s": t.exchange_s,
     });
     let summary = write_summary(setup, &solid, out, &rec, status, Some(coupling));
-    match (result, summary) {
-        (Ok(()), s) => s,
-        (Err(e), Err(w)) => {
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-    }
+    sph_core::cli::run_outcome(result, summary)
 }
 
 /// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the whole

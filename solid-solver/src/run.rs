@@ -391,14 +391,7 @@ fn run_with<const D: usize>(
         outputs: pvd.len(),
     };
     let summary = write_summary(setup, &solid, out, &rec, status, None);
-    match (result, summary) {
-        (Ok(()), s) => s,
-        (Err(e), Err(w)) => {
-            tracing::error!("{w:#}");
-            Err(e)
-        }
-        (Err(e), Ok(_)) => Err(e),
-    }
+    sph_core::cli::run_outcome(result, summary)
 }
 
 /// Writes a particle output of `solid` at `t` as `solid/solid_<n>.vtu`, `n` the series' length (the

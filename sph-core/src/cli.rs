@@ -73,3 +73,18 @@ pub fn init_logging() {
         .with_target(false)
         .init();
 }
+
+/// How a run ends, from the run's own result and its summary's writing: the run's failure wins (it is
+/// the one the user needs; a summary that could not be written as well is logged), else the summary's
+/// (a completed run whose summary is missing did not deliver its outputs). Every solver's standalone
+/// loop and participant ends with it.
+pub fn run_outcome<T>(result: anyhow::Result<()>, summary: anyhow::Result<T>) -> anyhow::Result<T> {
+    match (result, summary) {
+        (Ok(()), s) => s,
+        (Err(e), Err(w)) => {
+            tracing::error!("{w:#}");
+            Err(e)
+        }
+        (Err(e), Ok(_)) => Err(e),
+    }
+}

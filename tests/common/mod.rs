@@ -78,3 +78,17 @@ pub fn pvd_files(pvd: &Path) -> Vec<PathBuf> {
         })
         .collect()
 }
+
+/// The RMS error of `probe` against the experiment (the reference whose label says "experiment") in a
+/// participant's summary (`probe_errors`), in the probe's unit.
+pub fn rms_vs_experiment(summary: &serde_json::Value, probe: &str) -> f64 {
+    let errs = &summary["probe_errors"][probe];
+    let exp = errs
+        .as_array()
+        .and_then(|a| {
+            a.iter()
+                .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
+        })
+        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
+    exp["rms_abs_error"].as_f64().unwrap()
+}
