@@ -127,29 +127,71 @@ fn gate_with_the_gpu_fluid_equals_the_cpu_fluid() {
     let b = |s: &serde_json::Value| s["fluid_backend"].as_str().unwrap_or("").to_string();
     assert!(b(&sc).starts_with("cpu"), "{}", b(&sc));
     assert!(b(&sg).starts_with("gpu"), "{}", b(&sg));
-    // the tip's displacement vector: max |d_gpu - d_cpu| / max |d_cpu| (dy alone is ~1/200 of dx
-    // this early, so the vector's peak is the scale of both)
-    let (gx, gy) = (column(&g, "gate_tip_dx"), column(&g, "gate_tip_dy"));
-    let (cx, cy) = (column(&c, "gate_tip_dx"), column(&c, "gate_tip_dy"));
-    let peak = cx
-        .iter()
-        .zip(&cy)
-        .fold(0.0f64, |m, (x, y)| m.max(x.hypot(*y)));
-    let tip = (0..cx.len())
-        .map(|k| (gx[k] - cx[k]).hypot(gy[k] - cy[k]))
-        .fold(0.0, f64::max)
-        / peak;
+    // the tip's displacement vector (dy alone is ~1/200 of dx this early, so the vector's peak is
+    // the scale of both)
+    let tip = tip_difference(&g, &c, "gate_tip_dy");
     let (fg, fc) = (column(&g, "f_gate_x"), column(&c, "f_gate_x"));
     let f = max_rel(&fg, &fc);
     let (ig, ic) = (impulse(&fg, 0.0005), impulse(&fc, 0.0005));
     let i = (ig - ic).abs() / ic.abs();
     eprintln!(
-        "gate, {} windows, GPU vs CPU: tip displacement {tip:.2e} (of its peak {peak:.3e} m); load {f:.2e} (of peak), impulse {ic:.4e} vs {ig:.4e} N s/m ({i:.2e})",
+        "gate, {} windows, GPU vs CPU: tip displacement {tip:.2e} (of its peak); load {f:.2e} (of peak), impulse {ic:.4e} vs {ig:.4e} N s/m ({i:.2e})",
         sg["windows"]
     );
     assert!(tip < 1e-4, "tip displacement: {tip:.2e}");
     assert!(f < 5e-2, "load: {f:.2e}");
     assert!(i < 1e-3, "impulse: {i:.2e}");
+}
+
+/// The 3D gate (`cases/rubber_gate_3d.toml`, the SOPHIA-FSI paper's case) at 5 mm, 225 windows to
+/// 0.0125 s: the gate tip's motion with the GPU fluid equals the CPU fluid's to 1e-4 of its peak
+/// (measured 2.3e-6) and the load's impulse to 1e-3 (measured 2.7e-5).
+#[test]
+fn gate_3d_with_the_gpu_fluid_equals_the_cpu_fluid() {
+    if !gpu_ready() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let common = [
+        "--set",
+        "fluid.dx=0.005",
+        "--set",
+        "solid.dx=0.005",
+        "--end-time",
+        "0.0125",
+        "--set",
+        "probe_interval=0.0005",
+    ];
+    let (c, g) = (tmp.path().join("cpu"), tmp.path().join("gpu"));
+    coupled(&case("rubber_gate_3d.toml"), &c, "cpu", &common);
+    let sg = coupled(&case("rubber_gate_3d.toml"), &g, "gpu", &common);
+    assert!(sg["windows"].as_u64().unwrap() >= 200, "{sg}");
+    let tip = tip_difference(&g, &c, "gate_tip_dz");
+    let (fg, fc) = (column(&g, "f_gate_x"), column(&c, "f_gate_x"));
+    let (ig, ic) = (impulse(&fg, 0.0005), impulse(&fc, 0.0005));
+    let i = (ig - ic).abs() / ic.abs();
+    eprintln!(
+        "3D gate, {} windows, GPU vs CPU: tip displacement {tip:.2e} (of its peak); load impulse {ic:.4e} vs {ig:.4e} N s ({i:.2e})",
+        sg["windows"]
+    );
+    assert!(tip < 1e-4, "tip displacement: {tip:.2e}");
+    assert!(i < 1e-3, "impulse: {i:.2e}");
+}
+
+/// `max_t |d_a - d_b| / max_t |d_b|` of the gate tip's displacement vector (`gate_tip_dx` and the
+/// vertical column `vertical`) in two runs' probes.
+fn tip_difference(a: &Path, b: &Path, vertical: &str) -> f64 {
+    let (ax, az) = (column(a, "gate_tip_dx"), column(a, vertical));
+    let (bx, bz) = (column(b, "gate_tip_dx"), column(b, vertical));
+    assert_eq!(ax.len(), bx.len(), "same probe times");
+    let peak = bx
+        .iter()
+        .zip(&bz)
+        .fold(0.0f64, |m, (x, z)| m.max(x.hypot(*z)));
+    (0..bx.len())
+        .map(|k| (ax[k] - bx[k]).hypot(az[k] - bz[k]))
+        .fold(0.0, f64::max)
+        / peak
 }
 
 /// A plate driven by `fake-solid` (prescribed sinusoidal motion, so no feedback) in a water column,
