@@ -154,7 +154,8 @@ pub struct CoupledBenchRow {
     pub coupled_step_s: f64,
     /// Seconds per step with the structure left where it is (no per-step structure update).
     pub frozen_step_s: f64,
-    /// Seconds per window of the structure's upload and the forces' computation and read-back.
+    /// Seconds per window of the structure's upload (on the GPU: staging it; the transfer itself
+    /// falls in the window's first step) and the forces' computation and read-back.
     pub window_exchange_s: f64,
     /// The coupling's share of a window's time: `(coupled - frozen) * m + exchange` over
     /// `coupled * m + exchange`.
@@ -170,7 +171,7 @@ fn structure_lattice<const D: usize>(
     case: &Path,
     set: &[String],
     fluid_dx: f64,
-) -> anyhow::Result<Vec<sph_core::Vect<D>>> {
+) -> anyhow::Result<(Vec<sph_core::Vect<D>>, f64)> {
     let text = std::fs::read_to_string(case)
         .map_err(|e| anyhow!("cannot read {}: {e}", case.display()))?;
     let v: toml::Table = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", case.display()))?;
@@ -187,6 +188,12 @@ fn structure_lattice<const D: usize>(
         .and_then(|x| x.parse::<f64>().ok())
         .or_else(|| solid.get("dx").and_then(|x| x.as_float()))
         .unwrap_or(fluid_dx);
+    if !(dx.is_finite() && dx > 0.0 && dx <= fluid_dx * (1.0 + 1e-9)) {
+        anyhow::bail!(
+            "{}: solid.dx = {dx} m: must be positive and no coarser than fluid.dx = {fluid_dx} m",
+            case.display()
+        );
+    }
     let corner = |b: &toml::Value, key: &str| -> anyhow::Result<sph_core::Vect<D>> {
         let a = b
             .get(key)
@@ -198,11 +205,21 @@ fn structure_lattice<const D: usize>(
                     case.display()
                 )
             })?;
-        Ok(sph_core::Vect::<D>::from_fn(|d, _| {
-            a[d].as_float()
+        let mut v = sph_core::Vect::<D>::zeros();
+        for d in 0..D {
+            let x = a[d]
+                .as_float()
                 .or_else(|| a[d].as_integer().map(|i| i as f64))
-                .unwrap_or(f64::NAN) as Real
-        }))
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{}: solid.blocks[].{key}[{d}] is not a finite number",
+                        case.display()
+                    )
+                })?;
+            v[d] = x as Real;
+        }
+        Ok(v)
     };
     let mut pts = Vec::new();
     for b in solid
@@ -212,6 +229,16 @@ fn structure_lattice<const D: usize>(
         .flatten()
     {
         let bx = sph_core::lattice::Aabb::new(corner(b, "min")?, corner(b, "max")?);
+        let sites: f64 = (0..D)
+            .map(|d| ((bx.max[d] - bx.min[d]) as f64 / dx).max(0.0))
+            .product();
+        // fifty million particles: far beyond any structure this bench is for
+        if sites > 5.0e7 {
+            anyhow::bail!(
+                "{}: a solid block of {sites:.3e} lattice sites at solid.dx = {dx} m",
+                case.display()
+            );
+        }
         pts.extend(sph_core::lattice::fill_box(&bx, dx as Real));
     }
     if pts.is_empty() {
@@ -220,7 +247,7 @@ fn structure_lattice<const D: usize>(
             case.display()
         );
     }
-    Ok(pts)
+    Ok((pts, dx))
 }
 
 /// Measures the coupling's cost on the fluid side: the coupled case's fluid with its solid blocks as
@@ -238,12 +265,12 @@ pub fn bench_coupled(
         .map_err(|e| anyhow!("{e}"))?;
     match setup {
         AnySetup::D2(s) => {
-            let x = structure_lattice::<2>(case, set, s.params.dx as f64)?;
-            coupled_setup(&s, x, m, warmup, windows, gpu)
+            let (x, dx_s) = structure_lattice::<2>(case, set, s.params.dx as f64)?;
+            coupled_setup(&s, x, dx_s, m, warmup, windows, gpu)
         }
         AnySetup::D3(s) => {
-            let x = structure_lattice::<3>(case, set, s.params.dx as f64)?;
-            coupled_setup(&s, x, m, warmup, windows, gpu)
+            let (x, dx_s) = structure_lattice::<3>(case, set, s.params.dx as f64)?;
+            coupled_setup(&s, x, dx_s, m, warmup, windows, gpu)
         }
     }
 }
@@ -251,6 +278,7 @@ pub fn bench_coupled(
 fn coupled_setup<const D: usize>(
     s: &Setup<D>,
     x: Vec<sph_core::Vect<D>>,
+    dx_s: f64,
     m: u64,
     warmup: u64,
     windows: u64,
@@ -265,6 +293,9 @@ fn coupled_setup<const D: usize>(
         vel: vec![v; n],
         acc: vec![sph_core::Vect::<D>::zeros(); n],
     };
+    // each structure particle's mass scale, as the participant's (`mass_scales`) from its volume
+    let volume = (dx_s as f32).powi(D as i32);
+    let scale = crate::participant::mass_scales(p, &vec![volume; n])?;
     Ok(match gpu {
         None => time_coupled(
             s,
@@ -273,7 +304,7 @@ fn coupled_setup<const D: usize>(
                 s.fluid.clone(),
                 s.walls.clone(),
                 &motion,
-                &[],
+                &scale,
                 s.domain,
             ),
             &motion,
@@ -290,7 +321,7 @@ fn coupled_setup<const D: usize>(
                 s.fluid.clone(),
                 s.walls.clone(),
                 &motion,
-                &[],
+                &scale,
                 s.domain,
             )?,
             &motion,

@@ -346,6 +346,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                     Some(e) => toward(&base, e, dt_w as Real, &mut window_base),
                     None => window_base.clone_from(&base),
                 }
+                check_reach(params, &window_base, dt_w as Real, n)?;
                 w.fluid.begin_structure_window(&window_base);
                 for s in 0..m {
                     let tau = (s + 1) as f64 * dt;
@@ -632,6 +633,37 @@ fn check_region<const D: usize>(
     {
         bail!(
             "structure particle {k} at {:?} m has left fluid.structure_region {:?} .. {:?} m at the start of window {n}: enlarge the region (or remove the key: the whole domain)",
+            x.as_slice(),
+            r.min.as_slice(),
+            r.max.as_slice()
+        );
+    }
+    Ok(())
+}
+
+/// Refuses a window whose structure motion would end more than a kernel support outside
+/// `fluid.structure_region` (the fixed walls within two supports of it are those whose wall sums
+/// follow the structure; implicit schemes: the coupler's guess of the end velocities sets the motion).
+fn check_reach<const D: usize>(
+    params: &crate::physics::params::FluidParams<D>,
+    start: &StructureMotion<D>,
+    dt_w: Real,
+    n: u64,
+) -> anyhow::Result<()> {
+    let Some(r) = &params.structure_region else {
+        return Ok(());
+    };
+    let reach = r.grown(params.kernel.support());
+    let mut end = StructureMotion::default();
+    start.predict(dt_w, &mut end);
+    if let Some((k, x)) = end
+        .pos
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !reach.contains(x, 0.0))
+    {
+        bail!(
+            "structure particle {k} would end window {n} at {:?} m, more than a kernel support outside fluid.structure_region {:?} .. {:?} m: enlarge the region (or remove the key: the whole domain)",
             x.as_slice(),
             r.min.as_slice(),
             r.max.as_slice()

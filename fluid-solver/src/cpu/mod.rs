@@ -13,6 +13,7 @@ mod structure;
 mod walls;
 
 pub use crate::state::StructureMotion;
+
 pub(crate) use structure::{near_fixed_walls, needs_wall_sums, structure_grid, structure_scale};
 
 pub(crate) use density::sums_over;
@@ -228,6 +229,27 @@ impl<const D: usize> CpuFluid<D> {
         self.fluid_grid.mark_reordered();
     }
 
+    /// One kick-drift-kick step; with `motion`, the structure is moved there after the continuity
+    /// density's advance (whose rates are those of the state at the step's start, the structure
+    /// included) and before the drift, so the evaluation sees it there (as the GPU backend).
+    pub(crate) fn step_moving(
+        &mut self,
+        dt: Real,
+        motion: Option<&StructureMotion<D>>,
+    ) -> StepStats {
+        self.kick(0.5 * dt);
+        if self.params.density == DensityMethod::Continuity {
+            self.advance_density(dt);
+        }
+        if let Some(m) = motion {
+            self.set_structure(m);
+        }
+        self.drift(dt);
+        self.evaluate();
+        self.kick(0.5 * dt);
+        self.max_stats()
+    }
+
     fn max_stats(&self) -> StepStats {
         let (u2, a2) = self
             .fluid
@@ -259,14 +281,7 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
     }
 
     fn step(&mut self, dt: Real) -> StepStats {
-        self.kick(0.5 * dt);
-        if self.params.density == DensityMethod::Continuity {
-            self.advance_density(dt);
-        }
-        self.drift(dt);
-        self.evaluate();
-        self.kick(0.5 * dt);
-        self.max_stats()
+        self.step_moving(dt, None)
     }
 
     fn stats(&self) -> StepStats {

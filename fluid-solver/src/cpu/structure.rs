@@ -21,7 +21,7 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use super::{wall_pair, CpuFluid, PairConsts};
-use crate::backend::{CoupledFluid, FluidBackend, StepStats};
+use crate::backend::{CoupledFluid, StepStats};
 use crate::case::{DensityMethod, StructurePressure, WallPressure};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, StructureMotion, WallState};
@@ -35,9 +35,10 @@ pub(crate) fn structure_grid<const D: usize>(
     sph_core::grid::CellGrid::with_reach(b.min, b.max, p.kernel.support(), super::GRID_REACH)
 }
 
-/// With a `fluid.structure_region`, the fixed walls within two kernel supports of it (the structure,
-/// kept inside the region at every window's start, moves far less than a support within a window):
-/// the only fixed walls whose wall sums the structure changes. `None` (all) without a region.
+/// With a `fluid.structure_region`, the fixed walls within two kernel supports of it: the only fixed
+/// walls whose wall sums the structure changes, since the participant keeps the structure inside the
+/// region at every window's start and within a support of it at every window's end. `None` (all)
+/// without a region.
 pub(crate) fn near_fixed_walls<const D: usize>(
     p: &FluidParams<D>,
     fixed: &[Vect<D>],
@@ -218,9 +219,9 @@ impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
     fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats {
         let mut now = std::mem::take(&mut self.structure_now);
         self.structure_base.predict(tau, &mut now);
-        self.set_structure(&now);
+        let st = self.step_moving(dt, Some(&now));
         self.structure_now = now;
-        self.step(dt)
+        st
     }
 
     fn structure_forces(&mut self, out: &mut Vec<Vect<D>>) {

@@ -905,20 +905,22 @@ impl<const D: usize> FluidBackend<D> for GpuFluid<D> {
 }
 
 impl<const D: usize> GpuFluid<D> {
-    /// One step of `dt`; with `tau`, the structure is first moved `tau` into the window (its cell
-    /// list and the wall sums rebuilt), all in the step's one submission.
+    /// One step of `dt`; with `tau`, the structure is moved `tau` into the window (its cell list and
+    /// the wall sums rebuilt) before the drift, all in the step's one submission.
     pub(crate) fn step_moving(&mut self, dt: Real, tau: Option<Real>) -> StepStats {
         self.write_step(dt, tau.unwrap_or(0.0));
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.bufs.maxima, 0, None);
-        if tau.is_some() {
-            self.encode_structure(&mut enc, true);
-        }
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.encode_kick(&mut pass);
             self.encode_advance_density(&mut pass);
             self.stages.integrate.drift.dispatch(&mut pass, self.n);
+        }
+        // the structure moves after the continuity density's advance (rates of the step's start
+        // state, as the CPU backend) and before the evaluation
+        if tau.is_some() {
+            self.encode_structure(&mut enc, true);
         }
         self.encode_evaluate(&mut enc);
         {

@@ -5,8 +5,9 @@
 //! each step then moves the structure on the device (`x + v tau + a tau^2 / 2`), rebuilds its cell
 //! list with the fluid's sort stages bound to its buffers, and (EOS walls) its wall sums, in the
 //! step's one submission; the force on each structure particle is computed and read back once, at
-//! the window's end (16 bytes a particle). Nothing else crosses the bus per window. An implicit
-//! scheme's window snapshot is a set of device-side buffer copies.
+//! the window's end (16 bytes a particle). Besides, as in a standalone run, each step writes its
+//! 32-byte uniform and reads back the two maxima (8 bytes, the step's one wait). An implicit scheme's
+//! window snapshot is a set of device-side buffer copies.
 
 use anyhow::bail;
 use bytemuck::cast_slice;

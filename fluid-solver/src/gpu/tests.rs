@@ -645,7 +645,9 @@ fn coupled_twin_with<const D: usize>(
 /// The GPU's structure particles against the CPU's (issue 13): a gate swinging into the coarse
 /// gate's water column, for the default numerics (EOS fixed walls and Adami structure, so the wall
 /// sums follow the structure), the `paper` structure pressure, a structure twice as fine as the
-/// fluid (mass scale 1/4), and a window of 3 steps: the forces on the structure (of their largest
+/// fluid (mass scale 1/4), a `fluid.structure_region`, the continuity density (the structure moved
+/// after the density's advance on both backends) with either structure pressure, and a window of 3
+/// steps: the forces on the structure (of their largest
 /// magnitude) and the fluid positions (of dx) agree to `TOL` after one window and after 40 (the
 /// load grows from 0 to ~14 N/m; measured on lavapipe: 0 to 4e-7).
 #[test]
@@ -663,6 +665,24 @@ fn structure_stages_equal_cpu() {
         (
             "fluid.structure_region around the gate",
             &["fluid.structure_region={min=[0.05,-0.005],max=[0.2,0.11]}"][..],
+            0.0025,
+            1,
+        ),
+        (
+            "continuity, paper structure",
+            &[
+                "fluid.numerics.density=\"continuity\"",
+                "fluid.numerics.structure_pressure=\"paper\"",
+            ][..],
+            0.0025,
+            2,
+        ),
+        (
+            "continuity, Adami walls and structure",
+            &[
+                "fluid.numerics.density=\"continuity\"",
+                "fluid.numerics.wall_pressure=\"adami\"",
+            ][..],
             0.0025,
             1,
         ),
