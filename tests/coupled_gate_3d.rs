@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use spillway_tests::{binary, case, read_probes, read_summary};
+use spillway_tests::{binary, case, experiment_comparison, read_probes, read_summary};
 
 /// The coarse resolution of this test: the fluid at 5 mm (the tank's water 20 x 10 x 28 particles),
 /// the solid at half of it, 2.5 mm (2 particles through the 5 mm gate; the ratio fluid/solid 2 is the
@@ -45,17 +45,10 @@ fn run(case_file: &str, out: &Path) -> serde_json::Value {
     s
 }
 
-/// The RMS error of `probe` against the experiment (the first reference), m, and the number of the
-/// experiment's points it covers.
+/// The RMS error of `probe` against the experiment, m, and the number of the experiment's points it
+/// covers.
 fn rms_vs_experiment(solid_summary: &serde_json::Value, probe: &str) -> (f64, u64) {
-    let errs = &solid_summary["probe_errors"][probe];
-    let exp = errs
-        .as_array()
-        .and_then(|a| {
-            a.iter()
-                .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
-        })
-        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
+    let exp = experiment_comparison(solid_summary, probe);
     (
         exp["rms_abs_error"].as_f64().unwrap(),
         exp["points"].as_u64().unwrap(),

@@ -79,16 +79,22 @@ pub fn pvd_files(pvd: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// The RMS error of `probe` against the experiment (the reference whose label says "experiment") in a
-/// participant's summary (`probe_errors`), in the probe's unit.
-pub fn rms_vs_experiment(summary: &serde_json::Value, probe: &str) -> f64 {
+/// The comparison of `probe` with the experiment (the reference whose label says "experiment") in a
+/// participant's summary (`probe_errors`): `rms_abs_error`, `points`, ...
+pub fn experiment_comparison(summary: &serde_json::Value, probe: &str) -> serde_json::Value {
     let errs = &summary["probe_errors"][probe];
-    let exp = errs
-        .as_array()
+    errs.as_array()
         .and_then(|a| {
             a.iter()
                 .find(|e| e["reference"].as_str().unwrap_or("").contains("experiment"))
         })
-        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"));
-    exp["rms_abs_error"].as_f64().unwrap()
+        .unwrap_or_else(|| panic!("no experiment comparison for {probe}: {errs}"))
+        .clone()
+}
+
+/// The RMS error of `probe` against the experiment, in the probe's unit.
+pub fn rms_vs_experiment(summary: &serde_json::Value, probe: &str) -> f64 {
+    experiment_comparison(summary, probe)["rms_abs_error"]
+        .as_f64()
+        .unwrap()
 }
