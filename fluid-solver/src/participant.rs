@@ -312,7 +312,6 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                 iface.read(n, &mut buf)?;
                 base = unpack::<D>(&buf, n_s)?;
             }
-            check_region(params, &base, n)?;
             let t_n = n as f64 * dt_w;
             let dt_s = stable_dt(
                 params.h(),
@@ -346,7 +345,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                     Some(e) => toward(&base, e, dt_w as Real, &mut window_base),
                     None => window_base.clone_from(&base),
                 }
-                check_reach(params, &window_base, dt_w as Real, n)?;
+                check_region(params, &window_base, dt_w as Real, n)?;
                 w.fluid.begin_structure_window(&window_base);
                 for s in 0..m {
                     let tau = (s + 1) as f64 * dt;
@@ -615,36 +614,11 @@ fn toward<const D: usize>(
         .extend(a.vel.iter().zip(&b.vel).map(|(va, vb)| (vb - va) / dt_w));
 }
 
-/// Refuses a structure that has left `fluid.structure_region` at the start of window `n` (its cell
-/// list covers that box, and only the fixed walls near it follow the structure's wall sums).
+/// Refuses window `n` if its structure starts outside `fluid.structure_region` or its motion from
+/// `start` would end more than a kernel support outside it (the structure's cell list covers the
+/// region, and only the fixed walls within two supports of it have wall sums that follow the
+/// structure; implicit schemes: the coupler's guess of the end velocities sets the motion).
 fn check_region<const D: usize>(
-    params: &crate::physics::params::FluidParams<D>,
-    base: &StructureMotion<D>,
-    n: u64,
-) -> anyhow::Result<()> {
-    let Some(r) = &params.structure_region else {
-        return Ok(());
-    };
-    if let Some((k, x)) = base
-        .pos
-        .iter()
-        .enumerate()
-        .find(|(_, x)| !r.contains(x, 0.0))
-    {
-        bail!(
-            "structure particle {k} at {:?} m has left fluid.structure_region {:?} .. {:?} m at the start of window {n}: enlarge the region (or remove the key: the whole domain)",
-            x.as_slice(),
-            r.min.as_slice(),
-            r.max.as_slice()
-        );
-    }
-    Ok(())
-}
-
-/// Refuses a window whose structure motion would end more than a kernel support outside
-/// `fluid.structure_region` (the fixed walls within two supports of it are those whose wall sums
-/// follow the structure; implicit schemes: the coupler's guess of the end velocities sets the motion).
-fn check_reach<const D: usize>(
     params: &crate::physics::params::FluidParams<D>,
     start: &StructureMotion<D>,
     dt_w: Real,
@@ -653,15 +627,24 @@ fn check_reach<const D: usize>(
     let Some(r) = &params.structure_region else {
         return Ok(());
     };
-    let reach = r.grown(params.kernel.support());
+    let outside = |m: &StructureMotion<D>, b: &sph_core::lattice::Aabb<D>| {
+        m.pos
+            .iter()
+            .enumerate()
+            .find(|(_, x)| !b.contains(x, 0.0))
+            .map(|(k, x)| (k, *x))
+    };
+    if let Some((k, x)) = outside(start, r) {
+        bail!(
+            "structure particle {k} at {:?} m has left fluid.structure_region {:?} .. {:?} m at the start of window {n}: enlarge the region (or remove the key: the whole domain)",
+            x.as_slice(),
+            r.min.as_slice(),
+            r.max.as_slice()
+        );
+    }
     let mut end = StructureMotion::default();
     start.predict(dt_w, &mut end);
-    if let Some((k, x)) = end
-        .pos
-        .iter()
-        .enumerate()
-        .find(|(_, x)| !reach.contains(x, 0.0))
-    {
+    if let Some((k, x)) = outside(&end, &r.grown(params.kernel.support())) {
         bail!(
             "structure particle {k} would end window {n} at {:?} m, more than a kernel support outside fluid.structure_region {:?} .. {:?} m: enlarge the region (or remove the key: the whole domain)",
             x.as_slice(),
