@@ -20,11 +20,21 @@ use super::suggest::nearest;
 /// Deserialises `root` into `T`, recording every problem in `checker`. `None` only when a type's own
 /// `Deserialize` impl failed in a way no placeholder could absorb (also recorded).
 pub fn deserialize<T: de::DeserializeOwned>(root: &Node, checker: &mut Checker) -> Option<T> {
+    deserialize_at(root, "", checker)
+}
+
+/// As [`deserialize`], for the node at dotted key `path` of the case (its problems are located under
+/// `path`).
+pub fn deserialize_at<T: de::DeserializeOwned>(
+    root: &Node,
+    path: &str,
+    checker: &mut Checker,
+) -> Option<T> {
     let ctx = Ctx::default();
     let result = T::deserialize(NodeDe {
         node: Some(root),
         table_origin: &root.origin,
-        path: "",
+        path,
         ctx: &ctx,
         silent: false,
     });

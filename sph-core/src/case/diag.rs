@@ -103,6 +103,11 @@ impl Checker {
         self.tree = tree;
     }
 
+    /// The located tree of the case (overrides applied).
+    pub fn tree(&self) -> &Node {
+        &self.tree
+    }
+
     /// The case file's path.
     pub fn file(&self) -> &Path {
         &self.file

@@ -46,9 +46,11 @@ pub fn load<T: serde::de::DeserializeOwned>(
     load_ignoring(path, overrides, &[])
 }
 
-/// As [`load`], with the top-level keys in `ignore` removed before deserialising (after the overrides
-/// are applied, so `--set` may name them). A coupled case holds `[fluid]`, `[solid]` and `[coupling]`;
-/// each participant reads the shared header and its own section and leaves the others to their owners.
+/// As [`load`], with the keys in `ignore` removed before deserialising (after the overrides are applied,
+/// so `--set` may name them). A coupled case holds `[fluid]`, `[solid]` and `[coupling]`; each
+/// participant reads the shared header and its own section and leaves the others to their owners. A
+/// dotted key (`solid.fem`) removes a nested table: a solver's own section inside a shared one, which
+/// stays in the checker's tree so that its owner can read it with [`section`] and locate its errors.
 pub fn load_ignoring<T: serde::de::DeserializeOwned>(
     path: &Path,
     overrides: &[String],
@@ -89,6 +91,9 @@ fn parse<T: serde::de::DeserializeOwned>(
         entries.retain(|e| !ignore.contains(&e.key.as_str()));
     }
     checker.set_tree(root.clone());
+    for path in ignore.iter().filter(|k| k.contains('.')) {
+        root.remove(path);
+    }
     let Some(case) = de::deserialize::<T>(&root, &mut checker) else {
         return Err(checker
             .finish()
@@ -104,6 +109,19 @@ fn parse<T: serde::de::DeserializeOwned>(
         dir,
         text: text.to_string(),
     })
+}
+
+/// Deserialises the table at dotted `path` of the checker's tree (a solver's own section, removed from
+/// the shared schema with a dotted `ignore` key) into `T`, recording every problem in `checker` located
+/// under `path`. `Some(None)` when the case has no such table; `None` when it could not be read.
+pub fn section<T: serde::de::DeserializeOwned>(
+    checker: &mut Checker,
+    path: &str,
+) -> Option<Option<T>> {
+    let Some(node) = checker.tree().get(path).cloned() else {
+        return Some(None);
+    };
+    de::deserialize_at::<T>(&node, path, checker).map(Some)
 }
 
 #[cfg(test)]

@@ -206,6 +206,27 @@ impl Node {
         Some(node)
     }
 
+    /// Removes the table entry at dotted `path` (keys only), if present.
+    pub fn remove(&mut self, path: &str) {
+        let (parent, last) = match path.rsplit_once('.') {
+            Some((p, l)) => (Some(p), l),
+            None => (None, path),
+        };
+        let mut node = self;
+        for k in parent.into_iter().flat_map(|p| p.split('.')) {
+            let Value::Table(entries) = &mut node.value else {
+                return;
+            };
+            let Some(e) = entries.iter_mut().find(|e| e.key == k) else {
+                return;
+            };
+            node = &mut e.node;
+        }
+        if let Value::Table(entries) = &mut node.value {
+            entries.retain(|e| e.key != last);
+        }
+    }
+
     /// The origin of the deepest existing node along `path` (the key itself, or the table that should
     /// have held it).
     pub fn locate(&self, path: &str) -> Origin {
