@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use spillway_tests::{binary, case, pvd_files, read_probes, read_summary, run_ok};
+use spillway_tests::{binary, case, pvd_files, read_summary, run_ok};
 
 fn fem_run(case_file: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
@@ -56,31 +56,11 @@ fn gravity_cantilever_matches_euler_bernoulli_within_one_percent() {
     assert!(res < 1e-3 * a["analytic"].as_f64().unwrap().abs(), "{a}");
 }
 
-/// (mean, amplitude, frequency) of a series after `t0`: the midpoint and half-range of its extremes, and
-/// its up-crossings of the mean.
-fn oscillation(t: &[f64], v: &[f64], t0: f64) -> (f64, f64, f64) {
-    let sel: Vec<(f64, f64)> = t
-        .iter()
-        .zip(v)
-        .filter(|(t, _)| **t >= t0)
-        .map(|(t, v)| (*t, *v))
-        .collect();
-    let mx = sel.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
-    let mn = sel.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
-    let mean = 0.5 * (mx + mn);
-    let ups: Vec<f64> = sel
-        .windows(2)
-        .filter(|w| w[0].1 < mean && w[1].1 >= mean)
-        .map(|w| w[0].0 + (mean - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
-        .collect();
-    let f = (ups.len() - 1) as f64 / (ups[ups.len() - 1] - ups[0]);
-    (mean, 0.5 * (mx - mn), f)
-}
-
 /// Source: Turek & Hron 2006, CSM3 (large deflection, Saint Venant-Kirchhoff, dynamic): point A
 /// `u_y = -63.607 +- 65.160 mm` at 1.0995 Hz, `u_x = -14.305 +- 14.305 mm`. At the CI's coarse mesh (two
 /// Q9 elements through the thickness, 35 along; the converged mesh is within 0.8% of every value,
-/// docs/validation/fem_solid.md) over three periods: means and amplitudes within 2%, frequency within 1%.
+/// docs/validation/fem_solid.md) over the two periods from t = 1 s (the case's `[solid.probes.periodic]`,
+/// compared in `summary.json`): means and amplitudes within 2%, frequency within 1%.
 #[test]
 fn turek_hron_csm3_large_deflection() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,13 +69,15 @@ fn turek_hron_csm3_large_deflection() {
         dir.path(),
         &["--end-time", "3.0", "--set", "solid.fem.element_size=0.01"],
     );
-    let (head, rows) = read_probes(dir.path());
-    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
-    let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    let dx: Vec<f64> = rows.iter().map(|r| r[col("a_dx")]).collect();
-    let dy: Vec<f64> = rows.iter().map(|r| r[col("a_dy")]).collect();
-    let (mx, ax, _) = oscillation(&t, &dx, 0.0);
-    let (my, ay, fy) = oscillation(&t, &dy, 0.0);
+    // the summary's comparison with the case's [solid.probes.periodic] (measured from t = 1 s)
+    let a = &s["analytic"];
+    let m = |p: &str, k: &str| a[p]["measured"][k].as_f64().unwrap();
+    let (mx, ax) = (m("a_dx", "mean"), m("a_dx", "amplitude"));
+    let (my, ay, fy) = (
+        m("a_dy", "mean"),
+        m("a_dy", "amplitude"),
+        m("a_dy", "frequency"),
+    );
     eprintln!(
         "CSM3, {} elements: u_x {:.3} +- {:.3} mm, u_y {:.3} +- {:.3} mm at {fy:.4} Hz",
         s["elements"],
@@ -104,6 +86,8 @@ fn turek_hron_csm3_large_deflection() {
         my * 1e3,
         ay * 1e3
     );
+    let err = a["a_dy"]["frequency_rel_error"].as_f64().unwrap();
+    assert!((err - (fy / 1.0995 - 1.0)).abs() < 1e-12, "{a}");
     let rel = |a: f64, b: f64| a / b - 1.0;
     assert!(rel(my, -63.607e-3).abs() < 0.02, "u_y mean {my}");
     assert!(rel(ay, 65.160e-3).abs() < 0.02, "u_y amplitude {ay}");

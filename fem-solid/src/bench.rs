@@ -43,8 +43,8 @@ pub fn bench_case(
 ) -> anyhow::Result<BenchRow> {
     let mut o = set.to_vec();
     o.push(format!("solid.fem.element_size={h}"));
-    let s = prepare(case, &o, solid_solver::setup::OTHER_SECTIONS)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let s =
+        prepare(case, &o, solid_core::setup::OTHER_SECTIONS).map_err(|e| anyhow::anyhow!("{e}"))?;
     match &s {
         AnyFem::D2(s) => one(s, warmup, steps),
         AnyFem::D3(s) => one(s, warmup, steps),

@@ -2,8 +2,8 @@
 //! matrices (plane strain in 2D: `F` holds 1 at (2, 2) and zeros beside it; only the in-plane entries
 //! of `P` and `A` are used).
 
+use crate::case::FemLaw;
 use nalgebra::Matrix3;
-use solid_solver::case::FemLaw;
 
 /// Lame parameters and the law.
 #[derive(Clone, Copy, Debug)]

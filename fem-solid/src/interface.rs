@@ -92,9 +92,9 @@ impl PointSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::case::FemLaw;
     use crate::constitutive::Law;
     use crate::solver::{FemParams, FemSolid};
-    use solid_solver::case::FemLaw;
 
     /// Spreading point forces conserves the total force and the virtual work: for any nodal
     /// displacement field `du`, `sum_a f_a . du_a = sum_p f_p . du(x_p)` (to f32 input precision).

@@ -3,6 +3,10 @@
 //! that any solid or coupled case runs with either (physics in `docs/physics.md`, "Finite-element
 //! solid").
 //!
+//! The `[solid]` schema and checks, probes and their comparisons, outputs, checkpoint framing and the
+//! coupled window loop are every solid's (`solid_core`); this crate is the finite-element physics:
+//!
+//! * [`case`]: `[solid.fem]`, this solver's own section.
 //! * [`element`]: tensor-product Lagrange elements (Q4/Q9, hex8/hex27) and Gauss rules.
 //! * [`mesh`]: structured meshes of the blocks, shared nodes, clamps, point location.
 //! * [`constitutive`]: corotated linear and Saint Venant-Kirchhoff laws with their tangents.
@@ -13,6 +17,7 @@
 //!   [`checkpoint`]: checkpoints and restarts; [`bench`]: steps per second.
 
 pub mod bench;
+pub mod case;
 pub mod checkpoint;
 pub mod constitutive;
 pub mod element;

@@ -8,7 +8,7 @@ use fem_solid::bench::bench_case;
 use fem_solid::participant::run_participant;
 use fem_solid::run::{out_dir, run};
 use fem_solid::setup::{prepare, AnyFem, FemSetup};
-use solid_solver::setup::OTHER_SECTIONS;
+use solid_core::setup::OTHER_SECTIONS;
 use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 #[derive(Parser)]
@@ -199,8 +199,29 @@ fn print_check<const D: usize>(
         m.fixed.iter().filter(|x| **x).count(),
         f.element_size.unwrap()
     );
+    // where each clamp holds the mesh (its box's edges are mesh lines)
+    let tol = 1e-6 * m.min_size();
+    for (i, c) in s.base.case.solid.clamps.iter().flatten().enumerate() {
+        let held: Vec<_> = m
+            .nodes
+            .iter()
+            .filter(|x| (0..D).all(|d| x[d] >= c.min[d] - tol && x[d] <= c.max[d] + tol))
+            .collect();
+        let range: Vec<String> = (0..D)
+            .map(|d| {
+                let lo = held.iter().map(|x| x[d]).fold(f64::INFINITY, f64::min);
+                let hi = held.iter().map(|x| x[d]).fold(f64::NEG_INFINITY, f64::max);
+                format!("{} {lo:.6}..{hi:.6} m", ["x", "y", "z"][d])
+            })
+            .collect();
+        println!(
+            "  clamp [{i}]          {} nodes held, {}",
+            held.len(),
+            range.join(", ")
+        );
+    }
     println!("  law                {:?}", f.law.unwrap());
-    let mat = &s.base.params.material;
+    let mat = &s.base.material;
     println!(
         "  material           rho {} kg/m^3, E {:.4e} Pa, nu {:.4}",
         mat.density, mat.youngs_modulus, mat.poisson_ratio

@@ -1,5 +1,7 @@
 //! Structured meshes of the case's blocks: each block side is split into equal elements, the nodes of
-//! blocks that touch are shared (merged by position), and nodes inside a clamp box are fixed.
+//! blocks that touch are shared (merged by position), and nodes inside a clamp box are fixed. Blocks are
+//! first cut along the planes of the clamp boxes' faces that cross them ([`split_at_clamps`]), so that a
+//! mesh line lies on every clamp edge and the clamp holds exactly the region the case gives.
 
 use std::collections::HashMap;
 
@@ -41,6 +43,56 @@ pub struct Mesh {
     /// Fixed (clamped) nodes.
     pub fixed: Vec<bool>,
     blocks: Vec<BlockGrid>,
+}
+
+/// A block cut from a case's block: lower and upper corners, and the index of the case's block.
+pub type Piece = (Vector3<f64>, Vector3<f64>, usize);
+
+/// Cuts each of `blocks` along every plane of a clamp box's face that crosses its interior (by more
+/// than `tol`) where the clamp box overlaps it, so that a mesh line lies on the clamp's edge. Pieces of
+/// one block meet with equal sides, so their meshes conform.
+pub fn split_at_clamps(
+    dim: usize,
+    blocks: &[(Vector3<f64>, Vector3<f64>)],
+    clamps: &[(Vector3<f64>, Vector3<f64>)],
+    tol: f64,
+) -> Vec<Piece> {
+    let mut out = Vec::new();
+    for (b, (lo, hi)) in blocks.iter().enumerate() {
+        let overlaps = |a: &Vector3<f64>, c: &Vector3<f64>| {
+            (0..dim).all(|d| a[d] <= hi[d] + tol && c[d] >= lo[d] - tol)
+        };
+        // cut positions per direction, the block's own ends included
+        let cuts: Vec<Vec<f64>> = (0..3)
+            .map(|d| {
+                let mut c = vec![lo[d], hi[d]];
+                if d < dim {
+                    for (a, z) in clamps.iter().filter(|(a, z)| overlaps(a, z)) {
+                        for x in [a[d], z[d]] {
+                            if x > lo[d] + tol && x < hi[d] - tol {
+                                c.push(x);
+                            }
+                        }
+                    }
+                }
+                if d < dim {
+                    c.sort_by(f64::total_cmp);
+                    c.dedup_by(|x, y| (*x - *y).abs() <= tol);
+                }
+                c
+            })
+            .collect();
+        for k in 0..cuts[2].len() - 1 {
+            for j in 0..cuts[1].len() - 1 {
+                for i in 0..cuts[0].len() - 1 {
+                    let a = Vector3::new(cuts[0][i], cuts[1][j], cuts[2][k]);
+                    let z = Vector3::new(cuts[0][i + 1], cuts[1][j + 1], cuts[2][k + 1]);
+                    out.push((a, z, b));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Elements along a side of length `len` for target size `h`: `round(len / h)`, at least 1.
@@ -286,6 +338,31 @@ impl Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Turek & Hron's beam written as one block from x = 0.2 with a clamp box to x = 0.249 (the SPH
+    /// solid's natural way at dx = 2 mm), element size 0.01: the block is cut at 0.249, so the clamped
+    /// nodes are exactly those with x <= 0.249 (before, the nearest node line, 0.245, ended the clamp).
+    #[test]
+    fn clamp_edges_are_mesh_lines() {
+        let v = |x: f64, y: f64| Vector3::new(x, y, 0.0);
+        let blocks = [(v(0.2, 0.19), v(0.6, 0.21))];
+        let clamps = [(v(0.2, 0.19), v(0.249, 0.21))];
+        let pieces = split_at_clamps(2, &blocks, &clamps, 1e-9);
+        assert_eq!(pieces.len(), 2);
+        assert!((pieces[0].1[0] - 0.249).abs() < 1e-15 && pieces[1].2 == 0);
+        let cut: Vec<_> = pieces.iter().map(|(a, b, _)| (*a, *b)).collect();
+        let m = Mesh::build(2, 2, 0.01, &cut, &clamps);
+        assert_eq!(m.nonconforming(), None);
+        for (x, f) in m.nodes.iter().zip(&m.fixed) {
+            assert_eq!(*f, x[0] <= 0.249 + 1e-12, "node at {x:?}");
+        }
+        assert!(m.nodes.iter().any(|x| (x[0] - 0.249).abs() < 1e-12));
+        // a clamp box that does not reach a block leaves it whole; faces on the block's own ends cut nothing
+        let far = [(v(0.0, 0.0), v(0.1, 0.1))];
+        assert_eq!(split_at_clamps(2, &blocks, &far, 1e-9).len(), 1);
+        let ends = [(v(0.2, 0.19), v(0.6, 0.21))];
+        assert_eq!(split_at_clamps(2, &blocks, &ends, 1e-9).len(), 1);
+    }
 
     /// Two touching blocks share their common nodes: 2 x 1 and 1 x 1 Q9 elements side by side give
     /// (2*3 + 1) x 3 nodes, and points are found in the right element.

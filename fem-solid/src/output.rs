@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use solid_solver::solver::von_mises;
+use solid_core::von_mises;
 use sph_core::io::vtu::{write_vtu_mesh, Cells, Field};
 
 use crate::solver::FemSolid;

@@ -1,6 +1,7 @@
 //! The standalone loop: fixed implicit steps of `solid.fem.time_step` (probe and output times are whole
 //! numbers of steps, so they are hit exactly), probes interpolated at their points, mesh outputs, and the
-//! summary with the errors against the references (the SPH solid's comparison and plots, shared).
+//! summary with the errors against the references (the outputs and comparisons every solid shares,
+//! `solid_core::record`).
 //!
 //! Output folder: `case.toml`, `solid/solid_<n>.vtu` + `solid.pvd` (the mesh: cells with stress),
 //! `probes.csv`, `summary.json`, `<probe>.png`.
@@ -10,22 +11,23 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use serde::Serialize;
-use solid_solver::case::{FemLaw, SolidProbeKind};
-use solid_solver::material::Material;
-use solid_solver::run::{
-    compare_probes, open_outputs, resume_outputs, AnalyticMap, ErrorMap, ProbeInfo,
-};
+use solid_core::case::SolidProbeKind;
+use solid_core::checkpoint::{check_standalone, Identity, LoopState};
+use solid_core::material::Material;
+use solid_core::record::{AnalyticMap, ErrorMap, OwnSection, ProbeInfo, Recorder};
 use sph_core::io::atomic::write_atomic;
-use sph_core::io::probes_csv::ProbeCsv;
 use sph_core::io::progress::Progress;
-use sph_core::io::pvd::PvdSeries;
 
-use crate::checkpoint::{self as ckpt, LoopState};
+use crate::case::FemLaw;
+use crate::checkpoint as ckpt;
 use crate::output::write_mesh;
 use crate::setup::{FemProbe, FemSetup};
 use crate::solver::FemSolid;
+
+/// The solver's name in outputs.
+pub const SOLVER: &str = "fem-solid";
 
 /// Newton iterations per step.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -94,9 +96,9 @@ pub struct FemSummary {
     pub coupling: Option<serde_json::Value>,
 }
 
-/// The output folder `results/<name>` unless `out` is given (the SPH solid's rule).
+/// The output folder `results/<name>` unless `out` is given (every solid's rule).
 pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &FemSetup<D>) -> PathBuf {
-    solid_solver::run::out_dir(out, &s.base)
+    s.base.out_dir(out)
 }
 
 /// The solver for a setup.
@@ -112,186 +114,96 @@ pub fn sample(p: &FemProbe, solid: &FemSolid) -> f64 {
     }
 }
 
-/// Probe samples, outputs and timings of a loop.
-pub struct Recorder {
-    /// probes.csv
-    pub csv: ProbeCsv,
-    /// solid.pvd
-    pub pvd: PvdSeries,
-    /// Sample times.
-    pub history_t: Vec<f64>,
-    /// Samples per probe.
-    pub history: Vec<Vec<f64>>,
-    /// Steps.
-    pub steps: u64,
-    /// Time reached.
-    pub t: f64,
-    /// Loop start.
-    pub start: Instant,
-    /// Time in steps, s.
-    pub step_time: f64,
-    /// The time of the last mesh output.
-    pub last_output: Option<f64>,
+/// Every probe's value now.
+pub fn probe_values<const D: usize>(s: &FemSetup<D>, solid: &FemSolid) -> Vec<f64> {
+    s.probes.iter().map(|p| sample(p, solid)).collect()
 }
 
-impl Recorder {
-    /// Opens the outputs in `out` (`case.toml`, `probes.csv`, `solid.pvd`).
-    pub fn open<const D: usize>(
-        s: &FemSetup<D>,
-        source: &Path,
-        out: &Path,
-    ) -> anyhow::Result<Self> {
-        let (csv, pvd) = open_outputs(&s.base, "fem-solid", source, out)?;
-        Ok(Self {
-            csv,
-            pvd,
-            history_t: Vec::new(),
-            history: vec![Vec::new(); s.probes.len()],
-            steps: 0,
-            t: 0.0,
-            start: Instant::now(),
-            step_time: 0.0,
-            last_output: None,
+/// `[solid.fem]` with its defaults, for `case.toml`.
+pub fn own_section<const D: usize>(s: &FemSetup<D>) -> OwnSection {
+    toml::Value::try_from(&s.fem).ok().map(|v| ("fem", v))
+}
+
+/// Opens the outputs of a run of `s` in `out`, or continues them at the checkpoint's `resume`.
+pub fn recorder<const D: usize>(
+    s: &FemSetup<D>,
+    source: &Path,
+    out: &Path,
+    resume: Option<LoopState>,
+) -> anyhow::Result<Recorder> {
+    match resume {
+        None => Recorder::open(&s.base, &own_section(s), SOLVER, source, out),
+        Some(ls) => Recorder::resume(&s.base, &own_section(s), SOLVER, source, out, ls),
+    }
+}
+
+/// Compares, plots and writes `summary.json`.
+pub fn write_summary<const D: usize>(
+    s: &FemSetup<D>,
+    solid: &FemSolid,
+    rec: &Recorder,
+    out: &Path,
+    time_step: f64,
+    status: String,
+    coupling: Option<serde_json::Value>,
+) -> anyhow::Result<FemSummary> {
+    let infos: Vec<ProbeInfo<'_>> = s
+        .probes
+        .iter()
+        .map(|p| ProbeInfo {
+            name: &p.name,
+            kind: p.kind,
+            analytic: p.analytic,
         })
-    }
-
-    /// Continues the outputs of `out` at the checkpoint's time `t` (later rows and files dropped).
-    pub fn resume<const D: usize>(
-        s: &FemSetup<D>,
-        source: &Path,
-        out: &Path,
-        ls: &LoopState,
-    ) -> anyhow::Result<Self> {
-        let (csv, pvd, history_t, history) =
-            resume_outputs(&s.base, "fem-solid", source, out, ls.t)?;
-        Ok(Self {
-            csv,
-            pvd,
-            history_t,
-            history,
-            steps: ls.steps,
-            t: ls.t,
-            start: Instant::now(),
-            step_time: 0.0,
-            last_output: ls.last_output,
-        })
-    }
-
-    /// The loop state a checkpoint records.
-    pub fn loop_state(&self, solid: &FemSolid) -> LoopState {
-        LoopState {
-            t: self.t,
-            steps: self.steps,
-            newton_total: solid.newton_total,
-            newton_max: solid.newton_max,
-            factorizations: solid.factorizations,
-            last_output: self.last_output,
-        }
-    }
-
-    /// One probe row at `t`.
-    pub fn sample<const D: usize>(
-        &mut self,
-        s: &FemSetup<D>,
-        solid: &FemSolid,
-        t: f64,
-    ) -> anyhow::Result<()> {
-        let values: Vec<f64> = s.probes.iter().map(|p| sample(p, solid)).collect();
-        self.csv.row(t, &values)?;
-        self.history_t.push(t);
-        for (h, v) in self.history.iter_mut().zip(&values) {
-            h.push(*v);
-        }
-        Ok(())
-    }
-
-    /// A mesh output at `t` (once per time).
-    pub fn output(&mut self, out: &Path, solid: &FemSolid, t: f64) -> anyhow::Result<()> {
-        if self.last_output == Some(t) {
-            return Ok(());
-        }
-        let name = format!("solid_{:05}.vtu", self.pvd.len());
-        write_mesh(&out.join("solid").join(&name), solid)
-            .with_context(|| format!("writing {name}"))?;
-        self.pvd.push(t, &format!("solid/{name}"))?;
-        self.last_output = Some(t);
-        Ok(())
-    }
-
-    /// Compares, plots and writes `summary.json`.
-    pub fn summary<const D: usize>(
-        &self,
-        s: &FemSetup<D>,
-        solid: &FemSolid,
-        out: &Path,
-        time_step: f64,
-        status: String,
-        coupling: Option<serde_json::Value>,
-    ) -> anyhow::Result<FemSummary> {
-        let infos: Vec<ProbeInfo<'_>> = s
-            .probes
-            .iter()
-            .map(|p| ProbeInfo {
-                name: &p.name,
-                kind: p.kind,
-                analytic: p.analytic,
-            })
-            .collect();
-        let (analytic, probe_errors) = compare_probes(
-            &s.base.case,
-            &infos,
-            &s.base.references,
-            out,
-            &self.history_t,
-            &self.history,
-        );
-        let mesh = solid.mesh();
-        let summary = FemSummary {
-            case: s.base.case.name.clone(),
-            status,
-            solver: format!("fem-solid {}", env!("CARGO_PKG_VERSION")),
-            dimension: D,
-            order: s.fem.order.unwrap(),
-            law: s.fem.law.unwrap(),
-            element_size: s.fem.element_size.unwrap(),
-            dx: s.fem.interface_spacing.unwrap(),
-            elements: mesh.elements.len(),
-            nodes: mesh.nodes.len(),
-            free_dofs: solid.free_dofs(),
-            nonzeros: solid.nonzeros(),
-            material: s.base.params.material,
-            mass: solid.total_mass(),
-            steps: self.steps,
-            time_step,
-            simulated_time: self.t,
-            wall_time_s: self.start.elapsed().as_secs_f64(),
-            step_time_s: self.step_time,
-            steps_per_second: self.steps as f64 / self.step_time.max(1e-12),
-            newton: NewtonStats {
-                mean: solid.newton_total as f64 / (self.steps.max(1)) as f64,
-                max: solid.newton_max,
-            },
-            factorizations: solid.factorizations,
-            kinetic_energy: solid.kinetic_energy(),
-            analytic,
-            probe_errors,
-            coupling,
-        };
-        let json = serde_json::to_string_pretty(&summary)?;
-        write_atomic(&out.join("summary.json"), json.as_bytes()).context("writing summary.json")?;
-        tracing::info!(
-            "{}: {} steps to t = {:.4} s in {:.1} s ({:.1} steps/s, {:.2} Newton iterations per step), {} outputs in {}",
-            summary.case,
-            summary.steps,
-            summary.simulated_time,
-            summary.wall_time_s,
-            summary.steps_per_second,
-            summary.newton.mean,
-            self.pvd.len(),
-            out.display()
-        );
-        Ok(summary)
-    }
+        .collect();
+    let (analytic, probe_errors) = rec.compare(&s.base, &infos, out);
+    let mesh = solid.mesh();
+    let steps = rec.ls.steps;
+    let summary = FemSummary {
+        case: s.base.case.name.clone(),
+        status,
+        solver: format!("{SOLVER} {}", env!("CARGO_PKG_VERSION")),
+        dimension: D,
+        order: s.fem.order.unwrap(),
+        law: s.fem.law.unwrap(),
+        element_size: s.fem.element_size.unwrap(),
+        dx: s.fem.interface_spacing.unwrap(),
+        elements: mesh.elements.len(),
+        nodes: mesh.nodes.len(),
+        free_dofs: solid.free_dofs(),
+        nonzeros: solid.nonzeros(),
+        material: s.base.material,
+        mass: solid.total_mass(),
+        steps,
+        time_step,
+        simulated_time: rec.ls.t,
+        wall_time_s: rec.start.elapsed().as_secs_f64(),
+        step_time_s: rec.step_time,
+        steps_per_second: steps as f64 / rec.step_time.max(1e-12),
+        newton: NewtonStats {
+            mean: solid.newton_total as f64 / (steps.max(1)) as f64,
+            max: solid.newton_max,
+        },
+        factorizations: solid.factorizations,
+        kinetic_energy: solid.kinetic_energy(),
+        analytic,
+        probe_errors,
+        coupling,
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomic(&out.join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    tracing::info!(
+        "{}: {} steps to t = {:.4} s in {:.1} s ({:.1} steps/s, {:.2} Newton iterations per step), {} outputs in {}",
+        summary.case,
+        summary.steps,
+        summary.simulated_time,
+        summary.wall_time_s,
+        summary.steps_per_second,
+        summary.newton.mean,
+        rec.pvd.len(),
+        out.display()
+    );
+    Ok(summary)
 }
 
 /// Logs what the setup resolved to.
@@ -316,11 +228,34 @@ pub fn log_setup<const D: usize>(s: &FemSetup<D>, solid: &FemSolid) {
             s.not_applying.join(", ")
         );
     }
+    s.base.note_other_sections(SOLVER);
 }
 
-/// The case hash a checkpoint must match: the physics of `[solid]`, `[solid.fem]` included.
-pub fn case_hash<const D: usize>(s: &FemSetup<D>) -> String {
-    solid_solver::checkpoint::case_hash(&s.base.case)
+/// The hashes a checkpoint of a setup must match: the physics of `[solid]` with `[solid.fem]`, and the
+/// mesh.
+pub struct Hashes {
+    case: String,
+    geometry: String,
+}
+
+impl Hashes {
+    /// The hashes of `s`.
+    pub fn of<const D: usize>(s: &FemSetup<D>) -> Self {
+        let section = toml::to_string(&s.fem).unwrap_or_default();
+        Self {
+            case: solid_core::checkpoint::case_hash(&s.base.case, Some(&section)),
+            geometry: ckpt::mesh_hash(&s.mesh),
+        }
+    }
+
+    /// The identity of fem-solid's checkpoints.
+    pub fn id(&self) -> Identity<'_> {
+        Identity {
+            participant: ckpt::PARTICIPANT,
+            case_hash: &self.case,
+            geometry_hash: &self.geometry,
+        }
+    }
 }
 
 /// Runs a checked case to its end time, writing into `out`; with `restart` (a resolved checkpoint),
@@ -334,33 +269,20 @@ pub fn run<const D: usize>(
 ) -> anyhow::Result<FemSummary> {
     let (probe_every, out_every, ckpt_every) = s.schedule();
     let dt = s.fem.time_step.unwrap();
-    let hash = case_hash(s);
+    let hashes = Hashes::of(s);
     let mut solid = build_solid(s)?;
     let mut rec = match restart {
-        None => Recorder::open(s, source, out)?,
+        None => recorder(s, source, out, None)?,
         Some(c) => {
-            let (ls, window) = ckpt::read(c, &hash, &mut solid)?;
-            if window.is_some() {
-                bail!(
-                    "checkpoint {} is of a coupled run; restart it with coupler run --restart",
-                    c.display()
-                );
-            }
-            if ls.t >= s.base.case.end_time {
-                bail!(
-                    "checkpoint {} is at t = {} s, not before end_time = {} s: nothing to continue (raise --end-time)",
-                    c.display(),
-                    ls.t,
-                    s.base.case.end_time
-                );
-            }
+            let (ls, window) = ckpt::read(c, &hashes.id(), &mut solid)?;
+            check_standalone(&ls, window, c, s.base.case.end_time)?;
             tracing::info!(
                 "restarting from {} at t = {} s, step {}",
                 c.display(),
                 ls.t,
                 ls.steps
             );
-            Recorder::resume(s, source, out, &ls)?
+            recorder(s, source, out, Some(ls))?
         }
     };
     log_setup(s, &solid);
@@ -371,44 +293,41 @@ pub fn run<const D: usize>(
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
     }
     let save = |solid: &FemSolid, rec: &Recorder| -> anyhow::Result<()> {
-        let name = format!("{}_{:010}.ckpt", ckpt::PREFIX, rec.steps);
-        let p = ckpt::write(out, &name, None, &hash, solid, &rec.loop_state(solid))?;
-        tracing::info!("checkpoint {} at t = {} s", p.display(), rec.t);
+        let p = ckpt::write(out, &hashes.id(), None, &rec.ls, solid)?;
+        tracing::info!("checkpoint {} at t = {} s", p.display(), rec.ls.t);
         Ok(())
     };
     let mut progress = Progress::new(end);
-    let first = rec.steps;
+    let first = rec.ls.steps;
     let result: anyhow::Result<()> = (|| {
         if first == 0 {
-            rec.sample(s, &solid, 0.0)?;
-            rec.output(out, &solid, 0.0)?;
+            rec.sample(0.0, &probe_values(s, &solid))?;
+            rec.output(out, 0.0, |p| write_mesh(p, &solid))?;
         }
         for k in first + 1..=total {
             if stop.load(Ordering::Relaxed) {
-                let t = rec.t;
-                rec.output(out, &solid, t)?;
+                let t = rec.ls.t;
+                rec.output(out, t, |p| write_mesh(p, &solid))?;
                 save(&solid, &rec)?;
-                bail!("interrupted by a signal at step {}, t = {:.6} s; outputs up to here are intact", rec.steps, t);
+                anyhow::bail!("interrupted by a signal at step {}, t = {:.6} s; outputs up to here are intact", rec.ls.steps, t);
             }
             let t0 = Instant::now();
             solid
                 .step(dt)
                 .with_context(|| format!("step {k} (t = {:.6} s)", k as f64 * dt))?;
-            rec.step_time += t0.elapsed().as_secs_f64();
-            rec.steps = k;
-            rec.t = k as f64 * dt;
+            rec.stepped(dt, t0.elapsed().as_secs_f64());
+            rec.ls.t = k as f64 * dt;
+            let t = rec.ls.t;
             if k % probe_every == 0 {
-                let t = rec.t;
-                rec.sample(s, &solid, t)?;
+                rec.sample(t, &probe_values(s, &solid))?;
             }
             if k % out_every == 0 || k == total {
-                let t = rec.t;
-                rec.output(out, &solid, t)?;
+                rec.output(out, t, |p| write_mesh(p, &solid))?;
             }
             if ckpt_every.is_some_and(|e| k % e == 0) && k < total {
                 save(&solid, &rec)?;
             }
-            progress.update(rec.t, rec.steps);
+            progress.update(rec.ls.t, rec.ls.steps);
         }
         Ok(())
     })();
@@ -419,9 +338,9 @@ pub fn run<const D: usize>(
         Err(e) => format!("failed: {e:#}"),
     };
     if result.is_err() {
-        let t = rec.t;
-        let _ = rec.output(out, &solid, t);
+        let t = rec.ls.t;
+        let _ = rec.output(out, t, |p| write_mesh(p, &solid));
     }
-    let summary = rec.summary(s, &solid, out, dt, status, None);
+    let summary = write_summary(s, &solid, &rec, out, dt, status, None);
     sph_core::cli::run_outcome(result, summary)
 }

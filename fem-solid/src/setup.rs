@@ -1,21 +1,23 @@
-//! From a case file to a ready finite-element run. The `[solid]` table is the SPH solid's, checked by
-//! the same code (`solid_solver::setup`), so one case file serves both solvers; `[solid.fem]` adds the
-//! mesh, element, law and time integration, checked here, with every problem located and reported
-//! with the others.
+//! From a case file to a ready finite-element run. The `[solid]` table is every solid's, checked by the
+//! shared code (`solid_core::setup`), so one case file serves both solvers; `[solid.fem]`, this
+//! solver's own section, adds the mesh, element, law and time integration, read and checked here, with
+//! every problem located and reported with the others.
 
 use std::path::Path;
 
 use nalgebra::Vector3;
-use solid_solver::case::{FemLaw, FemSection, SolidCase, SolidProbeKind};
-use solid_solver::material::Material;
-use solid_solver::setup::{
-    fill, initial_velocity_at, prepare_with, resolve_analytic, AnySetup, ResolvedAnalytic, Setup,
+use solid_core::case::{BoxSpec, SolidCase, SolidProbeKind};
+use solid_core::material::Material;
+use solid_core::setup::{
+    fill, initial_velocity_at, resolve_analytic, resolve_periodic, AnyBase, Box3, ResolvedAnalytic,
+    SolidBase, SolverChecks, SolverInfo,
 };
 use sph_core::case::{CaseError, Checker};
 
+use crate::case::{FemLaw, FemSection};
 use crate::constitutive::Law;
 use crate::interface::PointSet;
-use crate::mesh::Mesh;
+use crate::mesh::{split_at_clamps, Mesh};
 use crate::solver::FemParams;
 
 /// Defaults of `[solid.fem]`.
@@ -45,10 +47,19 @@ fn bytes_per_node(nodes: f64, dim: usize) -> f64 {
     }
 }
 
-/// `[solid.fem]` with its defaults filled for case `c` (`dim` 2 or 3).
-pub fn filled(c: &SolidCase) -> FemSection {
+/// The finite-element solid, as the shared checks see it: its lattice at `solid.dx` serves as interface
+/// points and probe sites only (three 3-vectors and a flag a site, rounded up).
+pub const SOLVER: SolverInfo = SolverInfo {
+    name: "fem-solid",
+    section: Some("fem"),
+    bytes_per_site: [100.0, 100.0],
+    lattice_is_body: false,
+};
+
+/// `[solid.fem]` as given, `f`, with its defaults filled for case `c` (`dim` 2 or 3).
+pub fn filled(c: &SolidCase, f: &FemSection) -> FemSection {
     let dim = c.dimension as usize;
-    let mut f = c.solid.fem.clone().unwrap_or_default();
+    let mut f = f.clone();
     f.order.get_or_insert(defaults::ORDER);
     f.element_size.get_or_insert_with(|| {
         c.solid
@@ -88,9 +99,9 @@ pub struct FemProbe {
 
 /// A checked finite-element case.
 pub struct FemSetup<const D: usize> {
-    /// The `[solid]` case as the SPH solid's setup checked it (case with defaults, probes' references,
-    /// material, gravity); its particles are the lattice the interface points come from.
-    pub base: Setup<D>,
+    /// The checked `[solid]` (case with defaults, probes' references, material, gravity); its lattice
+    /// is where the interface points come from.
+    pub base: SolidBase<D>,
     /// `[solid.fem]`, defaults filled.
     pub fem: FemSection,
     /// The mesh.
@@ -120,69 +131,112 @@ struct Built {
     v0: Vec<f64>,
 }
 
+/// `fem-solid`'s own checks: `[solid.fem]`, the schedule of a standalone run, the mesh and its probes.
+#[derive(Default)]
+struct FemChecks {
+    standalone: bool,
+    section: FemSection,
+    built: Option<Built>,
+}
+
+impl SolverChecks for FemChecks {
+    fn read_section(&mut self, ck: &mut Checker) {
+        if let Some(Some(f)) = sph_core::case::section::<FemSection>(ck, "solid.fem") {
+            self.section = f;
+        }
+    }
+
+    fn check(&mut self, c: &SolidCase, m: &Material, ck: &mut Checker) {
+        // A standalone run steps `time_step`; a coupled one steps the coupler's windows.
+        if self.standalone {
+            check_schedule(c, &self.section, ck);
+        }
+        self.built = check_and_mesh(c, &self.section, m, ck);
+    }
+}
+
 /// Loads and checks `path` (top-level keys in `ignore` left to other participants), meshes the blocks.
 pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
-    let mut built: Option<Built> = None;
-    // A standalone run steps `time_step`; a coupled one steps the coupler's windows.
-    let standalone = ignore.is_empty();
-    let mut hook = |c: &SolidCase, m: &Material, ck: &mut Checker| {
-        if standalone {
-            check_schedule(c, ck);
-        }
-        built = check_and_mesh(c, m, ck);
+    let mut checks = FemChecks {
+        standalone: ignore.is_empty(),
+        ..Default::default()
     };
-    let base = prepare_with(path, overrides, ignore, &mut hook)?;
-    let built = built.expect("the hook ran and the case is valid");
+    let base = solid_core::setup::prepare(path, overrides, ignore, &SOLVER, &mut checks)?;
+    let built = checks.built.expect("the hook ran and the case is valid");
     let not_applying = sph_keys_given(path, overrides);
     // A coupled case's interface points default to the fluid's spacing.
     let fluid_dx = if ignore.contains(&"fluid") {
-        fluid_dx(path, overrides)
+        fluid_dx(path, overrides, &checks.section)?
     } else {
         None
     };
+    let section = checks.section;
     Ok(match base {
-        AnySetup::D2(b) => AnyFem::D2(finish(b, built, not_applying, fluid_dx)),
-        AnySetup::D3(b) => AnyFem::D3(finish(b, built, not_applying, fluid_dx)),
+        AnyBase::D2(b) => AnyFem::D2(finish(b, section, built, not_applying, fluid_dx)),
+        AnyBase::D3(b) => AnyFem::D3(finish(b, section, built, not_applying, fluid_dx)),
     })
 }
 
-/// `fluid.dx` of a coupled case (its `--set` override first), if it is a positive number.
-fn fluid_dx(path: &Path, overrides: &[String]) -> Option<f64> {
+/// `fluid.dx` of a coupled case (its `--set` override first): the spacing of the fluid's particles,
+/// which the interface points default to (`docs/interface.md`). A case with a `[fluid]` table must give
+/// it as a positive number unless `solid.fem.interface_spacing` is set; a case without one (a stand-in
+/// fluid) falls back to `solid.dx`.
+fn fluid_dx(
+    path: &Path,
+    overrides: &[String],
+    section: &FemSection,
+) -> Result<Option<f64>, CaseError> {
     let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    let table = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok());
+    let has_fluid = table.as_ref().is_some_and(|t| t.contains_key("fluid"))
+        || overrides
+            .iter()
+            .any(|o| o.trim_start().starts_with("fluid."));
     let from_set = overrides.iter().rev().find_map(|o| {
         let (k, v) = o.split_once('=')?;
         (k.trim() == "fluid.dx").then(|| v.trim().parse::<f64>().ok())?
     });
-    let dx = from_set.or_else(|| {
-        let t = std::fs::read_to_string(path)
-            .ok()?
-            .parse::<toml::Table>()
-            .ok()?;
-        num(t.get("fluid")?.get("dx")?)
-    })?;
-    (dx.is_finite() && dx > 0.0).then_some(dx)
+    let dx = match from_set {
+        Some(dx) => Some(dx),
+        None => table
+            .as_ref()
+            .and_then(|t| t.get("fluid")?.get("dx"))
+            .and_then(num),
+    };
+    let dx = dx.filter(|dx| dx.is_finite() && *dx > 0.0);
+    if dx.is_none() && has_fluid && section.interface_spacing.is_none() {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let mut tree =
+            sph_core::case::node::parse_document(&text).map_err(|d| CaseError::single(path, d))?;
+        for o in overrides {
+            let _ = sph_core::case::node::apply_override(&mut tree, o);
+        }
+        let mut ck = Checker::new(path, tree);
+        ck.error(
+            "fluid.dx",
+            "the fluid's particle spacing is needed (a positive number, m): fem-solid places its interface points at it (docs/interface.md); give fluid.dx, or set solid.fem.interface_spacing",
+        );
+        ck.finish()?;
+    }
+    Ok(dx)
 }
 
 fn finish<const D: usize>(
-    base: Setup<D>,
+    base: SolidBase<D>,
+    section: FemSection,
     b: Built,
     not_applying: Vec<String>,
     fluid_dx: Option<f64>,
 ) -> FemSetup<D> {
-    let mut fem = filled(&base.case);
-    if base
-        .case
-        .solid
-        .fem
-        .as_ref()
-        .and_then(|f| f.interface_spacing)
-        .is_none()
-    {
+    let mut fem = filled(&base.case, &section);
+    if section.interface_spacing.is_none() {
         if let Some(dx) = fluid_dx {
             fem.interface_spacing = Some(dx);
         }
     }
-    let m = base.params.material;
+    let m = base.material;
     let params = FemParams {
         law: Law {
             kind: fem.law.unwrap(),
@@ -190,8 +244,8 @@ fn finish<const D: usize>(
             mu: m.shear_modulus,
         },
         density: m.density,
-        gravity: base.params.gravity,
-        damping: base.params.damping,
+        gravity: base.gravity,
+        damping: base.case.solid.numerics().damping.unwrap(),
         beta: fem.newmark_beta.unwrap(),
         gamma: fem.newmark_gamma.unwrap(),
         newton_tolerance: fem.newton_tolerance.unwrap(),
@@ -239,8 +293,8 @@ fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
 }
 
 /// A standalone run's probe, output and checkpoint intervals must be whole numbers of time steps.
-fn check_schedule(c: &SolidCase, ck: &mut Checker) {
-    let f = filled(c);
+fn check_schedule(c: &SolidCase, section: &FemSection, ck: &mut Checker) {
+    let f = filled(c, section);
     let dt = f.time_step.unwrap_or(0.0);
     if dt.is_nan() || dt <= 0.0 {
         return; // reported by the range check
@@ -256,7 +310,7 @@ fn check_schedule(c: &SolidCase, ck: &mut Checker) {
         };
         let k = (every / dt).round();
         if k < 1.0 || (k * dt - every).abs() > 1e-6 * every {
-            let at = if c.solid.fem.as_ref().and_then(|f| f.time_step).is_some() {
+            let at = if section.time_step.is_some() {
                 "solid.fem.time_step"
             } else {
                 key
@@ -272,10 +326,16 @@ fn check_schedule(c: &SolidCase, ck: &mut Checker) {
     }
 }
 
-fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Option<Built> {
+fn check_and_mesh(
+    c: &SolidCase,
+    section: &FemSection,
+    material: &Material,
+    ck: &mut Checker,
+) -> Option<Built> {
     let dim = c.dimension as usize;
     let s = &c.solid;
-    if let Some(f) = &s.fem {
+    {
+        let f = section;
         if let Some(o) = f.order {
             if !(o == 1 || o == 2) {
                 ck.error("solid.fem.order", format!("must be 1 or 2, got {o}"));
@@ -332,7 +392,7 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
     if !ck.is_empty() {
         return None;
     }
-    let f = filled(c);
+    let f = filled(c, section);
     let h = f.element_size.unwrap();
     let order = f.order.unwrap() as usize;
     let to3 = |v: &[f64]| {
@@ -344,7 +404,7 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
             }
         })
     };
-    let ok_box = |b: &solid_solver::case::BoxSpec| {
+    let ok_box = |b: &BoxSpec| {
         b.min.len() == dim && b.max.len() == dim && (0..dim).all(|d| b.min[d] < b.max[d])
     };
     if !s.blocks.iter().all(ok_box) || !s.clamps.as_deref().unwrap_or_default().iter().all(ok_box) {
@@ -380,12 +440,16 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
         .iter()
         .map(|b| (to3(&b.min), to3(&b.max)))
         .collect();
-    let mesh = Mesh::build(dim, order, h, &blocks, &clamps);
+    // Mesh lines on every clamp edge: the blocks are cut along the clamp boxes' faces.
+    let pieces = split_at_clamps(dim, &blocks, &clamps, 1e-9 * h);
+    let cut: Vec<_> = pieces.iter().map(|(a, b, _)| (*a, *b)).collect();
+    let mesh = Mesh::build(dim, order, h, &cut, &clamps);
     if let Some((i, j)) = mesh.nonconforming() {
+        let (i, j) = (pieces[i].2, pieces[j].2);
         ck.error(
             &format!("solid.blocks[{i}]"),
             format!(
-                "its elements do not meet those of solid.blocks[{j}] where the two touch (element size {h} m gives the two blocks different divisions there): choose solid.fem.element_size so that it divides the touching sides of both"
+                "its elements do not meet those of solid.blocks[{j}] where the two touch (element size {h} m gives the two blocks different divisions there, the clamp boxes' edges included): choose solid.fem.element_size so that it divides the touching sides of both"
             ),
         );
         return None;
@@ -443,11 +507,18 @@ fn check_and_mesh(c: &SolidCase, material: &Material, ck: &mut Checker) -> Optio
             (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
             _ => Vector3::zeros(),
         };
-        let analytic = p
-            .analytic
-            .as_ref()
-            .filter(|_| component < dim)
-            .map(|a| resolve_analytic(a, material, &gravity, component, &x, v_at[component]));
+        let analytic = match (&p.analytic, &p.periodic) {
+            (Some(a), _) if component < dim => Some(resolve_analytic(
+                a,
+                material,
+                &gravity,
+                component,
+                &x,
+                v_at[component],
+            )),
+            (None, Some(r)) => resolve_periodic(r, &format!("solid.probes[{k}].periodic"), ck),
+            _ => None,
+        };
         probes.push(FemProbe {
             name: p.name.clone(),
             kind: p.kind,
@@ -471,7 +542,7 @@ impl<const D: usize> FemSetup<D> {
         } else {
             let mut pts = Vec::new();
             for b in &s.blocks {
-                let bx = solid_solver::setup::Box3 {
+                let bx = Box3 {
                     min: Vector3::from_fn(|d, _| if d < D { b.min[d] } else { f64::NEG_INFINITY }),
                     max: Vector3::from_fn(|d, _| if d < D { b.max[d] } else { f64::INFINITY }),
                 };
@@ -480,7 +551,7 @@ impl<const D: usize> FemSetup<D> {
             pts
         };
         let radius = 2.0 * 2.0 * s.h_factor.expect("defaults filled") * sp;
-        let ids = solid_solver::interface::surface_particles(&x0, D, sp, radius);
+        let ids = solid_core::interface::surface_particles(&x0, D, sp, radius);
         let pts: Vec<Vector3<f64>> = ids.iter().map(|&i| x0[i as usize]).collect();
         let set = PointSet::locate(&self.mesh, pts)
             .map_err(|k| anyhow::anyhow!("interface point {k} lies outside the mesh"))?;

@@ -29,13 +29,14 @@ const HEAD: &str = "name = \"p\"\ndimension = 2\nend_time = 0.01\noutput_interva
 [solid]\ndx = 0.001\ndensity = 1000.0\nyoungs_modulus = 1e6\npoisson_ratio = 0.3\n\
 [[solid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.01]\n";
 
-/// A probe outside the body, and a clamp box that holds no node of the mesh, are errors at their
-/// keys, reported together (the SPH solid would take the nearest particle; an FE probe samples its
-/// point, so the point must lie in the body).
+/// A probe outside the body, and a clamp box that holds no node of the mesh (one beyond the body: a
+/// box inside it always holds nodes, the blocks being cut at its faces), are errors at their keys,
+/// reported together (the SPH solid would take the nearest particle; an FE probe samples its point, so
+/// the point must lie in the body).
 #[test]
 fn probe_outside_and_empty_clamp_are_located() {
     let case = format!(
-        "{HEAD}[[solid.clamps]]\nmin = [0.0002, 0.0]\nmax = [0.0004, 0.01]\n\
+        "{HEAD}[[solid.clamps]]\nmin = [0.15, 0.0]\nmax = [0.16, 0.01]\n\
          [[solid.probes]]\nname = \"tip\"\nkind = \"displacement\"\npoint = [0.2, 0.0]\ncomponent = \"y\"\n"
     );
     let (code, err) = check(&case);

@@ -101,9 +101,75 @@ pub fn measure_oscillation(t: &[f64], v: &[f64]) -> Oscillation {
     out
 }
 
+/// Statistics of a periodic series over `t >= from`, as benchmarks publish them.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Periodic {
+    /// `(max + min) / 2`.
+    pub mean: f64,
+    /// `(max - min) / 2`.
+    pub amplitude: f64,
+    /// Full periods between the first and last up-crossing of the mean, over their time, Hz (0 with
+    /// fewer than two crossings).
+    pub frequency: f64,
+    /// Full periods measured.
+    pub periods_measured: usize,
+}
+
+/// Measures [`Periodic`] of `(t, v)` over `t >= from`: the midpoint and half-range of the extremes, and
+/// the up-crossings of the mean (linear interpolation).
+pub fn measure_periodic(t: &[f64], v: &[f64], from: f64) -> Periodic {
+    let sel: Vec<(f64, f64)> = t
+        .iter()
+        .zip(v)
+        .filter(|(t, _)| **t >= from)
+        .map(|(t, v)| (*t, *v))
+        .collect();
+    if sel.len() < 2 {
+        return Periodic::default();
+    }
+    let mx = sel.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+    let mn = sel.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    let mean = 0.5 * (mx + mn);
+    let ups: Vec<f64> = sel
+        .windows(2)
+        .filter(|w| w[0].1 < mean && w[1].1 >= mean)
+        .map(|w| w[0].0 + (mean - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
+        .collect();
+    let (frequency, periods) = if ups.len() >= 2 {
+        let n = ups.len() - 1;
+        (n as f64 / (ups[n] - ups[0]), n)
+    } else {
+        (0.0, 0)
+    };
+    Periodic {
+        mean,
+        amplitude: 0.5 * (mx - mn),
+        frequency,
+        periods_measured: periods,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `m + a sin(2 pi f t)` sampled finely gives its mean, amplitude and frequency back (the sampled
+    /// extremes lie within `(2 pi f dt)^2 / 2` of the true ones).
+    #[test]
+    fn periodic_statistics_of_a_sine() {
+        let (m, a, f) = (-0.06, 0.065, 1.1);
+        let t: Vec<f64> = (0..4000).map(|k| k as f64 * 1e-3).collect();
+        let v: Vec<f64> = t
+            .iter()
+            .map(|t| m + a * (2.0 * std::f64::consts::PI * f * t).sin())
+            .collect();
+        let p = measure_periodic(&t, &v, 0.5);
+        let e = (2.0 * std::f64::consts::PI * f * 1e-3).powi(2) / 2.0;
+        assert!((p.mean - m).abs() < e * a, "{p:?}");
+        assert!((p.amplitude / a - 1.0).abs() < e, "{p:?}");
+        assert!((p.frequency / f - 1.0).abs() < 1e-5, "{p:?}");
+        assert_eq!(p.periods_measured, 3);
+    }
 
     /// The reference README's numbers: omega = 24.73 rad/s, period 0.254 s for the Gray et al. plate,
     /// and the mode shape's clamped end `f(0) = f'(0) = 0`.

@@ -1,6 +1,13 @@
-//! The solid case file: schema and defaults. The top level is shared with the fluid (`name`,
-//! `dimension`, `end_time`, `output_interval`, `probe_interval`, `gravity`); the solid's own keys live in
-//! `[solid]`, which the coupled case reuses as is ([`SolidSection`]).
+//! The solid case file: schema and defaults, shared by every elastic solid solver. The top level is
+//! shared with the fluid (`name`, `dimension`, `end_time`, `output_interval`, `probe_interval`,
+//! `gravity`); the solid's own keys live in `[solid]`, which the coupled case reuses as is
+//! ([`SolidSection`]).
+//!
+//! **Solver sections.** A sub-table of `[solid]` may belong to one solver only (`[solid.fem]`, the
+//! finite-element solid's mesh, element and time integration). The shared schema does not declare
+//! their keys: it knows only their names ([`SOLVER_SECTIONS`]), removes them before reading `[solid]`,
+//! and the solver that owns one reads it itself (`sph_core::case::section`), its errors located and
+//! reported with the others. A solver that owns none leaves the others' alone.
 
 use serde::{Deserialize, Serialize};
 use sph_core::io::reference::ReferenceSpec;
@@ -27,6 +34,10 @@ pub struct SolidCase {
     /// The solid.
     pub solid: SolidSection,
 }
+
+/// Sub-tables of `[solid]` that belong to one solver: (key under `[solid]`, the solver that reads it). A
+/// new solid solver with keys of its own adds its section here; the others leave it alone.
+pub const SOLVER_SECTIONS: &[(&str, &str)] = &[("fem", "fem-solid")];
 
 /// `[solid]`: material, resolution, geometry, numerics and probes.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -58,48 +69,6 @@ pub struct SolidSection {
     pub numerics: Option<SolidNumerics>,
     /// Named probes, sampled every `probe_interval` into `probes.csv`.
     pub probes: Option<Vec<SolidProbe>>,
-    /// `[solid.fem]`: the finite-element solid's own keys (`fem-solid`); the SPH solid leaves them alone.
-    pub fem: Option<FemSection>,
-}
-
-/// `[solid.fem]`: mesh, element, constitutive law and time integration of `fem-solid` (defaults in
-/// `fem-solid`'s `FemSection::filled`, documented in `cases/README.md`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FemSection {
-    /// Element order: 1 (Q4 in 2D, hex8 in 3D) or 2 (Q9, hex27; default).
-    pub order: Option<u32>,
-    /// Target element size, m (default: the thinnest block side / 2, so two quadratic elements through a
-    /// plate's thickness); each block side is split into `round(side / element_size)` equal elements.
-    pub element_size: Option<f64>,
-    /// Constitutive law (default `"corotated"`, the SPH solid's).
-    pub law: Option<FemLaw>,
-    /// Time step of a standalone run, s (default: the smaller of `probe_interval` and `output_interval`;
-    /// both must be whole multiples of it). A coupled run takes one step per window (or `coupling.substeps`).
-    pub time_step: Option<f64>,
-    /// Newmark `beta` (default 0.25, average acceleration).
-    pub newmark_beta: Option<f64>,
-    /// Newmark `gamma` (default 0.5).
-    pub newmark_gamma: Option<f64>,
-    /// Newton stops when the largest displacement correction is below this fraction of the smallest
-    /// element side (default 1e-8: far below the f32 resolution of the positions a coupled run sends).
-    pub newton_tolerance: Option<f64>,
-    /// Most Newton iterations per step before the step fails (default 25).
-    pub max_newton_iterations: Option<u32>,
-    /// Spacing of the interface points a coupled run exchanges, m (default: the coupled case's `fluid.dx`,
-    /// else `solid.dx`).
-    pub interface_spacing: Option<f64>,
-}
-
-/// Constitutive laws of the finite-element solid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FemLaw {
-    /// Corotated linear elasticity, `P = R (lambda tr(S - I) I + 2 mu (S - I))`, `F = R S` (polar): the
-    /// SPH solid's law.
-    Corotated,
-    /// Saint Venant-Kirchhoff, `S = lambda tr(E) I + 2 mu E`, `E = (F^T F - I)/2`, `P = F S`.
-    SaintVenantKirchhoff,
 }
 
 /// An axis-aligned box.
@@ -176,6 +145,9 @@ pub struct SolidProbe {
     pub component: Component,
     /// Analytic reference to compare with (also plotted).
     pub analytic: Option<Analytic>,
+    /// Published statistics of a periodic response to compare with (frequency, mean and amplitude, with
+    /// their source), for benchmarks that give no time series (Turek & Hron's CSM3).
+    pub periodic: Option<PeriodicReference>,
     /// Reference data files to compare with and plot.
     pub references: Option<Vec<ReferenceSpec>>,
 }
@@ -226,6 +198,24 @@ pub struct Analytic {
     pub thickness: f64,
     /// x of the clamp, m (default 0).
     pub clamp_x: Option<f64>,
+}
+
+/// `[solid.probes.periodic]`: a periodic response as benchmarks publish it: `mean +- amplitude` at
+/// `frequency`, with `mean = (max + min)/2` and `amplitude = (max - min)/2` of the probe over `t >= from`
+/// (Turek & Hron 2006's definition) and the frequency from the up-crossings of the mean.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicReference {
+    /// Published mean, SI.
+    pub mean: f64,
+    /// Published amplitude (half the range), SI.
+    pub amplitude: f64,
+    /// Published frequency, Hz (optional).
+    pub frequency: Option<f64>,
+    /// Start of the measured interval, s (default 0).
+    pub from: Option<f64>,
+    /// Where the numbers come from (cited in the summary).
+    pub source: String,
 }
 
 /// Analytic solutions.
@@ -304,6 +294,9 @@ impl SolidSection {
         for p in self.probes.get_or_insert_with(Vec::new) {
             if let Some(a) = &mut p.analytic {
                 a.clamp_x.get_or_insert(0.0);
+            }
+            if let Some(r) = &mut p.periodic {
+                r.from.get_or_insert(0.0);
             }
         }
     }

@@ -7,9 +7,7 @@ use clap::{Parser, Subcommand};
 use solid_solver::bench::bench_case;
 use solid_solver::participant::run_participant;
 use solid_solver::run::{out_dir, restart, run};
-use solid_solver::setup::{
-    note_other_solver_keys, prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS,
-};
+use solid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS};
 use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 #[derive(Parser)]
@@ -77,8 +75,8 @@ fn main() -> ExitCode {
                 }
             };
             match &setup {
-                AnySetup::D2(s) => note_other_solver_keys(&s.case),
-                AnySetup::D3(s) => note_other_solver_keys(&s.case),
+                AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
+                AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
             }
             let result = match (&setup, &restart_from) {
                 (AnySetup::D2(s), None) => run(s, &case, &out_dir(&out, s)),
@@ -115,16 +113,12 @@ fn main() -> ExitCode {
                 }
             };
             match &setup {
-                AnySetup::D2(s) => note_other_solver_keys(&s.case),
-                AnySetup::D3(s) => note_other_solver_keys(&s.case),
+                AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
+                AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
             }
             let result = match &setup {
-                AnySetup::D2(s) => {
-                    run_participant(s, &case, &out, &run_id, restart.as_deref()).map(|_| ())
-                }
-                AnySetup::D3(s) => {
-                    run_participant(s, &case, &out, &run_id, restart.as_deref()).map(|_| ())
-                }
+                AnySetup::D2(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
+                AnySetup::D3(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
             };
             match result {
                 Ok(()) => ExitCode::SUCCESS,

@@ -1,33 +1,33 @@
 //! The standalone loop: steps that land exactly on probe and output times (taken from integer counters,
-//! never summed), probes, particle outputs, the summary with errors against the references, and plots.
+//! never summed), probes, particle outputs, the summary with errors against the references, and plots
+//! (the outputs and comparisons every solid shares, `solid_core::record`).
 //!
 //! Output folder: `case.toml` (defaults filled in), `solid/*.vtu` + `solid.pvd`, `probes.csv` (`t`
 //! first), `summary.json`, `<probe>.png` for every probe with a reference, and with
 //! `checkpoint_interval` `checkpoints/solid_<step>.ckpt` ([`crate::checkpoint`]; [`restart`] continues
 //! from one).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use anyhow::{anyhow, bail, Context};
+use anyhow::{anyhow, Context};
 use serde::Serialize;
+use solid_core::checkpoint::{check_standalone, Identity, LoopState};
+use solid_core::material::Material;
+use solid_core::record::{AnalyticMap, ErrorMap, ProbeInfo, Recorder};
 use sph_core::io::atomic::write_atomic;
-use sph_core::io::plot::plot_probe_file;
-use sph_core::io::probes_csv::ProbeCsv;
 use sph_core::io::progress::Progress;
-use sph_core::io::pvd::PvdSeries;
-use sph_core::io::reference::{errors_against, ErrorStats, ReferenceSeries};
 use sph_core::io::vtu::{write_vtu, Field};
 
-use crate::analytic::{measure_oscillation, Oscillation};
-use crate::checkpoint::{self as ckpt, LoopState};
-use crate::material::Material;
-use crate::setup::{ResolvedAnalytic, Setup};
+use crate::checkpoint as ckpt;
+use crate::setup::{sample, Setup};
 use crate::solver::{von_mises, RotationStats, Solid};
+
+/// The solver's name in outputs.
+pub const SOLVER: &str = "solid-solver";
 
 /// Writes one particle output of `solid` to `path`: displacement, velocity, von Mises stress, the stress
 /// components, the rotation angle (signed about z in 2D; the angle about the rotation's own axis in 3D),
@@ -86,36 +86,6 @@ pub fn write_particles<const D: usize>(path: &Path, solid: &Solid<D>) -> std::io
     write_vtu(path, &pts, &fields)
 }
 
-/// The comparison of one probe with its analytic reference.
-#[derive(Clone, Debug, Serialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum AnalyticComparison {
-    /// Free vibration: measured period and first amplitude against Euler-Bernoulli.
-    FreeVibration {
-        /// Measured.
-        measured: Oscillation,
-        /// `2 pi / omega`, s.
-        analytic_period: f64,
-        /// `|v0| / omega`, m.
-        analytic_amplitude: f64,
-        /// `measured / analytic - 1`.
-        period_rel_error: f64,
-        /// `measured / analytic - 1`.
-        amplitude_rel_error: f64,
-    },
-    /// Static: the value at the end against the analytic one.
-    Static {
-        /// The probe's mean over the last 10% of the samples (at least one sample), SI.
-        measured: f64,
-        /// The analytic value, SI.
-        analytic: f64,
-        /// `measured / analytic - 1`.
-        rel_error: f64,
-        /// Largest `|value - measured|` over the last 10% of the samples: how far from rest, SI.
-        residual_motion: f64,
-    },
-}
-
 /// `summary.json`.
 #[derive(Debug, Serialize)]
 pub struct Summary {
@@ -160,9 +130,9 @@ pub struct Summary {
     /// Rotation-extraction iterations.
     pub rotation: RotationStats,
     /// Comparison of each probe with its analytic reference.
-    pub analytic: BTreeMap<String, AnalyticComparison>,
+    pub analytic: AnalyticMap,
     /// Errors of each probe against its references (analytic series included), at their points.
-    pub probe_errors: BTreeMap<String, Vec<ErrorStats>>,
+    pub probe_errors: ErrorMap,
     /// A participant's coupling record (interface timings, windows); absent in standalone runs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coupling: Option<serde_json::Value>,
@@ -170,8 +140,32 @@ pub struct Summary {
 
 /// The output folder `results/<name>` unless `out` is given.
 pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
-    out.clone()
-        .unwrap_or_else(|| Path::new("results").join(&s.case.name))
+    s.base.out_dir(out)
+}
+
+/// The hashes a checkpoint of `setup` must match.
+pub struct Hashes {
+    case: String,
+    geometry: String,
+}
+
+impl Hashes {
+    /// The case's and the reference particles' hashes.
+    pub fn of<const D: usize>(setup: &Setup<D>) -> Self {
+        Self {
+            case: solid_core::checkpoint::case_hash(&setup.case, None),
+            geometry: solid_core::checkpoint::geometry_hash(&setup.x0, &setup.clamped),
+        }
+    }
+
+    /// The identity of the SPH solid's checkpoints.
+    pub fn id(&self) -> Identity<'_> {
+        Identity {
+            participant: ckpt::PARTICIPANT,
+            case_hash: &self.case,
+            geometry_hash: &self.geometry,
+        }
+    }
 }
 
 /// Runs a checked case to its end time, writing into `out`. A run that fails mid-way still writes its
@@ -190,21 +184,9 @@ pub fn restart<const D: usize>(
     out: &Path,
     checkpoint: &Path,
 ) -> anyhow::Result<Summary> {
-    let r = ckpt::read(
-        checkpoint,
-        &ckpt::case_hash(&setup.case),
-        &ckpt::reference_hash(&setup.x0, &setup.clamped),
-        D,
-        setup.x0.len(),
-    )?;
-    if r.state.t >= setup.case.end_time {
-        bail!(
-            "checkpoint {} is at t = {} s, not before end_time = {} s: nothing to continue (raise --end-time)",
-            checkpoint.display(),
-            r.state.t,
-            setup.case.end_time
-        );
-    }
+    let hashes = Hashes::of(setup);
+    let r = ckpt::read(checkpoint, &hashes.id(), D, setup.x0.len())?;
+    check_standalone(&r.state, r.window, checkpoint, setup.case.end_time)?;
     let solid = Solid::restore(
         setup.params.clone(),
         setup.x0.clone(),
@@ -218,42 +200,33 @@ pub fn restart<const D: usize>(
         r.state.t,
         r.state.steps
     );
-    run_with(setup, source, out, Some((solid, r.state)))
+    run_with(setup, source, out, Some((solid, r.state, r.u_max)))
 }
 
-/// Runs from the initial state of `setup`, or from the restored solid and loop state of `resume`, to
-/// the case's end time. Checkpoints every `checkpoint_interval`; SIGINT / SIGTERM end the run cleanly at
-/// the next step: a last output, a checkpoint, the summary (status "interrupted ...") and an error.
+/// Runs from the initial state of `setup`, or from the restored solid, loop state and `u_max` of
+/// `resume`, to the case's end time. Checkpoints every `checkpoint_interval`; SIGINT / SIGTERM end the
+/// run cleanly at the next step: a last output, a checkpoint, the summary (status "interrupted ...") and
+/// an error.
 fn run_with<const D: usize>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
-    resume: Option<(Solid<D>, LoopState)>,
+    resume: Option<(Solid<D>, LoopState, f64)>,
 ) -> anyhow::Result<Summary> {
     let case = &setup.case;
     let t_build = Instant::now();
-    let (mut csv, mut pvd, mut history_t, mut history, mut solid, mut ls) = match resume {
+    let (mut rec, mut solid, mut u_max) = match resume {
         None => {
-            let (csv, pvd) = open_outputs(setup, "solid-solver", source, out)?;
+            let rec = Recorder::open(&setup.base, &None, SOLVER, source, out)?;
             let solid = setup.solid();
-            let ls = LoopState {
-                dt_range: [f64::INFINITY, 0.0],
-                u_max_bits: solid.u_max().to_bits(),
-                ..Default::default()
-            };
-            (
-                csv,
-                pvd,
-                Vec::new(),
-                vec![Vec::new(); setup.probes.len()],
-                solid,
-                ls,
-            )
+            let u_max = solid.u_max();
+            (rec, solid, u_max)
         }
-        Some((solid, ls)) => {
-            let (csv, pvd, t, v) = resume_outputs(setup, "solid-solver", source, out, ls.t)?;
-            (csv, pvd, t, v, solid, ls)
-        }
+        Some((solid, ls, u_max)) => (
+            Recorder::resume(&setup.base, &None, SOLVER, source, out, ls)?,
+            solid,
+            u_max,
+        ),
     };
     let p = solid.params().clone();
     tracing::info!(
@@ -268,27 +241,19 @@ fn run_with<const D: usize>(
         t_build.elapsed().as_secs_f64()
     );
 
-    let hash = ckpt::case_hash(case);
-    let reference = ckpt::reference_hash(&setup.x0, &setup.clamped);
+    let hashes = Hashes::of(setup);
     let end = case.end_time;
     let out_every = case.output_interval;
     let probe_every = case.probe_interval.unwrap_or(out_every);
     let ckpt_every = case.checkpoint_interval;
     let mut progress = Progress::new(end);
-    let start = Instant::now();
-    let mut step_time = 0.0f64;
     let tol = 1e-9
         * probe_every
             .min(out_every)
             .min(ckpt_every.unwrap_or(f64::INFINITY));
-    let mut u_max = f64::from_bits(ls.u_max_bits);
     let save = |solid: &Solid<D>, ls: &LoopState, u_max: f64| -> anyhow::Result<()> {
-        let ls = LoopState {
-            u_max_bits: u_max.to_bits(),
-            ..ls.clone()
-        };
         let t0 = Instant::now();
-        let path = ckpt::write(out, &hash, &reference, D, &solid.state(), &ls)?;
+        let path = ckpt::write(out, &hashes.id(), None, ls, u_max, D, &solid.state())?;
         tracing::info!(
             "checkpoint {} at t = {} s ({:.3} s)",
             path.display(),
@@ -301,49 +266,41 @@ fn run_with<const D: usize>(
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
     }
+    let values =
+        |solid: &Solid<D>| -> Vec<f64> { setup.probes.iter().map(|p| sample(p, solid)).collect() };
 
     let result: anyhow::Result<()> = (|| {
         loop {
             if stop.load(Ordering::Relaxed) {
-                if ls.last_output != Some(ls.t) {
-                    // off the output schedule: k_out (the schedule) stays, the file count goes on
-                    write_output(out, &mut pvd, ls.t, &solid)?;
-                    ls.last_output = Some(ls.t);
-                }
-                save(&solid, &ls, u_max)?;
-                bail!(
+                // off the output schedule: k_out (the schedule) stays, the file count goes on
+                let t = rec.ls.t;
+                rec.output(out, t, |path| write_particles(path, &solid))?;
+                save(&solid, &rec.ls, u_max)?;
+                anyhow::bail!(
                     "interrupted by a signal at step {}, t = {:.6} s; outputs up to here are intact",
-                    ls.steps,
-                    ls.t
+                    rec.ls.steps,
+                    t
                 );
             }
-            let t = ls.t;
-            if t + tol >= ls.k_probe as f64 * probe_every {
-                let values: Vec<f64> = setup.probes.iter().map(|p| p.sample(&solid)).collect();
-                csv.row(t, &values)?;
-                history_t.push(t);
-                for (h, v) in history.iter_mut().zip(&values) {
-                    h.push(*v);
-                }
-                ls.k_probe += 1;
+            let t = rec.ls.t;
+            if t + tol >= rec.ls.k_probe as f64 * probe_every {
+                rec.sample(t, &values(&solid))?;
             }
-            if t + tol >= ls.k_out as f64 * out_every {
+            if t + tol >= rec.ls.k_out as f64 * out_every {
                 // an interrupted run may have written this very state already
-                if ls.last_output != Some(t) {
-                    write_output(out, &mut pvd, t, &solid)?;
-                    ls.last_output = Some(t);
-                }
-                ls.k_out += 1;
+                rec.output(out, t, |path| write_particles(path, &solid))?;
+                rec.ls.k_out += 1;
             }
             if let Some(every) = ckpt_every {
-                if t + tol >= (ls.k_ckpt + 1) as f64 * every {
-                    ls.k_ckpt += 1;
-                    save(&solid, &ls, u_max)?;
+                if t + tol >= (rec.ls.k_ckpt + 1) as f64 * every {
+                    rec.ls.k_ckpt += 1;
+                    save(&solid, &rec.ls, u_max)?;
                 }
             }
             if t + tol >= end {
                 break;
             }
+            let ls = &rec.ls;
             let next_event = (ls.k_probe as f64 * probe_every)
                 .min(ls.k_out as f64 * out_every)
                 .min(
@@ -355,22 +312,20 @@ fn run_with<const D: usize>(
             let dt = p.stable_dt(u_max).min(next_event - t);
             let t0 = Instant::now();
             u_max = solid.step(dt).u_max;
-            step_time += t0.elapsed().as_secs_f64();
-            ls.steps += 1;
-            ls.t = if (next_event - t - dt).abs() <= tol {
+            rec.stepped(dt, t0.elapsed().as_secs_f64());
+            rec.ls.t = if (next_event - t - dt).abs() <= tol {
                 next_event
             } else {
                 t + dt
             };
-            ls.dt_range = [ls.dt_range[0].min(dt), ls.dt_range[1].max(dt)];
             if !u_max.is_finite() {
-                bail!(
+                anyhow::bail!(
                     "the solid state became non-finite at step {}, t = {:.6} s; outputs up to the last one are intact",
-                    ls.steps,
-                    ls.t
+                    rec.ls.steps,
+                    rec.ls.t
                 );
             }
-            progress.update(ls.t, ls.steps);
+            progress.update(rec.ls.t, rec.ls.steps);
         }
         Ok(())
     })();
@@ -380,110 +335,8 @@ fn run_with<const D: usize>(
         Err(e) if stop.load(Ordering::Relaxed) => format!("interrupted: {e}"),
         Err(e) => format!("failed: {e}"),
     };
-    let rec = Record {
-        history_t,
-        history,
-        steps: ls.steps,
-        t: ls.t,
-        dt_range: ls.dt_range,
-        start,
-        step_time,
-        outputs: pvd.len(),
-    };
     let summary = write_summary(setup, &solid, out, &rec, status, None);
     sph_core::cli::run_outcome(result, summary)
-}
-
-/// Writes a particle output of `solid` at `t` as `solid/solid_<n>.vtu`, `n` the series' length (the
-/// scheduled outputs' index in a run without interruptions), and adds it to the series.
-fn write_output<const D: usize>(
-    out: &Path,
-    pvd: &mut PvdSeries,
-    t: f64,
-    solid: &Solid<D>,
-) -> anyhow::Result<()> {
-    let name = format!("solid_{:05}.vtu", pvd.len());
-    write_particles(&out.join("solid").join(&name), solid)
-        .with_context(|| format!("writing {name}"))?;
-    pvd.push(t, &format!("solid/{name}"))?;
-    Ok(())
-}
-
-/// Outputs continued by a restart: the probe file, the series, and the probe samples kept (times, then
-/// values per probe).
-pub type Resumed = (ProbeCsv, PvdSeries, Vec<f64>, Vec<Vec<f64>>);
-
-/// Continues the outputs of `out` at time `t`: `solid.pvd` and `probes.csv` keep their entries up to
-/// `t` (later ones, from after the checkpoint, are dropped), `case.toml` is rewritten. Returns the
-/// probe samples kept, for the summary.
-pub fn resume_outputs<const D: usize>(
-    setup: &Setup<D>,
-    solver: &str,
-    source: &Path,
-    out: &Path,
-    t: f64,
-) -> anyhow::Result<Resumed> {
-    let tol = 1e-12 * t.abs().max(1.0);
-    let pvd = PvdSeries::resume(&out.join("solid.pvd"), t + tol)
-        .with_context(|| format!("reading {}", out.join("solid.pvd").display()))?;
-    let names: Vec<String> = setup.probes.iter().map(|p| p.name.clone()).collect();
-    let (csv, ts, vals) = ProbeCsv::resume(&out.join("probes.csv"), &names, t + tol)
-        .with_context(|| format!("reading {}", out.join("probes.csv").display()))?;
-    write_case(setup, solver, source, out)?;
-    Ok((csv, pvd, ts, vals))
-}
-
-/// Writes `out/case.toml`: the case as run, defaults filled in.
-fn write_case<const D: usize>(
-    setup: &Setup<D>,
-    solver: &str,
-    source: &Path,
-    out: &Path,
-) -> anyhow::Result<()> {
-    let toml = toml::to_string_pretty(&setup.case).context("serialising the resolved case")?;
-    let header = format!(
-        "# The case as run by {solver} {}, defaults filled in.\n# Source: {}\n\n",
-        env!("CARGO_PKG_VERSION"),
-        source.display()
-    );
-    std::fs::write(out.join("case.toml"), header + &toml)?;
-    Ok(())
-}
-
-/// Creates `out` and `out/solid`, writes `case.toml`, and opens `probes.csv` and `solid.pvd`.
-pub fn open_outputs<const D: usize>(
-    setup: &Setup<D>,
-    solver: &str,
-    source: &Path,
-    out: &Path,
-) -> anyhow::Result<(ProbeCsv, PvdSeries)> {
-    std::fs::create_dir_all(out.join("solid"))
-        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    write_case(setup, solver, source, out)?;
-    let names: Vec<String> = setup.probes.iter().map(|p| p.name.clone()).collect();
-    let csv = ProbeCsv::create(&out.join("probes.csv"), &names)?;
-    let pvd = PvdSeries::new(&out.join("solid.pvd"));
-    Ok((csv, pvd))
-}
-
-/// What a stepping loop recorded, for its summary.
-pub struct Record {
-    /// Probe sample times, s.
-    pub history_t: Vec<f64>,
-    /// Probe values, per probe.
-    pub history: Vec<Vec<f64>>,
-    /// Steps taken.
-    pub steps: u64,
-    /// Simulated time reached, s.
-    pub t: f64,
-    /// Smallest and largest step, s.
-    pub dt_range: [f64; 2],
-    /// When the loop started.
-    pub start: Instant,
-    /// Time in steps, s.
-    pub step_time: f64,
-    /// Particle outputs written.
-    pub outputs: usize,
 }
 
 /// Compares the probes with their references, plots them and writes `summary.json` (standalone and
@@ -492,14 +345,13 @@ pub(crate) fn write_summary<const D: usize>(
     setup: &Setup<D>,
     solid: &Solid<D>,
     out: &Path,
-    rec: &Record,
+    rec: &Recorder,
     status: String,
     coupling: Option<serde_json::Value>,
 ) -> anyhow::Result<Summary> {
     let case = &setup.case;
     let p = solid.params();
-    let (history_t, history) = (&rec.history_t, &rec.history);
-    let (steps, t, step_time) = (rec.steps, rec.t, rec.step_time);
+    let (steps, t, step_time) = (rec.ls.steps, rec.ls.t, rec.step_time);
     let wall = rec.start.elapsed().as_secs_f64();
     let backend = format!("cpu (rayon, {} threads)", rayon::current_num_threads());
     let probes: Vec<ProbeInfo<'_>> = setup
@@ -511,12 +363,11 @@ pub(crate) fn write_summary<const D: usize>(
             analytic: p.analytic,
         })
         .collect();
-    let (analytic, probe_errors) =
-        compare_probes(case, &probes, &setup.references, out, history_t, history);
+    let (analytic, probe_errors) = rec.compare(&setup.base, &probes, out);
     let summary = Summary {
         case: case.name.clone(),
         status,
-        solver: format!("solid-solver {}", env!("CARGO_PKG_VERSION")),
+        solver: format!("{SOLVER} {}", env!("CARGO_PKG_VERSION")),
         backend,
         dimension: D,
         dx: p.dx,
@@ -532,7 +383,7 @@ pub(crate) fn write_summary<const D: usize>(
         wall_time_s: wall,
         step_time_s: step_time,
         particle_steps_per_second: solid.len() as f64 * steps as f64 / step_time.max(1e-12),
-        dt_range: rec.dt_range,
+        dt_range: rec.ls.dt_range,
         rotation: solid.rotation_stats(),
         analytic,
         probe_errors,
@@ -547,138 +398,8 @@ pub(crate) fn write_summary<const D: usize>(
         t,
         wall,
         summary.particle_steps_per_second,
-        rec.outputs,
+        rec.pvd.len(),
         out.display()
     );
     Ok(summary)
-}
-
-/// What [`compare_probes`] needs of a probe.
-pub struct ProbeInfo<'a> {
-    /// Column name.
-    pub name: &'a str,
-    /// What it measures.
-    pub kind: crate::case::SolidProbeKind,
-    /// Its analytic reference, resolved where it samples.
-    pub analytic: Option<ResolvedAnalytic>,
-}
-
-/// Analytic comparisons by probe.
-pub type AnalyticMap = BTreeMap<String, AnalyticComparison>;
-/// Error statistics against every reference, by probe.
-pub type ErrorMap = BTreeMap<String, Vec<ErrorStats>>;
-
-/// Compares each probe's series (`t`, `history[k]`) with its references (`references[k]`, the files of
-/// `case`'s probe `k`) and its analytic reference, and plots it into `out/<probe>.png`: the summary's
-/// `analytic` and `probe_errors`. Shared by both solid solvers.
-pub fn compare_probes(
-    case: &crate::case::SolidCase,
-    probes: &[ProbeInfo<'_>],
-    references: &[Vec<ReferenceSeries>],
-    out: &Path,
-    history_t: &[f64],
-    history: &[Vec<f64>],
-) -> (AnalyticMap, ErrorMap) {
-    let mut analytic = BTreeMap::new();
-    let mut probe_errors = BTreeMap::new();
-    let specs = case.solid.probes.as_deref().unwrap_or_default();
-    for (k, probe) in probes.iter().enumerate() {
-        let mut refs: Vec<ReferenceSeries> = references[k].clone();
-        let mut compare: Vec<ErrorStats> = errors_against(
-            specs[k].references.as_deref().unwrap_or_default(),
-            &refs,
-            history_t,
-            &history[k],
-        );
-        if let Some(a) = probe.analytic {
-            let (series, cmp) = compare_analytic(a, history_t, &history[k]);
-            compare.push(series.errors(history_t, &history[k]));
-            // Plotted as markers: about 120 of them are enough to show the curve.
-            let every = (series.t.len() / 120).max(1);
-            let pick = |v: &[f64]| v.iter().step_by(every).copied().collect::<Vec<f64>>();
-            refs.push(ReferenceSeries {
-                t: pick(&series.t),
-                v: pick(&series.v),
-                compared: series.compared.iter().step_by(every).copied().collect(),
-                ..series
-            });
-            analytic.insert(probe.name.to_string(), cmp);
-        }
-        if !compare.is_empty() {
-            probe_errors.insert(probe.name.to_string(), compare);
-        }
-        let unit = match probe.kind {
-            crate::case::SolidProbeKind::Displacement => "m",
-            crate::case::SolidProbeKind::Velocity => "m/s",
-        };
-        plot_probe_file(
-            out,
-            &case.name,
-            probe.name,
-            unit,
-            history_t,
-            &history[k],
-            &refs,
-        );
-    }
-    (analytic, probe_errors)
-}
-
-/// The analytic series at the probe's sample times (for the plot and the error) and the comparison.
-fn compare_analytic(
-    a: ResolvedAnalytic,
-    t: &[f64],
-    v: &[f64],
-) -> (ReferenceSeries, AnalyticComparison) {
-    match a {
-        ResolvedAnalytic::FreeVibration { omega, amplitude } => {
-            let series = ReferenceSeries {
-                label: "Euler-Bernoulli (v0/omega) sin(omega t)".into(),
-                source: vec!["analytic".into()],
-                t: t.to_vec(),
-                v: t.iter().map(|t| amplitude * (omega * t).sin()).collect(),
-                compared: vec![true; t.len()],
-            };
-            let measured = measure_oscillation(t, v);
-            let period = 2.0 * std::f64::consts::PI / omega;
-            let cmp = AnalyticComparison::FreeVibration {
-                measured,
-                analytic_period: period,
-                analytic_amplitude: amplitude.abs(),
-                period_rel_error: measured.period / period - 1.0,
-                amplitude_rel_error: measured.first_amplitude / amplitude.abs() - 1.0,
-            };
-            (series, cmp)
-        }
-        ResolvedAnalytic::Static { value } => {
-            let series = ReferenceSeries {
-                label: "Euler-Bernoulli static deflection".into(),
-                source: vec!["analytic".into()],
-                t: t.to_vec(),
-                v: vec![value; t.len()],
-                compared: Vec::new(),
-            };
-            let n = v.len();
-            let first_tail = n - (n / 10).max(1).min(n);
-            let mut series = series;
-            series.compared = (0..n).map(|k| k >= first_tail).collect();
-            let tail = &v[first_tail..];
-            let measured = if tail.is_empty() {
-                f64::NAN
-            } else {
-                tail.iter().sum::<f64>() / tail.len() as f64
-            };
-            let residual = tail
-                .iter()
-                .map(|x| (x - measured).abs())
-                .fold(0.0, f64::max);
-            let cmp = AnalyticComparison::Static {
-                measured,
-                analytic: value,
-                rel_error: measured / value - 1.0,
-                residual_motion: residual,
-            };
-            (series, cmp)
-        }
-    }
 }

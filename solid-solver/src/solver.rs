@@ -15,8 +15,8 @@ use sph_core::grid::CellGrid;
 use sph_core::kernel::Kernel;
 use sph_core::{Real, Vect};
 
-use crate::material::Material;
 use crate::rotation::extract_rotation;
+use solid_core::material::Material;
 
 /// Resolved parameters of a solid.
 #[derive(Clone, Debug)]
@@ -724,12 +724,7 @@ fn build_neighbours<const D: usize>(
     (start, nbrs)
 }
 
-/// Von Mises equivalent of a stress, Pa.
-pub fn von_mises(s: &Matrix3<f64>) -> f64 {
-    let (a, b, c) = (s[(0, 0)], s[(1, 1)], s[(2, 2)]);
-    let sh = s[(0, 1)].powi(2) + s[(1, 2)].powi(2) + s[(0, 2)].powi(2);
-    (0.5 * ((a - b).powi(2) + (b - c).powi(2) + (c - a).powi(2)) + 3.0 * sh).sqrt()
-}
+pub use solid_core::von_mises;
 
 #[cfg(test)]
 mod tests {
