@@ -27,8 +27,12 @@ type S = ipc_threadsafe::Service;
 const MSG_BUFFER: usize = 64;
 /// Initial capacity of a message sample, bytes (grows by powers of two if needed).
 const MSG_INITIAL_LEN: usize = 4096;
-/// Data samples a subscriber may hold (a writer is at most one or two windows ahead; in implicit
-/// schemes a participant's queue also holds the peer's samples the coupler relays).
+/// Data samples a subscriber may hold **per publisher** (iceoryx2 keeps one queue per publisher-subscriber
+/// pair). A reader's writer is at most 3 samples ahead: the participant in the explicit schemes, the
+/// coupler's relay in the implicit ones. In the implicit schemes a participant's subscriber also gets
+/// the peer's own samples, which it skips and reads only when the coupler's queue is empty: that queue
+/// can overflow, dropping the peer's oldest samples silently, which is harmless (docs/interface.md,
+/// "Data arrays and tags").
 const DATA_BUFFER: usize = 8;
 
 fn tr(context: &str, e: impl std::fmt::Debug) -> InterfaceError {
