@@ -358,16 +358,46 @@ fn fluid_hang_is_blamed_on_the_fluid() {
     );
 }
 
+/// Explicit schemes: the data goes straight from one participant to the other, so the reader notices
+/// a NaN and reports it; the coupler's headline names the producer its message names.
 #[test]
 fn nan_names_the_side_that_sent_it() {
     let o = run(&["--set", "coupling.solid_args=[\"--fault\", \"nan-at=10\"]"]);
     o.assert_failed(
         1,
         &[
+            "the solid sent a non-finite value (noticed by the fluid)",
             "the fluid failed in window 11",
             "non-finite value received from the solid",
         ],
     );
+}
+
+/// Implicit schemes: every sample passes through the coupler, which checks it before relaying, so a
+/// NaN the fluid writes (fake-fluid `nan-at=10`: the x force on particle 0 in every iteration of window
+/// 10; the window is 4e-4 s) is named as the fluid's, in the window it was made, and the solid never
+/// reads it.
+#[test]
+fn implicit_relay_names_the_fluid_as_the_producer_of_a_nan() {
+    for scheme in ["serial-implicit", "parallel-implicit"] {
+        let scheme = format!("coupling.scheme=\"{scheme}\"");
+        let o = run(&[
+            "--set",
+            &scheme,
+            "--set",
+            "coupling.fluid_args=[\"--fault\", \"nan-at=10\"]",
+        ]);
+        o.assert_failed(
+            1,
+            &["the fluid sent a non-finite force in window 10 (t = 0.004000 s), iteration 0: particle 0, x = NaN"],
+        );
+        // (its status may quote the coupler's Stop reason, which names the NaN, but not a read of it)
+        let solid = o.summary()["solid"]["status"].to_string();
+        assert!(
+            !solid.contains("non-finite value received"),
+            "{scheme}: solid {solid}"
+        );
+    }
 }
 
 #[test]

@@ -119,11 +119,21 @@ impl fmt::Display for Fault {
                 role,
                 message,
                 at: a,
-            } => write!(
-                f,
-                "the {role} failed {}: {message}",
-                at(a, "during the handshake")
-            ),
+            } => {
+                // A participant that read a NaN or infinity names its peer in the contract's wording
+                // ("non-finite value received from the <peer>"): the headline names the producer.
+                if let Some(producer) = non_finite_producer(message) {
+                    write!(
+                        f,
+                        "the {producer} sent a non-finite value (noticed by the {role}): "
+                    )?;
+                }
+                write!(
+                    f,
+                    "the {role} failed {}: {message}",
+                    at(a, "during the handshake")
+                )
+            }
             Fault::Handshake(m) | Fault::Restart(m) | Fault::Coupling(m) => write!(f, "{m}"),
             Fault::Interrupted { signal, at: a } => {
                 write!(
@@ -133,6 +143,21 @@ impl fmt::Display for Fault {
                 )
             }
         }
+    }
+}
+
+/// The producer a participant's error message names when it read a non-finite value: the wording of
+/// `InterfaceError::NonFinite` ("non-finite value received from the fluid|solid"), which
+/// `docs/interface.md` asks every participant to use.
+pub fn non_finite_producer(message: &str) -> Option<Role> {
+    const MARK: &str = "non-finite value received from the ";
+    let rest = &message[message.find(MARK)? + MARK.len()..];
+    if rest.starts_with("fluid") {
+        Some(Role::Fluid)
+    } else if rest.starts_with("solid") {
+        Some(Role::Solid)
+    } else {
+        None
     }
 }
 

@@ -168,6 +168,50 @@ fn diff(a: &[f32], b: &[f32]) -> f64 {
         .sqrt()
 }
 
+/// The first non-finite value of a relayed sample, named after its producer: `Err("the fluid sent a
+/// non-finite force in window 10 (t = 0.004000 s), iteration 0: particle 0, x = NaN")`. The coupler
+/// checks every sample it relays (the participants check what they read, but the relay would otherwise
+/// pass the value on and the reader's error would name the coupler's copy, not its producer).
+fn check_finite(from: Role, tag: u64, it: u64, data: &[f32], dt: f64) -> Result<(), String> {
+    let Some(i) = data.iter().position(|v| !v.is_finite()) else {
+        return Ok(());
+    };
+    let v = data[i];
+    let axis = ["x", "y", "z"];
+    let (what, detail, window) = if tag == coupler::GEOMETRY_TAG {
+        (
+            "interface volume".to_string(),
+            format!("particle {i}"),
+            "the geometry".to_string(),
+        )
+    } else if from == Role::Fluid {
+        // forces tagged n: window n's
+        (
+            "force".to_string(),
+            format!("particle {}, {}", i / 3, axis[i % 3]),
+            format!(
+                "window {tag} (t = {:.6} s), iteration {it}",
+                tag as f64 * dt
+            ),
+        )
+    } else {
+        // states tagged n: at t_n, the end of window n - 1 (the first state: the start of window n)
+        let block = ["position", "velocity", "acceleration"][(i % 9) / 3];
+        (
+            block.to_string(),
+            format!("particle {}, {}", i / 9, axis[i % 3]),
+            format!(
+                "window {} (its state at t = {:.6} s), iteration {it}",
+                tag.saturating_sub(1),
+                tag as f64 * dt
+            ),
+        )
+    };
+    Err(format!(
+        "the {from} sent a non-finite {what} in {window}: {detail} = {v}; the coupler relays no non-finite value"
+    ))
+}
+
 /// The smallest norm a block's weight divides by.
 const TINY: f64 = 1e-30;
 
@@ -285,6 +329,7 @@ impl Implicit {
                 self.window, self.iteration
             ));
         }
+        check_finite(Role::Fluid, tag, it, &data, self.dt)?;
         if self.scheme == Scheme::SerialImplicit {
             Self::send(hub, Role::Solid, tag, it, &data)?;
         }
@@ -294,6 +339,7 @@ impl Implicit {
 
     fn on_solid(&mut self, hub: &Hub, h: [u64; 4], data: Vec<f32>) -> Result<(), String> {
         let [tag, it, _, _] = h;
+        check_finite(Role::Solid, tag, it, &data, self.dt)?;
         if tag == coupler::GEOMETRY_TAG {
             // relayed like everything else: the fluid reads one writer only, so in order
             return Self::send(hub, Role::Fluid, tag, 0, &data);
@@ -562,4 +608,34 @@ fn pos_diff_x0(s: &[f32], x0: &[f32]) -> f64 {
         }
     }
     sum.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The relay's check names the producer, what the value is and where: the fluid's forces by window
+    /// and particle component, the solid's states by the window they end, the geometry by particle.
+    #[test]
+    fn non_finite_relayed_values_name_their_producer() {
+        let dt = 4e-4;
+        assert_eq!(check_finite(Role::Fluid, 10, 0, &[0.0; 6], dt), Ok(()));
+        let mut f = [0.0f32; 6];
+        f[4] = f32::NAN;
+        assert_eq!(
+            check_finite(Role::Fluid, 10, 2, &f, dt).unwrap_err(),
+            "the fluid sent a non-finite force in window 10 (t = 0.004000 s), iteration 2: particle 1, y = NaN; the coupler relays no non-finite value"
+        );
+        let mut s = [0.0f32; 27];
+        s[9 * 2 + 4] = f32::INFINITY;
+        assert_eq!(
+            check_finite(Role::Solid, 11, 3, &s, dt).unwrap_err(),
+            "the solid sent a non-finite velocity in window 10 (its state at t = 0.004400 s), iteration 3: particle 2, y = inf; the coupler relays no non-finite value"
+        );
+        let v = [1e-6, f32::NEG_INFINITY];
+        assert_eq!(
+            check_finite(Role::Solid, coupler::GEOMETRY_TAG, 0, &v, dt).unwrap_err(),
+            "the solid sent a non-finite interface volume in the geometry: particle 1 = -inf; the coupler relays no non-finite value"
+        );
+    }
 }
