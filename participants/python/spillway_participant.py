@@ -14,7 +14,9 @@ Layers, from the bottom:
 * the command line (``parse_command_line``), the case file with ``--set`` overrides (``load_case``) and a
   small checker (``Checker``), ``probes.csv`` (``ProbeFile``), ``summary.json``, checkpoints;
 * ``run_solid(solver, args)``: the whole life of a solid participant around a solver object, and
-  ``solid_main(build)``: the program (``check`` / ``participant``) around a case -> solver function.
+  ``solid_main(build)``: the program (``check`` / ``participant``) around a case -> solver function;
+  ``run_fluid`` / ``fluid_main`` the same for a fluid (its solver object: see ``run_fluid``;
+  ``hydrostatic_fluid.py`` is one).
 
 The solver object for ``run_solid`` (see ``rigid_gate.py`` for a complete one) has:
 
@@ -144,7 +146,10 @@ class NonFinite(InterfaceError):
     """A NaN or infinity in a data array."""
 
     def __init__(self, who: str, tag: int, index: int):
-        super().__init__(f"non-finite value at index {index} of the {who}'s array tagged {tag}")
+        # the Rust wording ("non-finite value received from the <peer> ..."): the coupler names the
+        # peer as the producer in its headline (docs/interface.md, "Conformance")
+        where = "received from" if who in ROLE_NAMES.values() else "written by"
+        super().__init__(f"non-finite value {where} the {who} (array tagged {tag}, element {index})")
         self.index = index
 
 
@@ -1404,23 +1409,186 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
     return 0
 
 
+def run_fluid(solver, args: Args | None = None, case: dict | None = None,
+              who: str = "python-fluid") -> int:
+    """The whole participation of a fluid around ``solver``; returns the exit code as ``run_solid``.
+
+    The solver object has ``dimension``, ``stable_dt()`` (the window it suggests, s: the hello's),
+    ``start(volumes, state)`` (once, with the solid's geometry, N volumes, and its state of
+    ``first_window``, 9 N floats), ``step(state, t, dt)`` (window ``[t, t + dt]`` with the solid at
+    ``state``, tagged by the window's start), ``forces()`` (3 N floats, N or N per metre in 2D: what it
+    sends now), and optionally ``probe_names()`` / ``probes(t)``, ``save()`` / ``restore(obj)``
+    (checkpoints ``DIR/checkpoints/fluid_w<10 digits>.ckpt``), ``summary()``.
+
+    The order is the contract's (docs/interface.md, "Data arrays and tags"): after the plan the geometry
+    and the solid's state tagged ``first_window`` W (as ``fluid-solver``), ``start``; parallel-explicit:
+    ``forces()`` tagged W. Window n: the grant (Stop, Save), for n > W the solid's state tagged n,
+    ``step``, ``forces()`` tagged n (serial) or n + 1 (parallel), probes, checkpoint, WindowDone."""
+    install_signal_handlers()
+    if args is None:
+        args = parse_command_line(sys.argv[1:])
+    if args.mode != "participant":
+        raise UsageError("run_fluid needs the `participant` command line")
+    if case is None:
+        try:
+            case = load_case(args.case, args.overrides, own_sections=("fluid",))
+        except CaseError:
+            case = {}
+    started = time.monotonic()
+    out = os.path.abspath(args.out)
+    os.makedirs(out, exist_ok=True)
+    plan_wait = max(60.0, 2.0 * case_timeout(case or {}))
+    windows_reached = 0
+    p = None
+    probes = None
+
+    def summary(status):
+        s = {"status": status, "participant": who, "solver": f"{who} (Python)",
+             "interface_particles": p.plan.interface_count if p and p.plan else None,
+             "windows": windows_reached, "wall_time_s": time.monotonic() - started,
+             "timings": p.timings() if p else {"wait_s": 0.0, "exchange_s": 0.0, "windows": 0}}
+        if hasattr(solver, "summary"):
+            try:
+                s.update(solver.summary())
+            except Exception as e:  # pragma: no cover
+                s["summary_error"] = str(e)
+        return s
+
+    def ending(status, code, error=None):
+        if probes is not None:
+            probes.close()
+        if error is not None and p is not None:
+            p.report_error(error)
+        write_summary(out, summary(status))
+        if p is not None:
+            p.close()
+        return code
+
+    try:
+        # the fluid's hello: count 0 and hash 0 ("sized by the solid"), as both Rust fluids
+        p = Participant.open(args.run_id, ROLE_FLUID, solver.dimension, 0, 0,
+                             float(solver.stable_dt()), plan_timeout_s=plan_wait)
+    except Stopped as e:
+        print(f"{who}: {e}", file=sys.stderr)
+        return ending("stopped by the coupler", 0)
+    except Interrupted as e:
+        return ending(f"interrupted: {e.signame}", 128 + getattr(signal, e.signame))
+    except InterfaceError as e:
+        print(f"{who}: {e}", file=sys.stderr)
+        return ending(f"failed: {e}", 1)
+    plan = p.plan
+    dt = plan.time_window
+    w0 = plan.first_window
+    parallel = plan.scheme == SCHEME_PARALLEL_EXPLICIT
+    try:
+        restored = read_checkpoint(args.restart, "fluid", w0)
+        if restored is not None and not hasattr(solver, "restore"):
+            raise ValueError("this fluid cannot restore a checkpoint")
+    except Exception as e:
+        print(f"{who}: cannot restart: {e}", file=sys.stderr)
+        return ending(f"failed: cannot restart: {e}", 1, f"cannot restart: {e}")
+
+    names = list(solver.probe_names()) if hasattr(solver, "probe_names") else []
+    try:
+        probes = ProbeFile(os.path.join(out, "probes.csv"), names,
+                           w0 * dt if args.restart is not None else None)
+    except Exception as e:
+        print(f"{who}: probes.csv: {e}", file=sys.stderr)
+        probes = None
+
+    def checkpoint(b):
+        write_checkpoint(out, "fluid", b, solver.save() if hasattr(solver, "save") else None)
+
+    try:
+        volumes = p.read_volumes()
+        state = p.read(w0)
+        solver.start(volumes, state)
+        if restored is not None:
+            solver.restore(restored)
+        if probes is not None and names and w0 == 0:
+            probes.row(0.0, solver.probes(0.0))
+        if parallel:
+            p.write(w0, solver.forces())
+        windows_reached = w0
+        for w in range(w0, plan.windows):
+            sig = signal_received()
+            if sig is not None:
+                return ending(f"interrupted: {sig}", 128 + getattr(signal, sig))
+            while True:
+                cmd = p.begin_window(w)
+                if cmd.kind == Command.GO:
+                    break
+                if cmd.kind == Command.STOP:
+                    print(f"{who}: stopped by the coupler: {cmd.reason}", file=sys.stderr)
+                    return ending("stopped by the coupler", 0)
+                checkpoint(cmd.window)  # SAVE: the state now, boundary w
+                p.saved(cmd.window)
+            if w > w0:
+                state = p.read(w)
+            solver.step(state, w * dt, dt)
+            p.write(w + 1 if parallel else w, solver.forces())
+            t_end = (w + 1) * dt
+            if probes is not None and names and (w + 1) % max(1, plan.probe_every) == 0:
+                probes.row(t_end, solver.probes(t_end))
+            if plan.checkpoint_every > 0 and (w + 1) % plan.checkpoint_every == 0:
+                try:
+                    checkpoint(w + 1)
+                except Exception as e:
+                    print(f"{who}: cannot write the checkpoint of window {w + 1}: {e}", file=sys.stderr)
+            p.end_window(w, float(solver.stable_dt()))
+            windows_reached = w + 1
+    except Stopped as e:
+        print(f"{who}: {e}", file=sys.stderr)
+        return ending("stopped by the coupler", 0)
+    except Interrupted as e:
+        return ending(f"interrupted: {e.signame}", 128 + getattr(signal, e.signame))
+    except CouplerGone as e:
+        print(f"{who}: {e}", file=sys.stderr)
+        return ending(f"failed: {e}", 1)
+    except Exception as e:
+        msg = str(e) if isinstance(e, InterfaceError) else f"{type(e).__name__}: {e}"
+        print(f"{who}: {msg}", file=sys.stderr)
+        return ending(f"failed: {msg}", 1, msg)
+
+    if probes is not None:
+        probes.close()
+        probes = None
+    write_summary(out, summary("completed"))
+    try:
+        p.finalize()
+    except InterfaceError as e:
+        print(f"{who}: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def solid_main(build, who: str, argv=None, accepts_extra: bool = False) -> int:
     """The program around ``build(case, args) -> solver`` (raising ``CaseError``): ``check`` prints
     ``<who>: ok, ...`` and exits 0 (2 with the errors on stderr); ``participant`` runs ``run_solid``.
     Arguments beyond the contract's (``coupling.solid_args``) are refused unless ``accepts_extra``
     (then ``build`` finds them in ``args.extra``)."""
+    return _main(build, who, "solid", run_solid, argv, accepts_extra)
+
+
+def fluid_main(build, who: str, argv=None, accepts_extra: bool = False) -> int:
+    """``solid_main`` for a fluid: ``check`` or ``run_fluid`` around ``build(case, args) -> solver``
+    (``coupling.fluid_args`` are the extra arguments)."""
+    return _main(build, who, "fluid", run_fluid, argv, accepts_extra)
+
+
+def _main(build, who, section, run, argv, accepts_extra) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = parse_command_line(argv)
         if args.extra and not accepts_extra:
-            raise UsageError(f"unexpected arguments {args.extra} (coupling.solid_args?)")
+            raise UsageError(f"unexpected arguments {args.extra} (coupling.{section}_args?)")
     except UsageError as e:
         print(f"{who}: {e}\n{USAGE.format(prog=who)}", file=sys.stderr)
         return 2
     if args.mode == "participant":
         install_signal_handlers()  # before anything slow (the case, iceoryx2)
     try:
-        case = load_case(args.case, args.overrides, own_sections=("solid",))
+        case = load_case(args.case, args.overrides, own_sections=(section,))
         solver = build(case, args)
     except CaseError as e:
         print(str(e), file=sys.stderr)
@@ -1433,7 +1601,7 @@ def solid_main(build, who: str, argv=None, accepts_extra: bool = False) -> int:
         describe = solver.describe() if hasattr(solver, "describe") else ""
         print(f"{who}: ok{describe}", file=sys.stderr)
         return 0
-    return run_solid(solver, args, case, who)
+    return run(solver, args, case, who)
 
 
 # ---------------------------------------------------------------------------------------------------

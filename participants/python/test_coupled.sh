@@ -12,6 +12,11 @@
 # (c) a restart: the spring case to half its time with checkpoints, then --restart latest to the end,
 #     gives (b)'s OUT/probes.csv;
 # (d) `check` refuses a bad case with its errors, and accepts the cases;
+# (e) the Python hydrostatic fluid (a water column at rest) on the clamped plate: the load it sends is
+#     rho g h times the wetted span; fem-solid's mid-span deflection within 1% of the Timoshenko beam
+#     (bending and shear; the formula and its source in cases/plate_under_water_2d.toml), the same in
+#     parallel-explicit, and a restart of the pair byte-identical; solid-solver's deflection reported
+#     (checked only to lie within 30% of the formula: the SPH solid at H/8 is about +17%);
 # (0), first: the module's self-test of the wire format.
 # Uses the binaries in target/release as they are (COUPLER_BIN to use others). Prints `N passed, M
 # failed` last and exits non-zero on any failure.
@@ -47,7 +52,7 @@ if ! "$py" -c 'import iceoryx2' 2>/dev/null; then
     fail "setup: $py cannot import iceoryx2 (set SPILLWAY_PYTHON to the venv's python)"
     finish
 fi
-for exe in fluid-solver fake-solid; do
+for exe in fluid-solver fake-solid fem-solid solid-solver; do
     if [ ! -x "$bin/$exe" ]; then
         fail "setup: $bin/$exe is missing"
         finish
@@ -235,6 +240,96 @@ if out=$("$bin/coupler" check "$plate" --solid-exe "$kit/rigid-gate" 2>&1); then
     pass "(d) coupler check accepts the fixed case with the Python gate"
 else
     fail "(d) coupler check refuses the fixed case" "$out"
+fi
+
+# --- (e) the hydrostatic fluid: the plate under water -----------------------------------------------
+
+water="$cases/plate_under_water_2d.toml"
+# deflection OUT TOLERANCE: the last mid_dy against the Timoshenko beam (asserted within TOLERANCE,
+# relative), the fluid's load against rho_w g h L (1e-5), the plate at rest (the last probe interval
+# moved it by less than 1e-3 of it)
+deflection() {
+    "$py" - "$water" "$1/solid/probes.csv" "$1/fluid/probes.csv" "$2" <<'EOF'
+import csv, math, sys, tomllib
+case = tomllib.load(open(sys.argv[1], "rb"))
+solid, h = case["solid"], case["fluid"]["hydrostatic"]
+g = -case["gravity"][1]
+E, nu, rho_s = solid["youngs_modulus"], solid["poisson_ratio"], solid["density"]
+b = solid["blocks"][0]
+H = b["max"][1] - b["min"][1]
+L = solid["clamps"][1]["min"][0] - solid["clamps"][0]["max"][0]
+depth = h["surface"] - b["max"][1]
+p = h["density"] * g * depth                   # the water's pressure on the top face, Pa
+q = p + rho_s * g * H                          # plus the plate's own weight (the solid applies it)
+Ep, G, I, A, kappa = E / (1 - nu * nu), E / (2 * (1 + nu)), H ** 3 / 12, H, 5.0 / 6.0
+# Timoshenko beam clamped at both ends, uniform load, mid-span (Timoshenko & Gere, Mechanics of
+# Materials): bending q L^4 / (384 E' I) plus shear q L^2 / (8 kappa G A), plane strain
+w_b = q * L ** 4 / (384 * Ep * I)
+w_s = q * L ** 2 / (8 * kappa * G * A)
+w = -(w_b + w_s)
+rows = list(csv.DictReader(open(sys.argv[2])))
+got, before = float(rows[-1]["mid_dy"]), float(rows[-2]["mid_dy"])
+err = got / w - 1
+load = float(list(csv.DictReader(open(sys.argv[3])))[-1]["load_y"])
+load_err = load / (-p * L) - 1
+settled = abs(got - before) / abs(got)
+tol = float(sys.argv[4])
+print(f"mid-span {got:.5e} m, Timoshenko {w:.5e} m (bending {-w_b:.5e}, shear {-w_s:.5e}): "
+      f"{100 * err:+.2f}%; load {load:.5g} N/m, rho g h L {-p * L:.5g} ({load_err:+.1e}); "
+      f"the last probe interval moved it {settled:.1e}")
+sys.exit(0 if abs(err) <= tol and abs(load_err) <= 1e-5 and settled <= 1e-3 else 1)
+EOF
+}
+
+run water_fem "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_fem"
+rc=$?
+check_completed "(e) hydrostatic fluid + fem-solid" "$tmp/water_fem" "$tmp/water_fem.log"
+if [ $rc -eq 0 ] && out=$(deflection "$tmp/water_fem" 0.01); then
+    pass "(e) fem-solid within 1% of the Timoshenko beam: $out"
+else
+    fail "(e) fem-solid under the water column (exit $rc)" \
+        "${out:-$(grep -v '%  window' "$tmp/water_fem.log" | tail -n 8)}"
+fi
+run water_par "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_par" \
+    --set 'coupling.scheme="parallel-explicit"'
+rc=$?
+if [ $rc -eq 0 ] && cmp -s "$tmp/water_fem/probes.csv" "$tmp/water_par/probes.csv"; then
+    pass "(e) parallel-explicit gives the same probes byte for byte (a dead load: no lag to differ by)"
+else
+    fail "(e) parallel-explicit (exit $rc) differs from serial" \
+        "$(diff "$tmp/water_fem/probes.csv" "$tmp/water_par/probes.csv" 2>&1 | head -n 6)"
+fi
+run water_half "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_restart" --end-time 0.02 \
+    --checkpoint-every 0.01
+rc1=$?
+run water_rest "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_restart" --restart latest
+rc2=$?
+if [ $rc1 -eq 0 ] && [ $rc2 -eq 0 ] && [ -f "$tmp/water_restart/fluid/checkpoints/fluid_w0000000100.ckpt" ] \
+    && cmp -s "$tmp/water_fem/probes.csv" "$tmp/water_restart/probes.csv"; then
+    pass "(e) the fluid and fem-solid restarted from window 100: OUT/probes.csv byte-identical"
+else
+    fail "(e) restart: exit $rc1 then $rc2" \
+        "$(grep -v '%  window' "$tmp/water_rest.log" | tail -n 4; \
+           diff "$tmp/water_fem/probes.csv" "$tmp/water_restart/probes.csv" 2>&1 | head -n 4)"
+fi
+# the SPH solid (about 20 s of the 2 cores' time: 21,400 steps of 1,536 particles)
+run water_sph "$water" --solid-exe "$bin/solid-solver" --out "$tmp/water_sph"
+rc=$?
+check_completed "(e) hydrostatic fluid + solid-solver" "$tmp/water_sph" "$tmp/water_sph.log"
+if [ $rc -eq 0 ] && out=$(deflection "$tmp/water_sph" 0.3); then
+    pass "(e) solid-solver (reported; the SPH solid at H/8 is too soft in bending): $out"
+else
+    fail "(e) solid-solver under the water column (exit $rc)" \
+        "${out:-$(grep -v '%  window' "$tmp/water_sph.log" | tail -n 8)}"
+fi
+out=$("$kit/hydrostatic-fluid" check "$water" --participant --set 'fluid.hydrostatic.normal=[0, 0]' \
+    --set fluid.hydrostatic.depth=1 --set fluid.dx=-1 2>&1)
+rc=$?
+if [ $rc -ne 0 ] && echo "$out" | grep -q 'fluid.hydrostatic.normal' \
+    && echo "$out" | grep -q 'fluid.hydrostatic.depth' && echo "$out" | grep -q 'fluid.dx'; then
+    pass "(e) hydrostatic-fluid check refuses bad keys with every error (exit $rc)"
+else
+    fail "(e) hydrostatic-fluid check of a bad case: exit $rc" "$out"
 fi
 
 finish
