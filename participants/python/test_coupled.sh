@@ -17,6 +17,8 @@
 #     (bending and shear; the formula and its source in cases/plate_under_water_2d.toml), the same in
 #     parallel-explicit, and a restart of the pair byte-identical; solid-solver's deflection reported
 #     (checked only to lie within 30% of the formula: the SPH solid at H/8 is about +17%);
+# (f) the minimal fluid of docs/interface.md ("A minimal fluid, every call"), extracted from the
+#     document, against fake-solid in both explicit schemes: completes, the solid reads zero forces;
 # (0), first: the module's self-test of the wire format.
 # Uses the binaries in target/release as they are (COUPLER_BIN to use others). Prints `N passed, M
 # failed` last and exits non-zero on any failure.
@@ -331,5 +333,36 @@ if [ $rc -ne 0 ] && echo "$out" | grep -q 'fluid.hydrostatic.normal' \
 else
     fail "(e) hydrostatic-fluid check of a bad case: exit $rc" "$out"
 fi
+
+# --- (f) the minimal fluid of docs/interface.md, as written there, against fake-solid ------------------
+
+doc="$root/docs/interface.md"
+awk '/<!-- fluid-skeleton -->/ { on = 1; next } on && /^```python/ { code = 1; next }
+     code && /^```/ { exit } code { print }' "$doc" >"$tmp/skeleton.py"
+printf '#!/bin/sh\nexec "%s" "%s" "$@"\n' "$py" "$tmp/skeleton.py" >"$tmp/skeleton-fluid"
+chmod +x "$tmp/skeleton-fluid"
+for scheme in serial-explicit parallel-explicit; do
+    run "skel_$scheme" "$plate" --fluid-exe "$tmp/skeleton-fluid" --solid-exe "$bin/fake-solid" \
+        --out "$tmp/skel_$scheme" --set "coupling.scheme=\"$scheme\""
+    rc=$?
+    check_completed "(f) the skeleton fluid, $scheme" "$tmp/skel_$scheme" "$tmp/skel_$scheme.log"
+    # it sends zero forces: fake-solid's total of what it read is exactly 0 in every row, 100 windows
+    zero=$("$py" - "$tmp/skel_$scheme/solid/probes.csv" "$tmp/skel_$scheme/summary.json" <<'EOF'
+import csv, json, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+done = json.load(open(sys.argv[2]))["windows_done"]
+print(f"{len(rows)} rows, windows_done {done}")
+sys.exit(0 if len(rows) == 11 and done == 100
+         and all(float(r["force_x"]) == 0 == float(r["force_y"]) for r in rows) else 1)
+EOF
+)
+    zrc=$?
+    if [ $rc -eq 0 ] && [ $zrc -eq 0 ] && [ -s "$tmp/skeleton.py" ]; then
+        pass "(f) the skeleton fluid of docs/interface.md runs $scheme: $zero, zero forces read"
+    else
+        fail "(f) the skeleton fluid, $scheme (exit $rc)" \
+            "$zero $(grep -v '%  window' "$tmp/skel_$scheme.log" | tail -n 6)"
+    fi
+done
 
 finish
