@@ -16,7 +16,8 @@
 #     rho g h times the wetted span; fem-solid's mid-span deflection within 1% of the Timoshenko beam
 #     (bending and shear; the formula and its source in cases/plate_under_water_2d.toml), the same in
 #     parallel-explicit, and a restart of the pair byte-identical; solid-solver's deflection reported
-#     (checked only to lie within 30% of the formula: the SPH solid at H/8 is about +17%);
+#     (checked only to lie within 30% of the formula: the SPH solid at H/8 is about +17%); a NaN from
+#     the solid named as the solid's; `check` refusing bad keys;
 # (f) the minimal fluid of docs/interface.md ("A minimal fluid, every call"), extracted from the
 #     document, against fake-solid in both explicit schemes: completes, the solid reads zero forces;
 # (0), first: the module's self-test of the wire format.
@@ -323,6 +324,19 @@ if [ $rc -eq 0 ] && out=$(deflection "$tmp/water_sph" 0.3); then
 else
     fail "(e) solid-solver under the water column (exit $rc)" \
         "${out:-$(grep -v '%  window' "$tmp/water_sph.log" | tail -n 8)}"
+fi
+# a NaN from the solid (fake-solid's state tagged 11, written after window 10): the Python fluid fails
+# in window 11 with the contract's wording, and the coupler names the solid as the producer
+run water_nan "$water" --solid-exe "$bin/fake-solid" --out "$tmp/water_nan" \
+    --set 'coupling.solid_args=["--fault", "nan-at=10"]'
+rc=$?
+status=$(json "$tmp/water_nan/summary.json" 'd["status"]' 2>/dev/null)
+want="failed: the solid sent a non-finite value (noticed by the fluid): the fluid failed in window 11"
+if [ $rc -eq 1 ] && [ "${status#"$want"}" != "$status" ]; then
+    pass "(e) a NaN from the solid is named as the solid's (exit $rc): $status"
+else
+    fail "(e) a NaN from the solid: exit $rc, status ${status:-?}" \
+        "$(grep -v '%  window' "$tmp/water_nan.log" | tail -n 4)"
 fi
 out=$("$kit/hydrostatic-fluid" check "$water" --participant --set 'fluid.hydrostatic.normal=[0, 0]' \
     --set fluid.hydrostatic.depth=1 --set fluid.dx=-1 2>&1)
