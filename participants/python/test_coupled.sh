@@ -17,7 +17,8 @@
 #     (bending and shear; the formula and its source in cases/plate_under_water_2d.toml), the same in
 #     parallel-explicit, and a restart of the pair byte-identical; solid-solver's deflection reported
 #     (checked only to lie within 30% of the formula: the SPH solid at H/8 is about +17%); a NaN from
-#     the solid named as the solid's; `check` refusing bad keys;
+#     the solid named as the solid's; `check` refusing bad keys; `follow = true` (the depth at the
+#     current positions) softening the plate as a one-term Rayleigh-Ritz estimate says (within 10%);
 # (f) the minimal fluid of docs/interface.md ("A minimal fluid, every call"), extracted from the
 #     document, against fake-solid in both explicit schemes: completes, the solid reads zero forces;
 # (0), first: the module's self-test of the wire format.
@@ -292,6 +293,33 @@ if [ $rc -eq 0 ] && out=$(deflection "$tmp/water_fem" 0.01); then
 else
     fail "(e) fem-solid under the water column (exit $rc)" \
         "${out:-$(grep -v '%  window' "$tmp/water_fem.log" | tail -n 8)}"
+fi
+# follow = true: the depth at the current positions, so the sagging plate carries more water. One-term
+# Rayleigh-Ritz with the clamped beam's static shape phi = 16 s^2 (1 - s)^2 (s = x / L): the extra load
+# rho_w g w(x) softens it by x / (1 - x), x = rho_w g (int phi^2 / int phi) w_dead / q, int phi^2 /
+# int phi = (256/630) / (16/30) = 0.762: about +0.70% here; asserted within a tenth of that
+run water_follow "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_follow" \
+    --set fluid.hydrostatic.follow=true
+rc=$?
+out=$("$py" - "$water" "$tmp/water_fem/solid/probes.csv" "$tmp/water_follow/solid/probes.csv" <<'EOF'
+import csv, sys, tomllib
+case = tomllib.load(open(sys.argv[1], "rb"))
+solid, h = case["solid"], case["fluid"]["hydrostatic"]
+g = -case["gravity"][1]
+H = solid["blocks"][0]["max"][1] - solid["blocks"][0]["min"][1]
+q = h["density"] * g * (h["surface"] - solid["blocks"][0]["max"][1]) + solid["density"] * g * H
+dead, follow = (abs(float(list(csv.DictReader(open(p)))[-1]["mid_dy"])) for p in sys.argv[2:4])
+x = h["density"] * g * (256 / 630) / (16 / 30) * dead / q
+want, got = x / (1 - x), follow / dead - 1
+print(f"the following load deflects it {100 * got:+.3f}% more, Rayleigh-Ritz {100 * want:+.3f}%")
+sys.exit(0 if abs(got - want) <= 0.1 * want else 1)
+EOF
+)
+orc=$?
+if [ $rc -eq 0 ] && [ $orc -eq 0 ]; then
+    pass "(e) follow = true: $out"
+else
+    fail "(e) follow = true (exit $rc)" "${out:-$(grep -v '%  window' "$tmp/water_follow.log" | tail -n 4)}"
 fi
 run water_par "$water" --solid-exe "$bin/fem-solid" --out "$tmp/water_par" \
     --set 'coupling.scheme="parallel-explicit"'
