@@ -152,7 +152,9 @@ fn light_gate_explicit_degrades_implicit_stays_stable() {
 
 /// The light gate (110 kg/m^3) with the finite-element solid in the SPH solid's place: serial-explicit
 /// degrades with it too (the instability is the coupling's, not the SPH solid's: more than ten times
-/// the converged answer), and serial-implicit with IQN-ILS converges in every window to within 5% of
+/// the converged answer, or diverging outright: since the gate's clamp edge is a mesh line, 1 mm
+/// shorter and stiffer than the nearest-node clamp it had, the growth reaches the implicit solid's
+/// Newton limit within 2 ms), and serial-implicit with IQN-ILS converges in every window to within 5% of
 /// the SPH solid's converged answer (source: the other solver; at 2 ms the tip's motion is set by the
 /// water's added mass, and the two solids' bending stiffness, which differs by tens of percent at this
 /// resolution, has not yet had a say).
@@ -168,23 +170,42 @@ fn light_gate_with_the_fem_solid_implicit_matches_the_sph_solid() {
     let fem_im_out = dir.path().join("fem-implicit");
     let im = gate(&fem_im_out, &[&light[..], &implicit[..], &fem[..]].concat());
     converged_everywhere(&im);
-    let fem_ex_out = dir.path().join("fem-explicit");
-    gate(&fem_ex_out, &[&light[..], &fem[..]].concat());
-    let (sph, fem_im, fem_ex) = (
-        last_tip_dx(&sph_out),
-        last_tip_dx(&fem_im_out),
-        last_tip_dx(&fem_ex_out),
-    );
+    let (sph, fem_im) = (last_tip_dx(&sph_out), last_tip_dx(&fem_im_out));
     eprintln!(
-        "light gate tip dx at 2 ms: SPH solid implicit {sph:.4e} m; FE solid implicit {fem_im:.4e} m (iterations mean {} max {}), FE solid explicit {fem_ex:.4e} m",
+        "light gate tip dx at 2 ms: SPH solid implicit {sph:.4e} m; FE solid implicit {fem_im:.4e} m (iterations mean {} max {})",
         im["iterations"]["mean"], im["iterations"]["max"]
     );
     assert!(
         (fem_im - sph).abs() <= 0.05 * sph.abs(),
         "FE {fem_im} m, SPH {sph} m"
     );
-    assert!(
-        fem_ex.abs() > 10.0 * fem_im.abs(),
-        "FE explicit {fem_ex} m, implicit {fem_im} m"
-    );
+    // serial-explicit: completes far off the converged answer, or the solid diverges
+    let fem_ex_out = dir.path().join("fem-explicit");
+    let o = Command::new(binary("coupler"))
+        .arg("run")
+        .arg(case("rubber_gate_2d.toml"))
+        .arg("--out")
+        .arg(&fem_ex_out)
+        .args(COARSE)
+        .args([&light[..], &fem[..]].concat())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        let fem_ex = last_tip_dx(&fem_ex_out);
+        eprintln!("FE solid explicit {fem_ex:.4e} m");
+        assert!(
+            fem_ex.abs() > 10.0 * fem_im.abs(),
+            "FE explicit {fem_ex} m, implicit {fem_im} m"
+        );
+    } else {
+        eprintln!(
+            "FE solid explicit diverged: {}",
+            err.lines().last().unwrap_or("")
+        );
+        assert!(
+            err.contains("the solid failed") && err.contains("Newton did not converge"),
+            "{err}"
+        );
+    }
 }

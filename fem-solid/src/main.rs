@@ -1,6 +1,6 @@
 //! `fem-solid`: run, check or benchmark a solid case with finite elements, or take part in a coupled run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -8,8 +8,8 @@ use fem_solid::bench::bench_case;
 use fem_solid::participant::run_participant;
 use fem_solid::run::{out_dir, run};
 use fem_solid::setup::{prepare, AnyFem, FemSetup};
-use solid_core::setup::OTHER_SECTIONS;
-use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
+use solid_core::cli::{run_command, write_json, SolidApp, SolidCommand};
+use sph_core::case::CaseError;
 
 #[derive(Parser)]
 #[command(
@@ -24,12 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a case to its end time.
-    Run(RunArgs),
-    /// Check a case and print what it resolves to (mesh, dofs, material, time step).
-    Check(CheckArgs),
-    /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant(ParticipantArgs),
+    #[command(flatten)]
+    Solid(SolidCommand),
     /// Measure implicit steps per second at several element sizes.
     Bench {
         /// Case to scale.
@@ -53,6 +49,62 @@ enum Command {
     },
 }
 
+/// The finite-element solid behind the shared commands.
+struct Fem;
+
+impl SolidApp for Fem {
+    type Setup = AnyFem;
+
+    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
+        prepare(case, set, ignore)
+    }
+
+    fn run(
+        s: &AnyFem,
+        case: &Path,
+        out: &Option<PathBuf>,
+        restart: Option<&str>,
+    ) -> anyhow::Result<()> {
+        fn go<const D: usize>(
+            s: &FemSetup<D>,
+            case: &Path,
+            out: &Option<PathBuf>,
+            restart: Option<&str>,
+        ) -> anyhow::Result<()> {
+            let dir = out_dir(out, s);
+            let from = match restart {
+                Some(arg) => Some(fem_solid::checkpoint::resolve(arg, &dir)?),
+                None => None,
+            };
+            run(s, case, &dir, from.as_deref()).map(|_| ())
+        }
+        match s {
+            AnyFem::D2(s) => go(s, case, out, restart),
+            AnyFem::D3(s) => go(s, case, out, restart),
+        }
+    }
+
+    fn participant(
+        s: &AnyFem,
+        case: &Path,
+        out: &Path,
+        run_id: &str,
+        restart: Option<&Path>,
+    ) -> anyhow::Result<()> {
+        match s {
+            AnyFem::D2(s) => run_participant(s, case, out, run_id, restart),
+            AnyFem::D3(s) => run_participant(s, case, out, run_id, restart),
+        }
+    }
+
+    fn check(s: &AnyFem, case: &Path, participant: bool) -> ExitCode {
+        match s {
+            AnyFem::D2(s) => print_check(case, s, participant),
+            AnyFem::D3(s) => print_check(case, s, participant),
+        }
+    }
+}
+
 fn main() -> ExitCode {
     sph_core::cli::init_logging();
     faer::set_global_parallelism(faer::Par::Seq);
@@ -62,78 +114,7 @@ fn main() -> ExitCode {
         ExitCode::FAILURE
     };
     match cli.command {
-        Command::Run(RunArgs {
-            case,
-            out,
-            end_time,
-            mut set,
-            checkpoint_every,
-            restart,
-        }) => {
-            if let Some(t) = end_time {
-                set.push(format!("end_time={t}"));
-            }
-            if let Some(t) = checkpoint_every {
-                set.push(format!("checkpoint_interval={t}"));
-            }
-            let setup = match prepare(&case, &set, &[]) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprint!("{e}");
-                    return ExitCode::from(2);
-                }
-            };
-            fn go<const D: usize>(
-                s: &FemSetup<D>,
-                case: &std::path::Path,
-                out: &Option<PathBuf>,
-                restart: &Option<String>,
-            ) -> anyhow::Result<()> {
-                let dir = out_dir(out, s);
-                let from = match restart {
-                    Some(arg) => Some(fem_solid::checkpoint::resolve(arg, &dir)?),
-                    None => None,
-                };
-                run(s, case, &dir, from.as_deref()).map(|_| ())
-            }
-            let r = match &setup {
-                AnyFem::D2(s) => go(s, &case, &out, &restart),
-                AnyFem::D3(s) => go(s, &case, &out, &restart),
-            };
-            r.map_or_else(fail, |_| ExitCode::SUCCESS)
-        }
-        Command::Participant(ParticipantArgs {
-            case,
-            run_id,
-            out,
-            set,
-            restart,
-        }) => {
-            let setup = match prepare(&case, &set, OTHER_SECTIONS) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprint!("{e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let r = match &setup {
-                AnyFem::D2(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
-                AnyFem::D3(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
-            };
-            r.map_or_else(fail, |_| ExitCode::SUCCESS)
-        }
-        Command::Check(CheckArgs {
-            case,
-            set,
-            participant,
-        }) => match prepare(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
-            Ok(AnyFem::D2(s)) => print_check(&case, &s, participant),
-            Ok(AnyFem::D3(s)) => print_check(&case, &s, participant),
-            Err(e) => {
-                eprint!("{e}");
-                ExitCode::from(2)
-            }
-        },
+        Command::Solid(c) => run_command::<Fem>(c),
         Command::Bench {
             case,
             sizes,
@@ -166,14 +147,7 @@ fn main() -> ExitCode {
                     Err(e) => return fail(e),
                 }
             }
-            if let Some(path) = json {
-                let text = serde_json::to_string_pretty(&rows).expect("rows serialise");
-                if let Err(e) = std::fs::write(&path, text) {
-                    eprintln!("error: cannot write {}: {e}", path.display());
-                    return ExitCode::FAILURE;
-                }
-            }
-            ExitCode::SUCCESS
+            write_json(&rows, &json)
         }
     }
 }

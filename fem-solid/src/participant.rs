@@ -13,14 +13,14 @@ use std::path::Path;
 
 use anyhow::Context;
 use coupler::Plan;
-use solid_core::checkpoint::LoopState;
+use solid_core::checkpoint::{Hashes, LoopState};
 use solid_core::participant::CoupledSolid;
 use solid_core::record::Recorder;
 
 use crate::checkpoint as ckpt;
 use crate::interface::PointSet;
 use crate::output::write_mesh;
-use crate::run::{build_solid, log_setup, probe_values, recorder, write_summary, Hashes, SOLVER};
+use crate::run::{build_solid, hashes, log_setup, probe_values, recorder, write_summary, SOLVER};
 use crate::setup::FemSetup;
 use crate::solver::{FemSolid, FemState};
 
@@ -170,7 +170,7 @@ pub fn run_participant<const D: usize>(
         solid: build_solid(s)?,
         points,
         volume,
-        hashes: Hashes::of(s),
+        hashes: hashes(s),
         newton_max: 0,
     };
     solid_core::participant::run_participant(me, source, out, run_id, restart)

@@ -14,7 +14,7 @@ use std::time::Instant;
 use anyhow::Context;
 use serde::Serialize;
 use solid_core::case::SolidProbeKind;
-use solid_core::checkpoint::{check_standalone, Identity, LoopState};
+use solid_core::checkpoint::{check_standalone, Hashes, LoopState};
 use solid_core::material::Material;
 use solid_core::record::{AnalyticMap, ErrorMap, OwnSection, ProbeInfo, Recorder};
 use sph_core::io::atomic::write_atomic;
@@ -231,31 +231,15 @@ pub fn log_setup<const D: usize>(s: &FemSetup<D>, solid: &FemSolid) {
     s.base.note_other_sections(SOLVER);
 }
 
-/// The hashes a checkpoint of a setup must match: the physics of `[solid]` with `[solid.fem]`, and the
+/// The identity of fem-solid's checkpoints for `s`: the physics of `[solid]` with `[solid.fem]`, and the
 /// mesh.
-pub struct Hashes {
-    case: String,
-    geometry: String,
-}
-
-impl Hashes {
-    /// The hashes of `s`.
-    pub fn of<const D: usize>(s: &FemSetup<D>) -> Self {
-        let section = toml::to_string(&s.fem).unwrap_or_default();
-        Self {
-            case: solid_core::checkpoint::case_hash(&s.base.case, Some(&section)),
-            geometry: ckpt::mesh_hash(&s.mesh),
-        }
-    }
-
-    /// The identity of fem-solid's checkpoints.
-    pub fn id(&self) -> Identity<'_> {
-        Identity {
-            participant: ckpt::PARTICIPANT,
-            case_hash: &self.case,
-            geometry_hash: &self.geometry,
-        }
-    }
+pub fn hashes<const D: usize>(s: &FemSetup<D>) -> Hashes {
+    let section = toml::to_string(&s.fem).unwrap_or_default();
+    Hashes::new(
+        ckpt::PARTICIPANT,
+        solid_core::checkpoint::case_hash(&s.base.case, Some(&section)),
+        ckpt::mesh_hash(&s.mesh),
+    )
 }
 
 /// Runs a checked case to its end time, writing into `out`; with `restart` (a resolved checkpoint),
@@ -269,7 +253,7 @@ pub fn run<const D: usize>(
 ) -> anyhow::Result<FemSummary> {
     let (probe_every, out_every, ckpt_every) = s.schedule();
     let dt = s.fem.time_step.unwrap();
-    let hashes = Hashes::of(s);
+    let hashes = hashes(s);
     let mut solid = build_solid(s)?;
     let mut rec = match restart {
         None => recorder(s, source, out, None)?,

@@ -6,26 +6,12 @@ pub use crate::backend::BackendKind;
 use sph_core::io::reference::ReferenceSpec;
 use sph_core::kernel::KernelKind;
 
-/// A fluid case (`fluid-solver run CASE`); the coupled case adds `[solid]` and `[coupling]`.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FluidCase {
-    /// Case name; the default output folder is `results/<name>`.
-    pub name: String,
-    /// 2 (x-y, gravity along -y) or 3 (gravity along -z).
-    pub dimension: u32,
-    /// Simulated end time, s.
-    pub end_time: f64,
-    /// Interval between particle outputs (`.vtu`), s.
-    pub output_interval: f64,
-    /// Interval between probe samples, s (default: `output_interval`).
-    pub probe_interval: Option<f64>,
-    /// Gravity vector, m/s^2 (default `[0, -9.81]` in 2D, `[0, 0, -9.81]` in 3D).
-    pub gravity: Option<Vec<f64>>,
-    /// Interval between checkpoints, s (default: none; `--checkpoint-every` on the command line).
-    pub checkpoint_interval: Option<f64>,
-    /// The fluid.
-    pub fluid: FluidSection,
+sph_core::case_schema! {
+    /// A fluid case (`fluid-solver run CASE`); the coupled case adds `[solid]` and `[coupling]`.
+    pub struct FluidCase {
+        /// The fluid.
+        pub fluid: FluidSection,
+    }
 }
 
 /// `[fluid]`: material, resolution, geometry, numerics and probes.
@@ -66,15 +52,7 @@ pub struct FluidSection {
     pub probes: Option<Vec<ProbeSpec>>,
 }
 
-/// An axis-aligned box.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoxSpec {
-    /// Lower corner, m.
-    pub min: Vec<f64>,
-    /// Upper corner, m.
-    pub max: Vec<f64>,
-}
+pub use sph_core::case::BoxSpec;
 
 /// `[fluid.numerics]`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -292,7 +270,7 @@ pub mod defaults {
     /// Steps between reorders.
     pub const REORDER_EVERY: u32 = 20;
     /// m/s^2
-    pub const G: f64 = 9.81;
+    pub const G: f64 = sph_core::case::header::G;
 }
 
 impl FluidCase {
@@ -300,13 +278,7 @@ impl FluidCase {
     /// depend on the geometry, are resolved in [`crate::setup`]).
     pub fn fill_defaults(&mut self) {
         let dim = self.dimension as usize;
-        self.probe_interval.get_or_insert(self.output_interval);
-        self.gravity.get_or_insert_with(|| {
-            let mut g = vec![0.0; dim.clamp(2, 3)];
-            let last = g.len() - 1;
-            g[last] = -defaults::G;
-            g
-        });
+        self.fill_header_defaults();
         let f = &mut self.fluid;
         f.density.get_or_insert(defaults::DENSITY);
         f.viscosity.get_or_insert(defaults::VISCOSITY);

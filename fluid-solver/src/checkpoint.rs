@@ -1,4 +1,5 @@
-//! Checkpoints of a fluid run (`DIR/checkpoints/fluid_<step>.ckpt`) and restart from them.
+//! Checkpoints of a fluid run (`DIR/checkpoints/fluid_<step>.ckpt`, coupled `fluid_w<window>.ckpt`) in
+//! the framing every solver shares (`sph_core::io::frame`), and restart from them.
 //!
 //! A checkpoint holds the complete state of the CPU backend (every particle array in its storage
 //! order, the reorder phase) and of the loop (time, step and output counters, the last speed and
@@ -10,11 +11,10 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, bail, Context};
+use anyhow::bail;
 use serde::{Deserialize, Serialize};
-use sph_core::io::checkpoint::{
-    self, f32_bytes, fnv1a, to_f32, to_u32, u32_bytes, Checkpoint, CheckpointError,
-};
+use sph_core::io::checkpoint::{self, f32_bytes, to_f32, to_u32, u32_bytes, CheckpointError};
+use sph_core::io::frame::{self, Identity};
 use sph_core::{Real, Vect};
 
 use crate::case::FluidCase;
@@ -22,59 +22,46 @@ use crate::state::{FluidState, WallState};
 
 /// File name prefix of fluid checkpoints.
 pub const PREFIX: &str = "fluid";
-/// Checkpoints kept (older ones are deleted).
-pub const KEEP: usize = 3;
 
-/// The stepping loop's own state.
+/// The fluid loop's own fields: the last maxima that set the next step.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct LoopState {
-    /// Simulated time, s.
-    pub t: f64,
-    /// Steps taken.
-    pub steps: u64,
-    /// Particle outputs written (the next one's index).
-    pub k_out: u64,
-    /// Probe samples written.
-    pub k_probe: u64,
-    /// Checkpoints written.
-    pub k_ckpt: u64,
-    /// Smallest and largest step so far, s.
-    pub dt_range: [f64; 2],
+pub struct Maxima {
     /// Bits of the last `u_max` (f32), which sets the next step.
     pub u_max_bits: u32,
     /// Bits of the last `a_max` (f32).
     pub a_max_bits: u32,
-    /// Time of the last particle output.
-    pub last_output: Option<f64>,
 }
 
+/// The stepping loop's own state (the shared counters and the fluid's maxima).
+pub type LoopState = frame::LoopState<Maxima>;
+
+/// The fluid's own header fields.
 #[derive(Serialize, Deserialize)]
-struct Header {
-    participant: String,
-    case_hash: String,
+struct FluidHeader {
     dimension: usize,
     fluid_particles: usize,
     wall_particles: usize,
     steps_since_reorder: u32,
-    state: LoopState,
-    /// The window boundary of a coupled run's checkpoint (absent in standalone checkpoints).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    window: Option<u64>,
 }
 
 /// Hash of the physics of a resolved case: the case with its name, end time, intervals and probes blanked.
 pub fn case_hash(case: &FluidCase) -> String {
     let mut c = case.clone();
-    c.name = String::new();
-    c.end_time = 0.0;
-    c.output_interval = 0.0;
-    c.probe_interval = None;
-    c.checkpoint_interval = None;
+    c.blank_schedule();
     c.fluid.probes = None;
     // either backend continues the other's checkpoint (they hold the same state)
     c.fluid.backend = None;
-    let text = toml::to_string(&c).unwrap_or_default();
-    format!("{:016x}", fnv1a(text.as_bytes()))
+    frame::text_hash(&toml::to_string(&c).unwrap_or_default())
+}
+
+fn identity(hash: &str) -> Identity<'_> {
+    // the particles are rebuilt from the checkpoint itself: no geometry to compare
+    Identity {
+        prefix: PREFIX,
+        participant: PREFIX,
+        case_hash: hash,
+        geometry_hash: "",
+    }
 }
 
 fn vecs<const D: usize>(v: &[Vect<D>]) -> Vec<u8> {
@@ -88,8 +75,8 @@ fn unvecs<const D: usize>(b: &[u8]) -> Vec<Vect<D>> {
         .collect()
 }
 
-/// Writes a checkpoint into `dir/checkpoints/`, named by its step count (so names sort in time), and
-/// prunes all but the newest [`KEEP`].
+/// Writes a checkpoint into `dir/checkpoints/` (named by its step count, so names sort in time), and
+/// prunes all but the newest [`frame::KEEP`].
 pub fn write<const D: usize>(
     dir: &Path,
     hash: &str,
@@ -98,24 +85,13 @@ pub fn write<const D: usize>(
     steps_since_reorder: u32,
     state: &LoopState,
 ) -> anyhow::Result<PathBuf> {
-    let name = format!("{PREFIX}_{:010}.ckpt", state.steps);
-    write_named(
-        dir,
-        &name,
-        None,
-        hash,
-        fluid,
-        walls,
-        steps_since_reorder,
-        state,
-    )
+    write_named(dir, None, hash, fluid, walls, steps_since_reorder, state)
 }
 
-/// As [`write`], named `name` and recording the coupled run's window boundary `window` (a coupled
-/// participant's checkpoints are `fluid_w<window>.ckpt`, see `docs/interface.md`).
+/// As [`write`], recording the coupled run's window boundary `window` (a coupled participant's
+/// checkpoints are `fluid_w<window>.ckpt`, see `docs/interface.md`).
 pub fn write_named<const D: usize>(
     dir: &Path,
-    name: &str,
     window: Option<u64>,
     hash: &str,
     fluid: &FluidState<D>,
@@ -123,17 +99,11 @@ pub fn write_named<const D: usize>(
     steps_since_reorder: u32,
     state: &LoopState,
 ) -> anyhow::Result<PathBuf> {
-    let cdir = dir.join("checkpoints");
-    std::fs::create_dir_all(&cdir).with_context(|| format!("creating {}", cdir.display()))?;
-    let header = Header {
-        participant: PREFIX.into(),
-        case_hash: hash.into(),
+    let header = FluidHeader {
         dimension: D,
         fluid_particles: fluid.len(),
         wall_particles: walls.len(),
         steps_since_reorder,
-        state: state.clone(),
-        window,
     };
     let f = fluid;
     let w = walls;
@@ -155,11 +125,7 @@ pub fn write_named<const D: usize>(
         ("walls.wall_sum", f32_bytes(w.wall_sum.iter().copied())),
         ("walls.vel_visc", vecs(&w.vel_visc)),
     ];
-    let path = cdir.join(name);
-    checkpoint::write(&path, &serde_json::to_string(&header)?, &sections)
-        .with_context(|| format!("writing {}", path.display()))?;
-    checkpoint::prune(&cdir, PREFIX, KEEP);
-    Ok(path)
+    frame::write(dir, &identity(hash), window, state, &header, &sections)
 }
 
 /// The checkpoint that `--restart ARG` names: `latest` (the newest in `out/checkpoints`), a folder (its
@@ -189,33 +155,18 @@ pub fn read<const D: usize>(
     n_fluid: usize,
     n_wall: usize,
 ) -> anyhow::Result<Restored<D>> {
-    let c = Checkpoint::read(path)?;
-    let h: Header = serde_json::from_str(&c.header)
-        .map_err(|e| anyhow!("checkpoint {} is corrupt: bad header: {e}", path.display()))?;
-    if h.participant != PREFIX {
-        bail!(
-            "checkpoint {} belongs to `{}`, not the fluid",
-            path.display(),
-            h.participant
-        );
-    }
-    if h.case_hash != hash {
-        bail!(
-            "checkpoint {} was written for a case with other physics (hash {} against this case's {}); only name, end_time and the output, probe and checkpoint intervals may change on restart",
-            path.display(),
-            h.case_hash,
-            hash
-        );
-    }
-    if h.dimension != D || h.fluid_particles != n_fluid || h.wall_particles != n_wall {
-        bail!(
-            "checkpoint {} holds a {}D state of {} fluid and {} wall particles; this case has {D}D, {n_fluid} and {n_wall}",
-            path.display(),
-            h.dimension,
-            h.fluid_particles,
-            h.wall_particles
-        );
-    }
+    let r = frame::read::<FluidHeader, Maxima>(path, &identity(hash), |h| {
+        if h.dimension != D || h.fluid_particles != n_fluid || h.wall_particles != n_wall {
+            bail!(
+                "holds a {}D state of {} fluid and {} wall particles; this case has {D}D, {n_fluid} and {n_wall}",
+                h.dimension,
+                h.fluid_particles,
+                h.wall_particles
+            );
+        }
+        Ok(())
+    })?;
+    let c = &r.file;
     let f32s = |name: &str| -> anyhow::Result<Vec<Real>> { Ok(to_f32(c.section(name)?)) };
     let v = |name: &str| -> anyhow::Result<Vec<Vect<D>>> { Ok(unvecs(c.section(name)?)) };
     let fluid = FluidState {
@@ -272,8 +223,8 @@ pub fn read<const D: usize>(
     Ok(Restored {
         fluid,
         walls,
-        steps_since_reorder: h.steps_since_reorder,
-        state: h.state,
-        window: h.window,
+        steps_since_reorder: r.solver.steps_since_reorder,
+        state: r.state,
+        window: r.window,
     })
 }

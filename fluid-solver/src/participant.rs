@@ -282,8 +282,8 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     }
     let mut stats = if first > 0 {
         StepStats {
-            u_max: Real::from_bits(ls.u_max_bits),
-            a_max: Real::from_bits(ls.a_max_bits),
+            u_max: Real::from_bits(ls.extra.u_max_bits),
+            a_max: Real::from_bits(ls.extra.a_max_bits),
         }
     } else {
         fluid.stats()
@@ -464,22 +464,13 @@ fn save<const D: usize, B: FluidBackend<D>>(
     stats: StepStats,
     window: u64,
 ) -> anyhow::Result<()> {
-    ls.u_max_bits = stats.u_max.to_bits();
-    ls.a_max_bits = stats.a_max.to_bits();
+    ls.extra.u_max_bits = stats.u_max.to_bits();
+    ls.extra.a_max_bits = stats.a_max.to_bits();
     let phase = fluid
         .reorder_phase()
         .context("this fluid backend cannot be checkpointed exactly")?;
     let (f, w) = fluid.state();
-    let path = ckpt::write_named(
-        out,
-        &format!("{}_w{window:010}.ckpt", ckpt::PREFIX),
-        Some(window),
-        hash,
-        f,
-        w,
-        phase,
-        ls,
-    )?;
+    let path = ckpt::write_named(out, Some(window), hash, f, w, phase, ls)?;
     tracing::debug!("checkpoint {} at window {window}", path.display());
     Ok(())
 }

@@ -173,8 +173,8 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let mut step_time = 0.0f64;
     let mut stats = if resumed {
         StepStats {
-            u_max: Real::from_bits(ls.u_max_bits),
-            a_max: Real::from_bits(ls.a_max_bits),
+            u_max: Real::from_bits(ls.extra.u_max_bits),
+            a_max: Real::from_bits(ls.extra.a_max_bits),
         }
     } else {
         backend.stats()
@@ -416,8 +416,10 @@ fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
     stats: StepStats,
 ) -> anyhow::Result<()> {
     let ls = &LoopState {
-        u_max_bits: stats.u_max.to_bits(),
-        a_max_bits: stats.a_max.to_bits(),
+        extra: ckpt::Maxima {
+            u_max_bits: stats.u_max.to_bits(),
+            a_max_bits: stats.a_max.to_bits(),
+        },
         ..ls.clone()
     };
     let Some(phase) = backend.reorder_phase() else {

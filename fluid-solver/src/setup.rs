@@ -75,18 +75,7 @@ pub fn prepare_ignoring(
 }
 
 fn check_scalars(c: &FluidCase, ck: &mut Checker) {
-    sph_core::case::check_header(
-        ck,
-        &c.name,
-        c.dimension,
-        c.end_time,
-        c.output_interval,
-        c.probe_interval,
-        c.gravity.as_deref(),
-    );
-    if let Some(v) = c.checkpoint_interval {
-        ck.positive("checkpoint_interval", v, "s");
-    }
+    c.check_header(ck);
     let f = &c.fluid;
     ck.positive("fluid.dx", f.dx, "m");
     if let Some(v) = f.density {

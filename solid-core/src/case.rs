@@ -13,26 +13,12 @@ use serde::{Deserialize, Serialize};
 use sph_core::io::reference::ReferenceSpec;
 use sph_core::kernel::KernelKind;
 
-/// A solid case (`solid-solver run CASE`).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SolidCase {
-    /// Case name; the default output folder is `results/<name>`.
-    pub name: String,
-    /// 2 (x-y plane strain, gravity along -y) or 3 (gravity along -z).
-    pub dimension: u32,
-    /// Simulated end time, s.
-    pub end_time: f64,
-    /// Interval between particle outputs (`.vtu`), s.
-    pub output_interval: f64,
-    /// Interval between probe samples, s (default: `output_interval`).
-    pub probe_interval: Option<f64>,
-    /// Interval between checkpoints, s (default: none; `--checkpoint-every` on the command line).
-    pub checkpoint_interval: Option<f64>,
-    /// Gravity vector, m/s^2 (default `[0, -9.81]` in 2D, `[0, 0, -9.81]` in 3D).
-    pub gravity: Option<Vec<f64>>,
-    /// The solid.
-    pub solid: SolidSection,
+sph_core::case_schema! {
+    /// A solid case (`solid-solver run CASE`, `fem-solid run CASE`).
+    pub struct SolidCase {
+        /// The solid.
+        pub solid: SolidSection,
+    }
 }
 
 /// Sub-tables of `[solid]` that belong to one solver: (key under `[solid]`, the solver that reads it). A
@@ -71,15 +57,7 @@ pub struct SolidSection {
     pub probes: Option<Vec<SolidProbe>>,
 }
 
-/// An axis-aligned box.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoxSpec {
-    /// Lower corner, m.
-    pub min: Vec<f64>,
-    /// Upper corner, m.
-    pub max: Vec<f64>,
-}
+pub use sph_core::case::BoxSpec;
 
 /// `[solid.numerics]`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -251,21 +229,14 @@ pub mod defaults {
     /// `k L` of the first cantilever mode.
     pub const K_L: f64 = 1.875;
     /// m/s^2
-    pub const G: f64 = 9.81;
+    pub const G: f64 = sph_core::case::header::G;
 }
 
 impl SolidCase {
     /// Fills every optional key that has a fixed default.
     pub fn fill_defaults(&mut self) {
-        let dim = self.dimension as usize;
-        self.probe_interval.get_or_insert(self.output_interval);
-        self.gravity.get_or_insert_with(|| {
-            let mut g = vec![0.0; dim.clamp(2, 3)];
-            let last = g.len() - 1;
-            g[last] = -defaults::G;
-            g
-        });
-        self.solid.fill_defaults(dim);
+        self.fill_header_defaults();
+        self.solid.fill_defaults(self.dimension as usize);
     }
 }
 

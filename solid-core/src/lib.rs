@@ -8,11 +8,12 @@
 //! * [`analytic`]: Euler-Bernoulli references; [`record`]: the output folder, probe samples and their
 //!   comparison with references (summary errors, plots).
 //! * [`interface`]: which lattice points the fluid sees; [`participant`]: the coupled window loop over
-//!   [`participant::CoupledSolid`]; [`checkpoint`]: the checkpoint framing.
+//!   [`participant::CoupledSolid`]; [`checkpoint`]: the checkpoint framing; [`cli`]: the shared commands.
 
 pub mod analytic;
 pub mod case;
 pub mod checkpoint;
+pub mod cli;
 pub mod interface;
 pub mod material;
 pub mod participant;

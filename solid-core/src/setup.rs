@@ -237,18 +237,7 @@ pub fn prepare(
 }
 
 fn check_scalars(c: &SolidCase, ck: &mut Checker) -> Option<Material> {
-    sph_core::case::check_header(
-        ck,
-        &c.name,
-        c.dimension,
-        c.end_time,
-        c.output_interval,
-        c.probe_interval,
-        c.gravity.as_deref(),
-    );
-    if let Some(v) = c.checkpoint_interval {
-        ck.positive("checkpoint_interval", v, "s");
-    }
+    c.check_header(ck);
     let s = &c.solid;
     ck.positive("solid.dx", s.dx, "m");
     let material = Material::check(s, "solid", ck);

@@ -190,8 +190,10 @@ mod tests {
             k_ckpt: 1,
             dt_range: [f64::INFINITY, 1.0 / 3.0],
             last_output: Some(0.04),
+            ..Default::default()
         };
         let id = |case_hash, geometry_hash| Identity {
+            prefix: PREFIX,
             participant: PARTICIPANT,
             case_hash,
             geometry_hash,

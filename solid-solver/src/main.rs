@@ -4,11 +4,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use solid_core::cli::{run_command, write_json, SolidApp, SolidCommand};
 use solid_solver::bench::bench_case;
 use solid_solver::participant::run_participant;
 use solid_solver::run::{out_dir, restart, run};
-use solid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS};
-use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
+use solid_solver::setup::{prepare_ignoring, AnySetup, Setup};
+use sph_core::case::CaseError;
 
 #[derive(Parser)]
 #[command(
@@ -23,12 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a case to its end time.
-    Run(RunArgs),
-    /// Check a case and print what it resolves to (particle counts, moduli, h, c_s, first dt).
-    Check(CheckArgs),
-    /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
-    Participant(ParticipantArgs),
+    #[command(flatten)]
+    Solid(SolidCommand),
     /// Measure particle-steps per second at several particle counts.
     Bench {
         /// Case to scale.
@@ -49,103 +46,75 @@ enum Command {
     },
 }
 
+/// The SPH solid behind the shared commands.
+struct Sph;
+
+impl SolidApp for Sph {
+    type Setup = AnySetup;
+
+    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<AnySetup, CaseError> {
+        let s = prepare_ignoring(case, set, ignore)?;
+        match &s {
+            AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
+            AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
+        }
+        Ok(s)
+    }
+
+    fn run(
+        s: &AnySetup,
+        case: &Path,
+        out: &Option<PathBuf>,
+        restart_from: Option<&str>,
+    ) -> anyhow::Result<()> {
+        fn go<const D: usize>(
+            s: &Setup<D>,
+            case: &Path,
+            out: &Option<PathBuf>,
+            from: Option<&str>,
+        ) -> anyhow::Result<()> {
+            let dir = out_dir(out, s);
+            match from {
+                None => run(s, case, &dir).map(|_| ()),
+                Some(arg) => {
+                    let c = solid_solver::checkpoint::resolve(arg, &dir)?;
+                    restart(s, case, &dir, &c).map(|_| ())
+                }
+            }
+        }
+        match s {
+            AnySetup::D2(s) => go(s, case, out, restart_from),
+            AnySetup::D3(s) => go(s, case, out, restart_from),
+        }
+    }
+
+    fn participant(
+        s: &AnySetup,
+        case: &Path,
+        out: &Path,
+        run_id: &str,
+        restart: Option<&Path>,
+    ) -> anyhow::Result<()> {
+        match s {
+            AnySetup::D2(s) => run_participant(s, case, out, run_id, restart),
+            AnySetup::D3(s) => run_participant(s, case, out, run_id, restart),
+        }
+    }
+
+    fn check(s: &AnySetup, case: &Path, _participant: bool) -> ExitCode {
+        match s {
+            AnySetup::D2(s) => print_check(case, s),
+            AnySetup::D3(s) => print_check(case, s),
+        }
+        ExitCode::SUCCESS
+    }
+}
+
 fn main() -> ExitCode {
     sph_core::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run(RunArgs {
-            case,
-            out,
-            end_time,
-            mut set,
-            checkpoint_every,
-            restart: restart_from,
-        }) => {
-            if let Some(t) = end_time {
-                set.push(format!("end_time={t}"));
-            }
-            if let Some(t) = checkpoint_every {
-                set.push(format!("checkpoint_interval={t}"));
-            }
-            let setup = match prepare(&case, &set) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprint!("{e}");
-                    return ExitCode::from(2);
-                }
-            };
-            match &setup {
-                AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
-                AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
-            }
-            let result = match (&setup, &restart_from) {
-                (AnySetup::D2(s), None) => run(s, &case, &out_dir(&out, s)),
-                (AnySetup::D3(s), None) => run(s, &case, &out_dir(&out, s)),
-                (AnySetup::D2(s), Some(arg)) => {
-                    let dir = out_dir(&out, s);
-                    resolve(arg, &dir).and_then(|c| restart(s, &case, &dir, &c))
-                }
-                (AnySetup::D3(s), Some(arg)) => {
-                    let dir = out_dir(&out, s);
-                    resolve(arg, &dir).and_then(|c| restart(s, &case, &dir, &c))
-                }
-            };
-            match result {
-                Ok(_) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: {e:#}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
-        Command::Participant(ParticipantArgs {
-            case,
-            run_id,
-            out,
-            set,
-            restart,
-        }) => {
-            let setup = match prepare_ignoring(&case, &set, OTHER_SECTIONS) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprint!("{e}");
-                    return ExitCode::from(2);
-                }
-            };
-            match &setup {
-                AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
-                AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
-            }
-            let result = match &setup {
-                AnySetup::D2(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
-                AnySetup::D3(s) => run_participant(s, &case, &out, &run_id, restart.as_deref()),
-            };
-            match result {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: {e:#}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
-        Command::Check(CheckArgs {
-            case,
-            set,
-            participant,
-        }) => match prepare_ignoring(&case, &set, if participant { OTHER_SECTIONS } else { &[] }) {
-            Ok(AnySetup::D2(s)) => {
-                print_check(&case, &s);
-                ExitCode::SUCCESS
-            }
-            Ok(AnySetup::D3(s)) => {
-                print_check(&case, &s);
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprint!("{e}");
-                ExitCode::from(2)
-            }
-        },
+        Command::Solid(c) => run_command::<Sph>(c),
         Command::Bench {
             case,
             sizes,
@@ -178,21 +147,9 @@ fn main() -> ExitCode {
                     }
                 }
             }
-            if let Some(path) = json {
-                let text = serde_json::to_string_pretty(&rows).expect("rows serialise");
-                if let Err(e) = std::fs::write(&path, text) {
-                    eprintln!("error: cannot write {}: {e}", path.display());
-                    return ExitCode::FAILURE;
-                }
-            }
-            ExitCode::SUCCESS
+            write_json(&rows, &json)
         }
     }
-}
-
-/// The checkpoint `--restart ARG` names.
-fn resolve(arg: &str, out: &Path) -> anyhow::Result<PathBuf> {
-    Ok(solid_solver::checkpoint::resolve(arg, out)?)
 }
 
 fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {

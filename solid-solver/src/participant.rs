@@ -9,13 +9,13 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail};
 use coupler::Plan;
-use solid_core::checkpoint::LoopState;
+use solid_core::checkpoint::{Hashes, LoopState};
 use solid_core::participant::CoupledSolid;
 use solid_core::record::Recorder;
 
 use crate::checkpoint as ckpt;
 use crate::interface::{apply_forces, pack_state, surface_particles};
-use crate::run::{write_particles, write_summary, Hashes, SOLVER};
+use crate::run::{hashes, write_particles, write_summary, SOLVER};
 use crate::setup::{sample, Setup};
 use crate::solver::Solid;
 
@@ -175,7 +175,7 @@ pub fn run_participant<const D: usize>(
         solid,
         ids,
         u_max,
-        hashes: Hashes::of(setup),
+        hashes: hashes(setup),
     };
     solid_core::participant::run_participant(me, source, out, run_id, restart)
 }

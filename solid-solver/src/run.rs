@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use anyhow::{anyhow, Context};
 use serde::Serialize;
-use solid_core::checkpoint::{check_standalone, Identity, LoopState};
+use solid_core::checkpoint::{check_standalone, Hashes, LoopState};
 use solid_core::material::Material;
 use solid_core::record::{AnalyticMap, ErrorMap, ProbeInfo, Recorder};
 use sph_core::io::atomic::write_atomic;
@@ -143,29 +143,14 @@ pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
     s.base.out_dir(out)
 }
 
-/// The hashes a checkpoint of `setup` must match.
-pub struct Hashes {
-    case: String,
-    geometry: String,
-}
-
-impl Hashes {
-    /// The case's and the reference particles' hashes.
-    pub fn of<const D: usize>(setup: &Setup<D>) -> Self {
-        Self {
-            case: solid_core::checkpoint::case_hash(&setup.case, None),
-            geometry: solid_core::checkpoint::geometry_hash(&setup.x0, &setup.clamped),
-        }
-    }
-
-    /// The identity of the SPH solid's checkpoints.
-    pub fn id(&self) -> Identity<'_> {
-        Identity {
-            participant: ckpt::PARTICIPANT,
-            case_hash: &self.case,
-            geometry_hash: &self.geometry,
-        }
-    }
+/// The identity of the SPH solid's checkpoints for `setup`: the case's physics and its reference
+/// particles.
+pub fn hashes<const D: usize>(setup: &Setup<D>) -> Hashes {
+    Hashes::new(
+        ckpt::PARTICIPANT,
+        solid_core::checkpoint::case_hash(&setup.case, None),
+        solid_core::checkpoint::geometry_hash(&setup.x0, &setup.clamped),
+    )
 }
 
 /// Runs a checked case to its end time, writing into `out`. A run that fails mid-way still writes its
@@ -184,7 +169,7 @@ pub fn restart<const D: usize>(
     out: &Path,
     checkpoint: &Path,
 ) -> anyhow::Result<Summary> {
-    let hashes = Hashes::of(setup);
+    let hashes = hashes(setup);
     let r = ckpt::read(checkpoint, &hashes.id(), D, setup.x0.len())?;
     check_standalone(&r.state, r.window, checkpoint, setup.case.end_time)?;
     let solid = Solid::restore(
@@ -241,7 +226,7 @@ fn run_with<const D: usize>(
         t_build.elapsed().as_secs_f64()
     );
 
-    let hashes = Hashes::of(setup);
+    let hashes = hashes(setup);
     let end = case.end_time;
     let out_every = case.output_interval;
     let probe_every = case.probe_interval.unwrap_or(out_every);

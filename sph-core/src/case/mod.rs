@@ -13,12 +13,14 @@
 
 pub mod de;
 pub mod diag;
+pub mod header;
 pub mod node;
 pub mod suggest;
 
 use std::path::{Path, PathBuf};
 
 pub use diag::{check_header, CaseError, Checker, Diagnostic};
+pub use header::BoxSpec;
 pub use node::{Node, Origin};
 
 /// A parsed case: the typed schema plus the located tree it came from (for locating later checks).

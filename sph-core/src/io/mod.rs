@@ -6,6 +6,7 @@
 
 pub mod atomic;
 pub mod checkpoint;
+pub mod frame;
 pub mod plot;
 pub mod probes_csv;
 pub mod progress;

@@ -1,0 +1,123 @@
+//! The command line every solid solver shares: `run`, `check` and `participant` with their arguments
+//! (`sph_core::cli`), the case prepared with the other participants' sections left alone, and the exit
+//! codes (2: the case is refused, with every located error; 1: the run failed). A solver implements
+//! [`SolidApp`] and adds its own commands (`bench`) beside [`SolidCommand`].
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Subcommand;
+use sph_core::case::CaseError;
+use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
+
+use crate::setup::OTHER_SECTIONS;
+
+/// The commands of every solid solver.
+#[derive(Subcommand)]
+pub enum SolidCommand {
+    /// Run a case to its end time.
+    Run(RunArgs),
+    /// Check a case and print what it resolves to.
+    Check(CheckArgs),
+    /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
+    Participant(ParticipantArgs),
+}
+
+/// What a solid solver's main provides.
+pub trait SolidApp {
+    /// A checked case, of either dimension.
+    type Setup;
+    /// Loads and checks `case` with overrides `set`, leaving the top-level keys in `ignore` alone.
+    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<Self::Setup, CaseError>;
+    /// Runs `s` standalone into `out` (default `results/<name>`), from the checkpoint `restart` names.
+    fn run(
+        s: &Self::Setup,
+        case: &Path,
+        out: &Option<PathBuf>,
+        restart: Option<&str>,
+    ) -> anyhow::Result<()>;
+    /// Runs `s` as the solid participant of coupled run `run_id`.
+    fn participant(
+        s: &Self::Setup,
+        case: &Path,
+        out: &Path,
+        run_id: &str,
+        restart: Option<&Path>,
+    ) -> anyhow::Result<()>;
+    /// Prints what `s` resolves to (`participant`: as a coupled run's solid); its exit code.
+    fn check(s: &Self::Setup, case: &Path, participant: bool) -> ExitCode;
+}
+
+/// Runs one of the shared commands with solver `A`.
+pub fn run_command<A: SolidApp>(command: SolidCommand) -> ExitCode {
+    let prepared = |case: &Path, set: &[String], ignore: &[&str]| {
+        A::prepare(case, set, ignore).map_err(|e| {
+            eprint!("{e}");
+            ExitCode::from(2)
+        })
+    };
+    let outcome = |r: anyhow::Result<()>| match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    };
+    match command {
+        SolidCommand::Run(RunArgs {
+            case,
+            out,
+            end_time,
+            mut set,
+            checkpoint_every,
+            restart,
+        }) => {
+            if let Some(t) = end_time {
+                set.push(format!("end_time={t}"));
+            }
+            if let Some(t) = checkpoint_every {
+                set.push(format!("checkpoint_interval={t}"));
+            }
+            match prepared(&case, &set, &[]) {
+                Ok(s) => outcome(A::run(&s, &case, &out, restart.as_deref())),
+                Err(code) => code,
+            }
+        }
+        SolidCommand::Participant(ParticipantArgs {
+            case,
+            run_id,
+            out,
+            set,
+            restart,
+        }) => match prepared(&case, &set, OTHER_SECTIONS) {
+            Ok(s) => outcome(A::participant(&s, &case, &out, &run_id, restart.as_deref())),
+            Err(code) => code,
+        },
+        SolidCommand::Check(CheckArgs {
+            case,
+            set,
+            participant,
+        }) => {
+            let ignore = if participant { OTHER_SECTIONS } else { &[] };
+            match prepared(&case, &set, ignore) {
+                Ok(s) => A::check(&s, &case, participant),
+                Err(code) => code,
+            }
+        }
+    }
+}
+
+/// Writes `rows` as JSON to `path` (a bench's `--json`); the exit code.
+pub fn write_json<T: serde::Serialize>(rows: &T, path: &Option<PathBuf>) -> ExitCode {
+    let Some(path) = path else {
+        return ExitCode::SUCCESS;
+    };
+    let text = serde_json::to_string_pretty(rows).expect("rows serialise");
+    match std::fs::write(path, text) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            ExitCode::FAILURE
+        }
+    }
+}
