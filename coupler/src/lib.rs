@@ -19,7 +19,7 @@ mod transport;
 
 pub use error::InterfaceError;
 pub use hub::{check_hellos, leftover_services, new_run_id, Hellos, Hub, ReceivedHello};
-pub use participant::{Participant, Verdict, WindowState};
+pub use participant::{check_restart_window, restart_point, Participant, Verdict, WindowState};
 pub use protocol::{
     ids_hash, Command, Hello, Plan, Role, Scheme, StatusMessage, Timings, GEOMETRY_TAG,
     PROTOCOL_VERSION,

@@ -1,5 +1,6 @@
 //! A solver's side of the interface: [`Participant`].
 
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use crate::error::InterfaceError;
@@ -461,6 +462,27 @@ impl Participant {
         self.iterations
     }
 
+    /// Waits for the grant of window `n`, writing every checkpoint the coupler asks for on the way
+    /// (`save(window)`, then [`Participant::saved`]); a `Stop` is an error naming its reason.
+    pub fn begin_window_saving(
+        &mut self,
+        n: u64,
+        mut save: impl FnMut(u64) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        loop {
+            match self.begin_window(n)? {
+                Command::Go => return Ok(()),
+                Command::Stop { reason } => {
+                    anyhow::bail!("stopped by the coupler before window {n}: {reason}")
+                }
+                Command::Save { window } => {
+                    save(window)?;
+                    self.saved(window)?;
+                }
+            }
+        }
+    }
+
     /// Reports the checkpoint of boundary `window` written (after [`Command::Save`]).
     pub fn saved(&mut self, window: u64) -> Result<(), InterfaceError> {
         self.send_status(&StatusMessage::Saved {
@@ -578,4 +600,36 @@ impl Participant {
         self.timings.wait_s += start.elapsed().as_secs_f64();
         result
     }
+}
+
+/// Where a participant's part of a coupled run starts, from the plan's first window and its
+/// `--restart` checkpoint: `None` for a run from window 0; the checkpoint to read and the window it
+/// must hold otherwise. A checkpoint given for a plan that starts at window 0, or a plan that continues
+/// without one, is refused.
+pub fn restart_point(
+    first_window: u64,
+    restart: Option<&Path>,
+) -> anyhow::Result<Option<(&Path, u64)>> {
+    match (first_window, restart) {
+        (0, None) => Ok(None),
+        (0, Some(c)) => anyhow::bail!(
+            "--restart {} given, but the coupler's plan starts at window 0",
+            c.display()
+        ),
+        (w, None) => anyhow::bail!(
+            "the coupler's plan continues from window {w}, but no --restart checkpoint was given"
+        ),
+        (w, Some(c)) => Ok(Some((c, w))),
+    }
+}
+
+/// Refuses checkpoint `path` of window `found` for a plan that continues from `window`.
+pub fn check_restart_window(path: &Path, found: Option<u64>, window: u64) -> anyhow::Result<()> {
+    if found != Some(window) {
+        anyhow::bail!(
+            "checkpoint {} is of window {found:?}; the coupler's plan continues from window {window}",
+            path.display()
+        );
+    }
+    Ok(())
 }

@@ -8,7 +8,7 @@ use fem_solid::bench::bench_case;
 use fem_solid::participant::run_participant;
 use fem_solid::run::{out_dir, run};
 use fem_solid::setup::{prepare, AnyFem, FemSetup};
-use solid_core::cli::{run_command, write_json, SolidApp, SolidCommand};
+use solid_core::cli::{run_command, write_json, AnyDim, SolidApp, SolidCommand};
 use sph_core::case::CaseError;
 
 #[derive(Parser)]
@@ -53,55 +53,45 @@ enum Command {
 struct Fem;
 
 impl SolidApp for Fem {
-    type Setup = AnyFem;
+    type Setup<const D: usize> = FemSetup<D>;
 
-    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
-        prepare(case, set, ignore)
+    fn prepare(
+        case: &Path,
+        set: &[String],
+        ignore: &[&str],
+    ) -> Result<AnyDim<FemSetup<2>, FemSetup<3>>, CaseError> {
+        Ok(match prepare(case, set, ignore)? {
+            AnyFem::D2(s) => AnyDim::D2(s),
+            AnyFem::D3(s) => AnyDim::D3(s),
+        })
     }
 
-    fn run(
-        s: &AnyFem,
+    fn run<const D: usize>(
+        s: &FemSetup<D>,
         case: &Path,
         out: &Option<PathBuf>,
         restart: Option<&str>,
     ) -> anyhow::Result<()> {
-        fn go<const D: usize>(
-            s: &FemSetup<D>,
-            case: &Path,
-            out: &Option<PathBuf>,
-            restart: Option<&str>,
-        ) -> anyhow::Result<()> {
-            let dir = out_dir(out, s);
-            let from = match restart {
-                Some(arg) => Some(fem_solid::checkpoint::resolve(arg, &dir)?),
-                None => None,
-            };
-            run(s, case, &dir, from.as_deref()).map(|_| ())
-        }
-        match s {
-            AnyFem::D2(s) => go(s, case, out, restart),
-            AnyFem::D3(s) => go(s, case, out, restart),
-        }
+        let dir = out_dir(out, s);
+        let from = match restart {
+            Some(arg) => Some(fem_solid::checkpoint::resolve(arg, &dir)?),
+            None => None,
+        };
+        run(s, case, &dir, from.as_deref()).map(|_| ())
     }
 
-    fn participant(
-        s: &AnyFem,
+    fn participant<const D: usize>(
+        s: &FemSetup<D>,
         case: &Path,
         out: &Path,
         run_id: &str,
         restart: Option<&Path>,
     ) -> anyhow::Result<()> {
-        match s {
-            AnyFem::D2(s) => run_participant(s, case, out, run_id, restart),
-            AnyFem::D3(s) => run_participant(s, case, out, run_id, restart),
-        }
+        run_participant(s, case, out, run_id, restart)
     }
 
-    fn check(s: &AnyFem, case: &Path, participant: bool) -> ExitCode {
-        match s {
-            AnyFem::D2(s) => print_check(case, s, participant),
-            AnyFem::D3(s) => print_check(case, s, participant),
-        }
+    fn check<const D: usize>(s: &FemSetup<D>, case: &Path, participant: bool) -> ExitCode {
+        print_check(case, s, participant)
     }
 }
 

@@ -14,7 +14,7 @@ use std::path::Path;
 use anyhow::Context;
 use coupler::Plan;
 use solid_core::checkpoint::{Hashes, LoopState};
-use solid_core::participant::CoupledSolid;
+use solid_core::participant::{CoupledSolid, Ended};
 use solid_core::record::Recorder;
 
 use crate::checkpoint as ckpt;
@@ -136,21 +136,16 @@ impl<const D: usize> CoupledSolid for FemParticipant<'_, D> {
         m
     }
 
-    fn write_summary(
-        &self,
-        out: &Path,
-        rec: &Recorder,
-        status: String,
-        coupling: serde_json::Value,
-    ) -> anyhow::Result<()> {
+    fn write_summary(&self, out: &Path, rec: &Recorder, e: Ended) -> anyhow::Result<()> {
+        let dt = rec.ls.dt_range[1];
         write_summary(
             self.s,
             &self.solid,
             rec,
             out,
-            rec.ls.dt_range[1],
-            status,
-            Some(coupling),
+            dt,
+            e.status,
+            Some(e.coupling),
         )
         .map(|_| ())
     }

@@ -16,8 +16,9 @@ use serde::Serialize;
 use solid_core::case::SolidProbeKind;
 use solid_core::checkpoint::{check_standalone, Hashes, LoopState};
 use solid_core::material::Material;
-use solid_core::record::{AnalyticMap, ErrorMap, OwnSection, ProbeInfo, Recorder};
-use sph_core::io::atomic::write_atomic;
+use solid_core::record::{
+    write_summary_json, AnalyticMap, ErrorMap, OwnSection, ProbeInfo, Recorder,
+};
 use sph_core::io::progress::Progress;
 
 use crate::case::FemLaw;
@@ -147,16 +148,12 @@ pub fn write_summary<const D: usize>(
     status: String,
     coupling: Option<serde_json::Value>,
 ) -> anyhow::Result<FemSummary> {
-    let infos: Vec<ProbeInfo<'_>> = s
-        .probes
-        .iter()
-        .map(|p| ProbeInfo {
-            name: &p.name,
-            kind: p.kind,
-            analytic: p.analytic,
-        })
-        .collect();
-    let (analytic, probe_errors) = rec.compare(&s.base, &infos, out);
+    let infos = s.probes.iter().map(|p| ProbeInfo {
+        name: &p.name,
+        kind: p.kind,
+        analytic: p.analytic,
+    });
+    let (analytic, probe_errors) = rec.compare(&s.base, infos, out);
     let mesh = solid.mesh();
     let steps = rec.ls.steps;
     let summary = FemSummary {
@@ -190,8 +187,7 @@ pub fn write_summary<const D: usize>(
         probe_errors,
         coupling,
     };
-    let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    write_summary_json(out, &summary)?;
     tracing::info!(
         "{}: {} steps to t = {:.4} s in {:.1} s ({:.1} steps/s, {:.2} Newton iterations per step), {} outputs in {}",
         summary.case,

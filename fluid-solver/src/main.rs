@@ -90,24 +90,11 @@ fn main() -> ExitCode {
     sph_core::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run {
-            run:
-                RunArgs {
-                    case,
-                    out,
-                    end_time,
-                    mut set,
-                    checkpoint_every,
-                    restart,
-                },
-            backend,
-        } => {
-            if let Some(t) = end_time {
-                set.push(format!("end_time={t}"));
-            }
-            if let Some(t) = checkpoint_every {
-                set.push(format!("checkpoint_interval={t}"));
-            }
+        Command::Run { run, backend } => {
+            let mut set = run.overrides();
+            let RunArgs {
+                case, out, restart, ..
+            } = run;
             if let Some(b) = backend {
                 set.push(backend_override(b));
             }

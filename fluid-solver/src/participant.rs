@@ -24,7 +24,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use coupler::{Command, Hello, Participant, Role, Scheme, WindowState};
+use coupler::{Hello, Participant, Role, Scheme, WindowState};
 use sph_core::grid::CellGrid;
 use sph_core::{Real, Vect};
 
@@ -185,24 +185,11 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     // A restart reads its checkpoint before touching any output, so a refused one leaves them as
     // they were.
-    let restored = match (first, restart) {
-        (0, None) => None,
-        (0, Some(p)) => bail!(
-            "--restart {} given, but the coupler's plan starts at window 0",
-            p.display()
-        ),
-        (w, None) => bail!(
-            "the coupler's plan continues from window {w}, but no --restart checkpoint was given"
-        ),
-        (w, Some(p)) => {
+    let restored = match coupler::restart_point(first, restart)? {
+        None => None,
+        Some((p, w)) => {
             let r = ckpt::read::<D>(p, &hash, setup.fluid.len(), setup.walls.len() + n_s)?;
-            if r.window != Some(w) {
-                bail!(
-                    "checkpoint {} is of window {:?}; the coupler's plan continues from window {w}",
-                    p.display(),
-                    r.window
-                );
-            }
+            coupler::check_restart_window(p, r.window, w)?;
             Some(r)
         }
     };
@@ -295,18 +282,9 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
             write_output(&mut fluid, &mut outputs, &mut ls, 0.0)?;
         }
         for n in first..plan.windows {
-            loop {
-                match iface.begin_window(n)? {
-                    Command::Go => break,
-                    Command::Stop { reason } => {
-                        bail!("stopped by the coupler before window {n}: {reason}")
-                    }
-                    Command::Save { window } => {
-                        save(&mut fluid, out, &hash, &mut ls, stats, window)?;
-                        iface.saved(window)?;
-                    }
-                }
-            }
+            iface.begin_window_saving(n, |window| {
+                save(&mut fluid, out, &hash, &mut ls, stats, window)
+            })?;
             if n > first {
                 // the solid's state at t_n (implicit schemes: of the accepted iteration, relayed)
                 iface.read(n, &mut buf)?;

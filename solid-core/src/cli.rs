@@ -23,29 +23,42 @@ pub enum SolidCommand {
     Participant(ParticipantArgs),
 }
 
+/// A checked case of either dimension.
+pub enum AnyDim<A, B> {
+    /// 2D
+    D2(A),
+    /// 3D
+    D3(B),
+}
+
 /// What a solid solver's main provides.
 pub trait SolidApp {
-    /// A checked case, of either dimension.
-    type Setup;
+    /// A checked case of dimension `D`.
+    type Setup<const D: usize>;
     /// Loads and checks `case` with overrides `set`, leaving the top-level keys in `ignore` alone.
-    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<Self::Setup, CaseError>;
+    #[allow(clippy::type_complexity)]
+    fn prepare(
+        case: &Path,
+        set: &[String],
+        ignore: &[&str],
+    ) -> Result<AnyDim<Self::Setup<2>, Self::Setup<3>>, CaseError>;
     /// Runs `s` standalone into `out` (default `results/<name>`), from the checkpoint `restart` names.
-    fn run(
-        s: &Self::Setup,
+    fn run<const D: usize>(
+        s: &Self::Setup<D>,
         case: &Path,
         out: &Option<PathBuf>,
         restart: Option<&str>,
     ) -> anyhow::Result<()>;
     /// Runs `s` as the solid participant of coupled run `run_id`.
-    fn participant(
-        s: &Self::Setup,
+    fn participant<const D: usize>(
+        s: &Self::Setup<D>,
         case: &Path,
         out: &Path,
         run_id: &str,
         restart: Option<&Path>,
     ) -> anyhow::Result<()>;
     /// Prints what `s` resolves to (`participant`: as a coupled run's solid); its exit code.
-    fn check(s: &Self::Setup, case: &Path, participant: bool) -> ExitCode;
+    fn check<const D: usize>(s: &Self::Setup<D>, case: &Path, participant: bool) -> ExitCode;
 }
 
 /// Runs one of the shared commands with solver `A`.
@@ -64,22 +77,14 @@ pub fn run_command<A: SolidApp>(command: SolidCommand) -> ExitCode {
         }
     };
     match command {
-        SolidCommand::Run(RunArgs {
-            case,
-            out,
-            end_time,
-            mut set,
-            checkpoint_every,
-            restart,
-        }) => {
-            if let Some(t) = end_time {
-                set.push(format!("end_time={t}"));
-            }
-            if let Some(t) = checkpoint_every {
-                set.push(format!("checkpoint_interval={t}"));
-            }
-            match prepared(&case, &set, &[]) {
-                Ok(s) => outcome(A::run(&s, &case, &out, restart.as_deref())),
+        SolidCommand::Run(args) => {
+            let RunArgs {
+                case, out, restart, ..
+            } = &args;
+            let r = restart.as_deref();
+            match prepared(case, &args.overrides(), &[]) {
+                Ok(AnyDim::D2(s)) => outcome(A::run::<2>(&s, case, out, r)),
+                Ok(AnyDim::D3(s)) => outcome(A::run::<3>(&s, case, out, r)),
                 Err(code) => code,
             }
         }
@@ -89,10 +94,14 @@ pub fn run_command<A: SolidApp>(command: SolidCommand) -> ExitCode {
             out,
             set,
             restart,
-        }) => match prepared(&case, &set, OTHER_SECTIONS) {
-            Ok(s) => outcome(A::participant(&s, &case, &out, &run_id, restart.as_deref())),
-            Err(code) => code,
-        },
+        }) => {
+            let r = restart.as_deref();
+            match prepared(&case, &set, OTHER_SECTIONS) {
+                Ok(AnyDim::D2(s)) => outcome(A::participant::<2>(&s, &case, &out, &run_id, r)),
+                Ok(AnyDim::D3(s)) => outcome(A::participant::<3>(&s, &case, &out, &run_id, r)),
+                Err(code) => code,
+            }
+        }
         SolidCommand::Check(CheckArgs {
             case,
             set,
@@ -100,7 +109,8 @@ pub fn run_command<A: SolidApp>(command: SolidCommand) -> ExitCode {
         }) => {
             let ignore = if participant { OTHER_SECTIONS } else { &[] };
             match prepared(&case, &set, ignore) {
-                Ok(s) => A::check(&s, &case, participant),
+                Ok(AnyDim::D2(s)) => A::check::<2>(&s, &case, participant),
+                Ok(AnyDim::D3(s)) => A::check::<3>(&s, &case, participant),
                 Err(code) => code,
             }
         }

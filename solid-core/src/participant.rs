@@ -16,13 +16,21 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use coupler::{Command, Hello, Participant, Plan, Role, WindowState};
+use coupler::{Hello, Participant, Plan, Role, WindowState};
 
 use crate::checkpoint::LoopState;
 use crate::record::Recorder;
 
 /// How long to wait for the coupler's plan after the hello.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// How a participant's run ended, for its summary.
+pub struct Ended {
+    /// `"completed"`, or `"failed: ..."` / `"interrupted: ..."`.
+    pub status: String,
+    /// The coupling record (`summary.json`'s `coupling`).
+    pub coupling: serde_json::Value,
+}
 
 /// What a solid solver provides to take part in a coupled run.
 pub trait CoupledSolid {
@@ -70,14 +78,8 @@ pub trait CoupledSolid {
     fn coupling_extra(&self) -> serde_json::Map<String, serde_json::Value> {
         serde_json::Map::new()
     }
-    /// Compares, plots and writes `summary.json` with `status` and the coupling record.
-    fn write_summary(
-        &self,
-        out: &Path,
-        rec: &Recorder,
-        status: String,
-        coupling: serde_json::Value,
-    ) -> anyhow::Result<()>;
+    /// Compares, plots and writes `summary.json` with how the run `ended`.
+    fn write_summary(&self, out: &Path, rec: &Recorder, ended: Ended) -> anyhow::Result<()>;
 }
 
 /// Runs `solid` as the solid side of coupled run `run_id`, writing into `out`; with `restart`, from that
@@ -135,23 +137,11 @@ fn drive<S: CoupledSolid>(
     let dt_w = plan.time_window;
     let first = plan.first_window;
     // A restart reads its checkpoint before touching any output.
-    let restored = match (first, restart) {
-        (0, None) => None,
-        (0, Some(c)) => bail!(
-            "--restart {} given, but the coupler's plan starts at window 0",
-            c.display()
-        ),
-        (w, None) => bail!(
-            "the coupler's plan continues from window {w}, but no --restart checkpoint was given"
-        ),
-        (w, Some(c)) => {
+    let restored = match coupler::restart_point(first, restart)? {
+        None => None,
+        Some((c, w)) => {
             let (ls, window) = solid.read_checkpoint(c)?;
-            if window != Some(w) {
-                bail!(
-                    "checkpoint {} is of window {window:?}; the coupler's plan continues from window {w}",
-                    c.display()
-                );
-            }
+            coupler::check_restart_window(c, window, w)?;
             Some(ls)
         }
     };
@@ -192,18 +182,7 @@ fn drive<S: CoupledSolid>(
             rec.output(out, 0.0, |p| solid.write_output(p))?;
         }
         for n in first..plan.windows {
-            loop {
-                match iface.begin_window(n)? {
-                    Command::Go => break,
-                    Command::Stop { reason } => {
-                        bail!("stopped by the coupler before window {n}: {reason}")
-                    }
-                    Command::Save { window } => {
-                        save(solid, &rec, window)?;
-                        iface.saved(window)?;
-                    }
-                }
-            }
+            iface.begin_window_saving(n, |window| save(solid, &rec, window))?;
             let mut win = Window {
                 solid: &mut *solid,
                 steps: &mut rec.ls.steps,
@@ -277,6 +256,6 @@ fn drive<S: CoupledSolid>(
     if let Some(map) = coupling.as_object_mut() {
         map.extend(solid.coupling_extra());
     }
-    let summary = solid.write_summary(out, &rec, status, coupling);
+    let summary = solid.write_summary(out, &rec, Ended { status, coupling });
     sph_core::cli::run_outcome(result, summary)
 }

@@ -19,6 +19,13 @@ use crate::case::{SolidCase, SolidProbeKind};
 use crate::checkpoint::LoopState;
 use crate::setup::{ResolvedAnalytic, SolidBase};
 
+/// Writes `summary` as `out/summary.json` (atomically: a reader never sees half of it).
+pub fn write_summary_json<T: Serialize>(out: &Path, summary: &T) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(summary)?;
+    sph_core::io::atomic::write_atomic(&out.join("summary.json"), json.as_bytes())
+        .context("writing summary.json")
+}
+
 /// A solver's own section to write into `case.toml` beside the shared keys: (key under `[solid]`, its
 /// value with defaults filled).
 pub type OwnSection = Option<(&'static str, toml::Value)>;
@@ -162,15 +169,16 @@ impl Recorder {
 
     /// Compares the recorded probes with their references and analytic solutions and plots them
     /// ([`compare_probes`]).
-    pub fn compare<const D: usize>(
+    pub fn compare<'a, const D: usize>(
         &self,
         base: &SolidBase<D>,
-        probes: &[ProbeInfo<'_>],
+        probes: impl IntoIterator<Item = ProbeInfo<'a>>,
         out: &Path,
     ) -> (AnalyticMap, ErrorMap) {
+        let probes: Vec<ProbeInfo<'a>> = probes.into_iter().collect();
         compare_probes(
             &base.case,
-            probes,
+            &probes,
             &base.references,
             out,
             &self.history_t,
@@ -228,6 +236,16 @@ pub enum AnalyticComparison {
         /// Largest `|value - measured|` over the last 10% of the samples: how far from rest, SI.
         residual_motion: f64,
     },
+}
+
+impl<'a> From<&'a crate::setup::ResolvedProbe> for ProbeInfo<'a> {
+    fn from(p: &'a crate::setup::ResolvedProbe) -> Self {
+        Self {
+            name: &p.name,
+            kind: p.kind,
+            analytic: p.analytic,
+        }
+    }
 }
 
 /// What [`compare_probes`] needs of a probe.

@@ -182,14 +182,11 @@ mod tests {
     fn round_trip_and_refusals() {
         let dir = tempfile::tempdir().unwrap();
         let s = state(5);
+        // the loop state's own round trip is the framing's test (sph_core::io::frame)
         let ls = LoopState {
             t: 0.1 + 0.2,
             steps: 42,
-            k_out: 3,
-            k_probe: 9,
-            k_ckpt: 1,
             dt_range: [f64::INFINITY, 1.0 / 3.0],
-            last_output: Some(0.04),
             ..Default::default()
         };
         let id = |case_hash, geometry_hash| Identity {

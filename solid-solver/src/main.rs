@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use solid_core::cli::{run_command, write_json, SolidApp, SolidCommand};
+use solid_core::cli::{run_command, write_json, AnyDim, SolidApp, SolidCommand};
 use solid_solver::bench::bench_case;
 use solid_solver::participant::run_participant;
 use solid_solver::run::{out_dir, restart, run};
@@ -50,62 +50,49 @@ enum Command {
 struct Sph;
 
 impl SolidApp for Sph {
-    type Setup = AnySetup;
+    type Setup<const D: usize> = Setup<D>;
 
-    fn prepare(case: &Path, set: &[String], ignore: &[&str]) -> Result<AnySetup, CaseError> {
-        let s = prepare_ignoring(case, set, ignore)?;
-        match &s {
-            AnySetup::D2(s) => s.note_other_sections("the SPH solid"),
-            AnySetup::D3(s) => s.note_other_sections("the SPH solid"),
-        }
-        Ok(s)
+    fn prepare(
+        case: &Path,
+        set: &[String],
+        ignore: &[&str],
+    ) -> Result<AnyDim<Setup<2>, Setup<3>>, CaseError> {
+        Ok(match prepare_ignoring(case, set, ignore)? {
+            AnySetup::D2(s) => AnyDim::D2(s),
+            AnySetup::D3(s) => AnyDim::D3(s),
+        })
     }
 
-    fn run(
-        s: &AnySetup,
+    fn run<const D: usize>(
+        s: &Setup<D>,
         case: &Path,
         out: &Option<PathBuf>,
-        restart_from: Option<&str>,
+        from: Option<&str>,
     ) -> anyhow::Result<()> {
-        fn go<const D: usize>(
-            s: &Setup<D>,
-            case: &Path,
-            out: &Option<PathBuf>,
-            from: Option<&str>,
-        ) -> anyhow::Result<()> {
-            let dir = out_dir(out, s);
-            match from {
-                None => run(s, case, &dir).map(|_| ()),
-                Some(arg) => {
-                    let c = solid_solver::checkpoint::resolve(arg, &dir)?;
-                    restart(s, case, &dir, &c).map(|_| ())
-                }
+        s.note_other_sections("the SPH solid");
+        let dir = out_dir(out, s);
+        match from {
+            None => run(s, case, &dir).map(|_| ()),
+            Some(arg) => {
+                let c = solid_solver::checkpoint::resolve(arg, &dir)?;
+                restart(s, case, &dir, &c).map(|_| ())
             }
-        }
-        match s {
-            AnySetup::D2(s) => go(s, case, out, restart_from),
-            AnySetup::D3(s) => go(s, case, out, restart_from),
         }
     }
 
-    fn participant(
-        s: &AnySetup,
+    fn participant<const D: usize>(
+        s: &Setup<D>,
         case: &Path,
         out: &Path,
         run_id: &str,
         restart: Option<&Path>,
     ) -> anyhow::Result<()> {
-        match s {
-            AnySetup::D2(s) => run_participant(s, case, out, run_id, restart),
-            AnySetup::D3(s) => run_participant(s, case, out, run_id, restart),
-        }
+        s.note_other_sections("the SPH solid");
+        run_participant(s, case, out, run_id, restart)
     }
 
-    fn check(s: &AnySetup, case: &Path, _participant: bool) -> ExitCode {
-        match s {
-            AnySetup::D2(s) => print_check(case, s),
-            AnySetup::D3(s) => print_check(case, s),
-        }
+    fn check<const D: usize>(s: &Setup<D>, case: &Path, _participant: bool) -> ExitCode {
+        print_check(case, s);
         ExitCode::SUCCESS
     }
 }

@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::{anyhow, bail};
 use coupler::Plan;
 use solid_core::checkpoint::{Hashes, LoopState};
-use solid_core::participant::CoupledSolid;
+use solid_core::participant::{CoupledSolid, Ended};
 use solid_core::record::Recorder;
 
 use crate::checkpoint as ckpt;
@@ -146,14 +146,9 @@ impl<const D: usize> CoupledSolid for SphParticipant<'_, D> {
         );
     }
 
-    fn write_summary(
-        &self,
-        out: &Path,
-        rec: &Recorder,
-        status: String,
-        coupling: serde_json::Value,
-    ) -> anyhow::Result<()> {
-        write_summary(self.setup, &self.solid, out, rec, status, Some(coupling)).map(|_| ())
+    fn write_summary(&self, out: &Path, rec: &Recorder, e: Ended) -> anyhow::Result<()> {
+        let (s, solid) = (self.setup, &self.solid);
+        write_summary(s, solid, out, rec, e.status, Some(e.coupling)).map(|_| ())
     }
 }
 

@@ -17,8 +17,7 @@ use anyhow::{anyhow, Context};
 use serde::Serialize;
 use solid_core::checkpoint::{check_standalone, Hashes, LoopState};
 use solid_core::material::Material;
-use solid_core::record::{AnalyticMap, ErrorMap, ProbeInfo, Recorder};
-use sph_core::io::atomic::write_atomic;
+use solid_core::record::{write_summary_json, AnalyticMap, ErrorMap, ProbeInfo, Recorder};
 use sph_core::io::progress::Progress;
 use sph_core::io::vtu::{write_vtu, Field};
 
@@ -339,16 +338,8 @@ pub(crate) fn write_summary<const D: usize>(
     let (steps, t, step_time) = (rec.ls.steps, rec.ls.t, rec.step_time);
     let wall = rec.start.elapsed().as_secs_f64();
     let backend = format!("cpu (rayon, {} threads)", rayon::current_num_threads());
-    let probes: Vec<ProbeInfo<'_>> = setup
-        .probes
-        .iter()
-        .map(|p| ProbeInfo {
-            name: &p.name,
-            kind: p.kind,
-            analytic: p.analytic,
-        })
-        .collect();
-    let (analytic, probe_errors) = rec.compare(&setup.base, &probes, out);
+    let probes = setup.probes.iter().map(ProbeInfo::from);
+    let (analytic, probe_errors) = rec.compare(&setup.base, probes, out);
     let summary = Summary {
         case: case.name.clone(),
         status,
@@ -374,8 +365,7 @@ pub(crate) fn write_summary<const D: usize>(
         probe_errors,
         coupling,
     };
-    let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes()).context("writing summary.json")?;
+    write_summary_json(out, &summary)?;
     tracing::info!(
         "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), {} outputs in {}",
         case.name,

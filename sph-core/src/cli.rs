@@ -28,6 +28,20 @@ pub struct RunArgs {
     pub restart: Option<String>,
 }
 
+impl RunArgs {
+    /// The `--set` overrides with `--end-time` and `--checkpoint-every` as the keys they stand for.
+    pub fn overrides(&self) -> Vec<String> {
+        let mut set = self.set.clone();
+        if let Some(t) = self.end_time {
+            set.push(format!("end_time={t}"));
+        }
+        if let Some(t) = self.checkpoint_every {
+            set.push(format!("checkpoint_interval={t}"));
+        }
+        set
+    }
+}
+
 /// `SOLVER check CASE [--set KEY=VALUE].. [--participant]`.
 #[derive(clap::Args, Clone, Debug)]
 pub struct CheckArgs {
