@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use sph_core::io::vtu::read_f32_array;
+use spillway_infra::io::vtu::read_f32_array;
 use spillway_tests::{binary, pvd_files, read_summary};
 
 /// Fluid step and coupling window, s (below the stable step of this case, ~1.1e-4 s).

@@ -12,8 +12,8 @@
 
 use std::path::Path;
 
-use sph_core::io::vtu::read_f32_array;
 use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+use spillway_infra::io::vtu::read_f32_array;
 use spillway_tests::{binary, pvd_files, read_probes, read_summary, run_ok};
 
 fn path(p: &Path) -> &str {

@@ -173,7 +173,7 @@ fn outputs_are_meshes_with_cells() {
         assert!(text.contains(&format!("Name=\"{name}\"")), "{name}");
     }
     // the displacement field is the deformed points minus the reference ones: nonzero after a step
-    let d = sph_core::io::vtu::read_f32_array(&files[1], "displacement").unwrap();
+    let d = spillway_infra::io::vtu::read_f32_array(&files[1], "displacement").unwrap();
     assert!(d.iter().any(|x| x.abs() > 0.0));
     assert!(dir.path().join("tip_dy.png").exists());
 }

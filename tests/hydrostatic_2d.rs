@@ -1,7 +1,7 @@
 //! A tank of water at rest: after the gravity ramp and settling, the pressure near the bottom is
 //! `rho g depth` (Pascal's law) within 3%, and no particle leaves the tank.
 
-use sph_core::io::vtu::read_f32_array;
+use spillway_infra::io::vtu::read_f32_array;
 use spillway_tests::*;
 
 #[test]

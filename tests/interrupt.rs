@@ -43,7 +43,7 @@ fn sigterm_leaves_readable_outputs() {
     assert!(s["simulated_time"].as_f64().unwrap() < 5.0);
     let files = pvd_files(&dir.join("fluid.pvd"));
     for f in &files {
-        let pts = sph_core::io::vtu::read_f32_array(f, "Points").unwrap();
+        let pts = spillway_infra::io::vtu::read_f32_array(f, "Points").unwrap();
         assert_eq!(pts.len() % 3, 0);
         assert!(!pts.is_empty());
     }

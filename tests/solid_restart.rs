@@ -139,7 +139,7 @@ fn bad_checkpoints_are_refused_untouched() {
     // Another participant's checkpoint, named by path.
     std::fs::write(&latest, &good).unwrap();
     let fluid = tmp.path().join("fluid_0000000001.ckpt");
-    sph_core::io::checkpoint::write(&fluid, "{\"participant\":\"fluid\"}", &[]).unwrap();
+    spillway_infra::io::checkpoint::write(&fluid, "{\"participant\":\"fluid\"}", &[]).unwrap();
     refused(
         run(
             &d,

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
 use solid_core::checkpoint::{self as frame, section_f64, Identity, LoopState};
-use sph_core::io::checkpoint::f64_bytes;
+use spillway_infra::io::checkpoint::f64_bytes;
 
 use crate::mesh::Mesh;
 use crate::solver::{FemSolid, FemState};

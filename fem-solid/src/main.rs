@@ -7,9 +7,9 @@ use clap::{Parser, Subcommand};
 use fem_solid::bench::bench_case;
 use fem_solid::participant::run_participant;
 use fem_solid::run::{out_dir, run};
-use fem_solid::setup::{prepare, AnyFem, FemSetup};
+use fem_solid::setup::{prepare, FemSetup};
 use solid_core::cli::{run_command, write_json, AnyDim, SolidApp, SolidCommand};
-use sph_core::case::CaseError;
+use spillway_infra::case::CaseError;
 
 #[derive(Parser)]
 #[command(
@@ -60,10 +60,7 @@ impl SolidApp for Fem {
         set: &[String],
         ignore: &[&str],
     ) -> Result<AnyDim<FemSetup<2>, FemSetup<3>>, CaseError> {
-        Ok(match prepare(case, set, ignore)? {
-            AnyFem::D2(s) => AnyDim::D2(s),
-            AnyFem::D3(s) => AnyDim::D3(s),
-        })
+        prepare(case, set, ignore)
     }
 
     fn run<const D: usize>(
@@ -96,7 +93,7 @@ impl SolidApp for Fem {
 }
 
 fn main() -> ExitCode {
-    sph_core::cli::init_logging();
+    spillway_infra::cli::init_logging();
     faer::set_global_parallelism(faer::Par::Seq);
     let cli = Cli::parse();
     let fail = |e: anyhow::Error| {

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use solid_core::von_mises;
-use sph_core::io::vtu::{write_vtu_mesh, Cells, Field};
+use spillway_infra::io::vtu::{write_vtu_mesh, Cells, Field};
 
 use crate::solver::FemSolid;
 

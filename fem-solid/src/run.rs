@@ -19,7 +19,7 @@ use solid_core::material::Material;
 use solid_core::record::{
     write_summary_json, AnalyticMap, ErrorMap, OwnSection, ProbeInfo, Recorder,
 };
-use sph_core::io::progress::Progress;
+use spillway_infra::io::progress::Progress;
 
 use crate::case::FemLaw;
 use crate::checkpoint as ckpt;
@@ -322,5 +322,5 @@ pub fn run<const D: usize>(
         let _ = rec.output(out, t, |p| write_mesh(p, &solid));
     }
     let summary = write_summary(s, &solid, &rec, out, dt, status, None);
-    sph_core::cli::run_outcome(result, summary)
+    spillway_infra::cli::run_outcome(result, summary)
 }

@@ -9,10 +9,10 @@ use nalgebra::Vector3;
 use solid_core::case::{BoxSpec, SolidCase, SolidProbeKind};
 use solid_core::material::Material;
 use solid_core::setup::{
-    fill, initial_velocity_at, resolve_analytic, resolve_periodic, AnyBase, Box3, ResolvedAnalytic,
+    fill, initial_velocity_at, resolve_analytic, resolve_periodic, AnyDim, Box3, ResolvedAnalytic,
     SolidBase, SolverChecks, SolverInfo,
 };
-use sph_core::case::{CaseError, Checker};
+use spillway_infra::case::{CaseError, Checker};
 
 use crate::case::{FemLaw, FemSection};
 use crate::constitutive::Law;
@@ -117,12 +117,7 @@ pub struct FemSetup<const D: usize> {
 }
 
 /// A setup of either dimension.
-pub enum AnyFem {
-    /// 2D
-    D2(FemSetup<2>),
-    /// 3D
-    D3(FemSetup<3>),
-}
+pub type AnyFem = AnyDim<FemSetup<2>, FemSetup<3>>;
 
 /// What the check hook builds.
 struct Built {
@@ -141,7 +136,7 @@ struct FemChecks {
 
 impl SolverChecks for FemChecks {
     fn read_section(&mut self, ck: &mut Checker) {
-        if let Some(Some(f)) = sph_core::case::section::<FemSection>(ck, "solid.fem") {
+        if let Some(Some(f)) = spillway_infra::case::section::<FemSection>(ck, "solid.fem") {
             self.section = f;
         }
     }
@@ -172,8 +167,8 @@ pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<Any
     };
     let section = checks.section;
     Ok(match base {
-        AnyBase::D2(b) => AnyFem::D2(finish(b, section, built, not_applying, fluid_dx)),
-        AnyBase::D3(b) => AnyFem::D3(finish(b, section, built, not_applying, fluid_dx)),
+        AnyDim::D2(b) => AnyDim::D2(finish(b, section, built, not_applying, fluid_dx)),
+        AnyDim::D3(b) => AnyDim::D3(finish(b, section, built, not_applying, fluid_dx)),
     })
 }
 
@@ -208,10 +203,10 @@ fn fluid_dx(
     let dx = dx.filter(|dx| dx.is_finite() && *dx > 0.0);
     if dx.is_none() && has_fluid && section.interface_spacing.is_none() {
         let text = std::fs::read_to_string(path).unwrap_or_default();
-        let mut tree =
-            sph_core::case::node::parse_document(&text).map_err(|d| CaseError::single(path, d))?;
+        let mut tree = spillway_infra::case::node::parse_document(&text)
+            .map_err(|d| CaseError::single(path, d))?;
         for o in overrides {
-            let _ = sph_core::case::node::apply_override(&mut tree, o);
+            let _ = spillway_infra::case::node::apply_override(&mut tree, o);
         }
         let mut ck = Checker::new(path, tree);
         ck.error(
@@ -420,12 +415,12 @@ fn check_and_mesh(
                 .product::<f64>()
         })
         .sum();
-    let item = sph_core::budget::Item {
+    let item = spillway_infra::budget::Item {
         what: "finite-element nodes",
         count: nodes,
         bytes_each: bytes_per_node(nodes, dim),
     };
-    if !sph_core::budget::check(ck, "solid.fem.element_size", &[item]) {
+    if !spillway_infra::budget::check(ck, "solid.fem.element_size", &[item]) {
         return None;
     }
     let blocks: Vec<_> = s

@@ -3,10 +3,10 @@
 use serde::{Deserialize, Serialize};
 
 pub use crate::backend::BackendKind;
-use sph_core::io::reference::ReferenceSpec;
 use sph_core::kernel::KernelKind;
+use spillway_infra::io::reference::ReferenceSpec;
 
-sph_core::case_schema! {
+spillway_infra::case_schema! {
     /// A fluid case (`fluid-solver run CASE`); the coupled case adds `[solid]` and `[coupling]`.
     pub struct FluidCase {
         /// The fluid.
@@ -52,7 +52,7 @@ pub struct FluidSection {
     pub probes: Option<Vec<ProbeSpec>>,
 }
 
-pub use sph_core::case::BoxSpec;
+pub use spillway_infra::case::BoxSpec;
 
 /// `[fluid.numerics]`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -270,7 +270,7 @@ pub mod defaults {
     /// Steps between reorders.
     pub const REORDER_EVERY: u32 = 20;
     /// m/s^2
-    pub const G: f64 = sph_core::case::header::G;
+    pub const G: f64 = spillway_infra::case::header::G;
 }
 
 impl FluidCase {

@@ -1,5 +1,5 @@
 //! Checkpoints of a fluid run (`DIR/checkpoints/fluid_<step>.ckpt`, coupled `fluid_w<window>.ckpt`) in
-//! the framing every solver shares (`sph_core::io::frame`), and restart from them.
+//! the framing every solver shares (`spillway_infra::io::frame`), and restart from them.
 //!
 //! A checkpoint holds the complete state of the CPU backend (every particle array in its storage
 //! order, the reorder phase) and of the loop (time, step and output counters, the last speed and
@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
-use sph_core::io::checkpoint::{self, f32_bytes, to_f32, to_u32, u32_bytes, CheckpointError};
-use sph_core::io::frame::{self, Identity};
 use sph_core::{Real, Vect};
+use spillway_infra::io::checkpoint::{self, f32_bytes, to_f32, to_u32, u32_bytes, CheckpointError};
+use spillway_infra::io::frame::{self, Identity};
 
 use crate::case::FluidCase;
 use crate::state::{FluidState, WallState};

@@ -9,7 +9,7 @@ use fluid_solver::bench::bench_case;
 use fluid_solver::participant::run_participant;
 use fluid_solver::run::{restart_cpu, restart_gpu, run_cpu, run_gpu};
 use fluid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECTIONS};
-use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
+use spillway_infra::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 mod adapter;
 
@@ -87,7 +87,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    sph_core::cli::init_logging();
+    spillway_infra::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
         Command::Run { run, backend } => {

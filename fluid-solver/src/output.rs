@@ -5,11 +5,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde::Serialize;
-use sph_core::io::probes_csv::ProbeCsv;
-use sph_core::io::pvd::PvdSeries;
-use sph_core::io::reference::ErrorStats;
-use sph_core::io::vtu::{write_vtu, Field};
 use sph_core::to_xyz;
+use spillway_infra::io::probes_csv::ProbeCsv;
+use spillway_infra::io::pvd::PvdSeries;
+use spillway_infra::io::reference::ErrorStats;
+use spillway_infra::io::vtu::{write_vtu, Field};
 
 use crate::case::FluidCase;
 use crate::state::{FluidState, WallState};

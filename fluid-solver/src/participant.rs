@@ -406,7 +406,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
         status,
         Some(coupling),
     );
-    sph_core::cli::run_outcome(result, summary)
+    spillway_infra::cli::run_outcome(result, summary)
 }
 
 /// What a window changes, for an implicit scheme's in-memory snapshot: the particles (the backend's

@@ -5,11 +5,11 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use sph_core::io::atomic::write_atomic;
-use sph_core::io::plot::plot_probe_file;
-use sph_core::io::progress::Progress;
-use sph_core::io::reference::errors_against;
 use sph_core::Real;
+use spillway_infra::io::atomic::write_atomic;
+use spillway_infra::io::plot::plot_probe_file;
+use spillway_infra::io::progress::Progress;
+use spillway_infra::io::reference::errors_against;
 
 use crate::backend::{FluidBackend, StepStats};
 use crate::checkpoint::{self as ckpt, LoopState};
@@ -294,7 +294,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
         step_time,
     };
     let summary = write_summary(&mut backend, setup, &outputs, &rec, &ls, status, None);
-    sph_core::cli::run_outcome(result, summary)
+    spillway_infra::cli::run_outcome(result, summary)
 }
 
 /// What a stepping loop recorded, for its summary.

@@ -3,11 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use sph_core::case::{self, CaseError, Checker};
-use sph_core::io::reference::ReferenceSeries;
 use sph_core::kernel::{lattice_sum, Kernel};
 use sph_core::lattice::{container_walls, fill_box, sites_across, Aabb};
 use sph_core::{vect_from, Real, Vect};
+use spillway_infra::case::{self, CaseError, Checker};
+use spillway_infra::io::reference::ReferenceSeries;
 
 use crate::case::{FluidCase, ProbeKind, WallKind};
 use crate::physics::params::FluidParams;
@@ -157,8 +157,8 @@ fn footprint(
     f: &crate::case::FluidSection,
     dim: usize,
     layers: usize,
-) -> Vec<sph_core::budget::Item> {
-    use sph_core::budget::{box_sites, Item};
+) -> Vec<spillway_infra::budget::Item> {
+    use spillway_infra::budget::{box_sites, Item};
     let dx = f.dx;
     let mut particles = 0.0;
     let mut lo = vec![f64::INFINITY; dim];
@@ -229,7 +229,7 @@ fn build<const D: usize>(
 
     // Size the case from its keys before generating anything: an absurd spacing is refused here, not
     // by the allocator.
-    if !sph_core::budget::check(&mut ck, "fluid.dx", &footprint(f, D, default_layers)) {
+    if !spillway_infra::budget::check(&mut ck, "fluid.dx", &footprint(f, D, default_layers)) {
         ck.finish()?;
         unreachable!("the budget check recorded its error");
     }

@@ -6,14 +6,14 @@
 //! **Solver sections.** A sub-table of `[solid]` may belong to one solver only (`[solid.fem]`, the
 //! finite-element solid's mesh, element and time integration). The shared schema does not declare
 //! their keys: it knows only their names ([`SOLVER_SECTIONS`]), removes them before reading `[solid]`,
-//! and the solver that owns one reads it itself (`sph_core::case::section`), its errors located and
+//! and the solver that owns one reads it itself (`spillway_infra::case::section`), its errors located and
 //! reported with the others. A solver that owns none leaves the others' alone.
 
 use serde::{Deserialize, Serialize};
-use sph_core::io::reference::ReferenceSpec;
 use sph_core::kernel::KernelKind;
+use spillway_infra::io::reference::ReferenceSpec;
 
-sph_core::case_schema! {
+spillway_infra::case_schema! {
     /// A solid case (`solid-solver run CASE`, `fem-solid run CASE`).
     pub struct SolidCase {
         /// The solid.
@@ -57,7 +57,7 @@ pub struct SolidSection {
     pub probes: Option<Vec<SolidProbe>>,
 }
 
-pub use sph_core::case::BoxSpec;
+pub use spillway_infra::case::BoxSpec;
 
 /// `[solid.numerics]`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -229,7 +229,7 @@ pub mod defaults {
     /// `k L` of the first cantilever mode.
     pub const K_L: f64 = 1.875;
     /// m/s^2
-    pub const G: f64 = sph_core::case::header::G;
+    pub const G: f64 = spillway_infra::case::header::G;
 }
 
 impl SolidCase {

@@ -1,14 +1,14 @@
-//! The checkpoints of every solid solver: the shared framing (`sph_core::io::frame`) with the solids'
+//! The checkpoints of every solid solver: the shared framing (`spillway_infra::io::frame`) with the solids'
 //! prefix (`solid_<step>.ckpt` standalone, `solid_w<window>.ckpt` coupled) and the hash of the physics of
 //! a `[solid]` case with the solver's own section.
 
 use std::path::{Path, PathBuf};
 
-use sph_core::io::checkpoint::{self, CheckpointError};
+use spillway_infra::io::checkpoint::{self, CheckpointError};
 
 use crate::case::SolidCase;
 
-pub use sph_core::io::frame::{
+pub use spillway_infra::io::frame::{
     check_standalone, geometry_hash, section_f64, Identity, LoopState, Restored, KEEP,
 };
 
@@ -25,17 +25,17 @@ pub fn case_hash(case: &SolidCase, section: Option<&str>) -> String {
     if let Some(s) = section {
         text.push_str(s);
     }
-    sph_core::io::frame::text_hash(&text)
+    spillway_infra::io::frame::text_hash(&text)
 }
 
 /// A solid's checkpoint identity: [`PREFIX`], the participant, the case's and the geometry's hashes.
-pub struct Hashes(sph_core::io::frame::Hashes);
+pub struct Hashes(spillway_infra::io::frame::Hashes);
 
 impl Hashes {
     /// `participant`'s identity for a case hashing to `case` ([`case_hash`]) and a geometry hashing to
     /// `geometry` ([`geometry_hash`]).
     pub fn new(participant: &'static str, case: String, geometry: String) -> Self {
-        Self(sph_core::io::frame::Hashes::new(
+        Self(spillway_infra::io::frame::Hashes::new(
             PREFIX,
             participant,
             case,
@@ -49,7 +49,7 @@ impl Hashes {
     }
 }
 
-/// Writes a solid checkpoint ([`sph_core::io::frame::write`]).
+/// Writes a solid checkpoint ([`spillway_infra::io::frame::write`]).
 pub fn write<T: serde::Serialize>(
     dir: &Path,
     id: &Identity<'_>,
@@ -58,16 +58,16 @@ pub fn write<T: serde::Serialize>(
     solver: &T,
     sections: &[(&str, Vec<u8>)],
 ) -> anyhow::Result<PathBuf> {
-    sph_core::io::frame::write(dir, id, window, state, solver, sections)
+    spillway_infra::io::frame::write(dir, id, window, state, solver, sections)
 }
 
-/// Reads a solid checkpoint ([`sph_core::io::frame::read`]).
+/// Reads a solid checkpoint ([`spillway_infra::io::frame::read`]).
 pub fn read<T: serde::de::DeserializeOwned>(
     path: &Path,
     id: &Identity<'_>,
     check: impl FnOnce(&T) -> anyhow::Result<()>,
 ) -> anyhow::Result<Restored<T>> {
-    sph_core::io::frame::read(path, id, check)
+    spillway_infra::io::frame::read(path, id, check)
 }
 
 /// The checkpoint that `--restart ARG` names: `latest` (the newest in `out/checkpoints`), a folder (its

@@ -1,5 +1,5 @@
 //! The command line every solid solver shares: `run`, `check` and `participant` with their arguments
-//! (`sph_core::cli`), the case prepared with the other participants' sections left alone, and the exit
+//! (`spillway_infra::cli`), the case prepared with the other participants' sections left alone, and the exit
 //! codes (2: the case is refused, with every located error; 1: the run failed). A solver implements
 //! [`SolidApp`] and adds its own commands (`bench`) beside [`SolidCommand`].
 
@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Subcommand;
-use sph_core::case::CaseError;
-use sph_core::cli::{CheckArgs, ParticipantArgs, RunArgs};
+use spillway_infra::case::CaseError;
+use spillway_infra::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
+pub use crate::setup::AnyDim;
 use crate::setup::OTHER_SECTIONS;
 
 /// The commands of every solid solver.
@@ -21,14 +22,6 @@ pub enum SolidCommand {
     Check(CheckArgs),
     /// Run as the solid participant of a coupled run (started by `coupler run`, which passes these).
     Participant(ParticipantArgs),
-}
-
-/// A checked case of either dimension.
-pub enum AnyDim<A, B> {
-    /// 2D
-    D2(A),
-    /// 3D
-    D3(B),
 }
 
 /// What a solid solver's main provides.

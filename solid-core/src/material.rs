@@ -4,7 +4,7 @@
 //! `nu = (3 K - 2 G) / (2 (3 K + G))`.
 
 use serde::Serialize;
-use sph_core::case::Checker;
+use spillway_infra::case::Checker;
 
 use crate::case::SolidSection;
 

@@ -257,5 +257,5 @@ fn drive<S: CoupledSolid>(
         map.extend(solid.coupling_extra());
     }
     let summary = solid.write_summary(out, &rec, Ended { status, coupling });
-    sph_core::cli::run_outcome(result, summary)
+    spillway_infra::cli::run_outcome(result, summary)
 }

@@ -9,10 +9,10 @@ use std::time::Instant;
 
 use anyhow::Context;
 use serde::Serialize;
-use sph_core::io::plot::plot_probe_file;
-use sph_core::io::probes_csv::ProbeCsv;
-use sph_core::io::pvd::PvdSeries;
-use sph_core::io::reference::{errors_against, ErrorStats, ReferenceSeries};
+use spillway_infra::io::plot::plot_probe_file;
+use spillway_infra::io::probes_csv::ProbeCsv;
+use spillway_infra::io::pvd::PvdSeries;
+use spillway_infra::io::reference::{errors_against, ErrorStats, ReferenceSeries};
 
 use crate::analytic::{measure_oscillation, measure_periodic, Oscillation, Periodic};
 use crate::case::{SolidCase, SolidProbeKind};
@@ -22,7 +22,7 @@ use crate::setup::{ResolvedAnalytic, SolidBase};
 /// Writes `summary` as `out/summary.json` (atomically: a reader never sees half of it).
 pub fn write_summary_json<T: Serialize>(out: &Path, summary: &T) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(summary)?;
-    sph_core::io::atomic::write_atomic(&out.join("summary.json"), json.as_bytes())
+    spillway_infra::io::atomic::write_atomic(&out.join("summary.json"), json.as_bytes())
         .context("writing summary.json")
 }
 

@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
-use sph_core::case::{self, CaseError, Checker};
-use sph_core::io::reference::ReferenceSeries;
+use spillway_infra::case::{self, CaseError, Checker};
+use spillway_infra::io::reference::ReferenceSeries;
 
 use crate::analytic::{
     clamped_gravity_deflection, first_mode_omega, gravity_deflection, mode_shape,
@@ -153,14 +153,17 @@ impl<const D: usize> SolidBase<D> {
     }
 }
 
-/// A checked `[solid]` of either dimension.
+/// Something of either dimension (a checked case, a setup).
 #[derive(Debug)]
-pub enum AnyBase {
+pub enum AnyDim<A, B> {
     /// 2D
-    D2(SolidBase<2>),
+    D2(A),
     /// 3D
-    D3(SolidBase<3>),
+    D3(B),
 }
+
+/// A checked `[solid]` of either dimension.
+pub type AnyBase = AnyDim<SolidBase<2>, SolidBase<3>>;
 
 /// What the shared checks need to know of the solver reading the case.
 #[derive(Clone, Copy, Debug)]
@@ -180,7 +183,7 @@ pub struct SolverInfo {
 /// A solver's own checks, run by [`prepare`] with the shared ones so that every problem is located and
 /// reported at once.
 pub trait SolverChecks {
-    /// Reads the solver's own section (`sph_core::case::section`), right after the case is read.
+    /// Reads the solver's own section (`spillway_infra::case::section`), right after the case is read.
     fn read_section(&mut self, _ck: &mut Checker) {}
     /// Checks the case (shared defaults filled) once its scalar keys are valid.
     fn check(&mut self, _case: &SolidCase, _material: &Material, _ck: &mut Checker) {}
@@ -330,14 +333,14 @@ fn build<const D: usize>(
     let particles: f64 = s
         .blocks
         .iter()
-        .map(|b| sph_core::budget::box_sites(&b.min, &b.max, dx))
+        .map(|b| spillway_infra::budget::box_sites(&b.min, &b.max, dx))
         .sum();
-    let item = sph_core::budget::Item {
+    let item = spillway_infra::budget::Item {
         what: "solid particles",
         count: particles,
         bytes_each: solver.bytes_per_site[(D == 3) as usize],
     };
-    if !sph_core::budget::check(&mut ck, "solid.dx", &[item]) {
+    if !spillway_infra::budget::check(&mut ck, "solid.dx", &[item]) {
         ck.finish()?;
         unreachable!("the budget check recorded its error");
     }

@@ -18,7 +18,7 @@ use anyhow::{anyhow, bail};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use solid_core::checkpoint::{self as frame, Identity, LoopState};
-use sph_core::io::checkpoint::{f64_bytes, to_f64, to_u32, u32_bytes};
+use spillway_infra::io::checkpoint::{f64_bytes, to_f64, to_u32, u32_bytes};
 
 use crate::solver::{RotationCounters, SolidState};
 
@@ -151,7 +151,7 @@ pub fn read(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sph_core::io::checkpoint::{self, CheckpointError};
+    use spillway_infra::io::checkpoint::{self, CheckpointError};
 
     fn state(n: usize) -> SolidState {
         let v = |k: f64| -> Vec<Vector3<f64>> {
@@ -182,7 +182,7 @@ mod tests {
     fn round_trip_and_refusals() {
         let dir = tempfile::tempdir().unwrap();
         let s = state(5);
-        // the loop state's own round trip is the framing's test (sph_core::io::frame)
+        // the loop state's own round trip is the framing's test (spillway_infra::io::frame)
         let ls = LoopState {
             t: 0.1 + 0.2,
             steps: 42,

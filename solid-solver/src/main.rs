@@ -8,8 +8,8 @@ use solid_core::cli::{run_command, write_json, AnyDim, SolidApp, SolidCommand};
 use solid_solver::bench::bench_case;
 use solid_solver::participant::run_participant;
 use solid_solver::run::{out_dir, restart, run};
-use solid_solver::setup::{prepare_ignoring, AnySetup, Setup};
-use sph_core::case::CaseError;
+use solid_solver::setup::{prepare_ignoring, Setup};
+use spillway_infra::case::CaseError;
 
 #[derive(Parser)]
 #[command(
@@ -57,10 +57,7 @@ impl SolidApp for Sph {
         set: &[String],
         ignore: &[&str],
     ) -> Result<AnyDim<Setup<2>, Setup<3>>, CaseError> {
-        Ok(match prepare_ignoring(case, set, ignore)? {
-            AnySetup::D2(s) => AnyDim::D2(s),
-            AnySetup::D3(s) => AnyDim::D3(s),
-        })
+        prepare_ignoring(case, set, ignore)
     }
 
     fn run<const D: usize>(
@@ -98,7 +95,7 @@ impl SolidApp for Sph {
 }
 
 fn main() -> ExitCode {
-    sph_core::cli::init_logging();
+    spillway_infra::cli::init_logging();
     let cli = Cli::parse();
     match cli.command {
         Command::Solid(c) => run_command::<Sph>(c),

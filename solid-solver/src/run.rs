@@ -18,8 +18,8 @@ use serde::Serialize;
 use solid_core::checkpoint::{check_standalone, Hashes, LoopState};
 use solid_core::material::Material;
 use solid_core::record::{write_summary_json, AnalyticMap, ErrorMap, ProbeInfo, Recorder};
-use sph_core::io::progress::Progress;
-use sph_core::io::vtu::{write_vtu, Field};
+use spillway_infra::io::progress::Progress;
+use spillway_infra::io::vtu::{write_vtu, Field};
 
 use crate::checkpoint as ckpt;
 use crate::setup::{sample, Setup};
@@ -320,7 +320,7 @@ fn run_with<const D: usize>(
         Err(e) => format!("failed: {e}"),
     };
     let summary = write_summary(setup, &solid, out, &rec, status, None);
-    sph_core::cli::run_outcome(result, summary)
+    spillway_infra::cli::run_outcome(result, summary)
 }
 
 /// Compares the probes with their references, plots them and writes `summary.json` (standalone and

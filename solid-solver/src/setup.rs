@@ -5,10 +5,10 @@ use std::ops::Deref;
 use std::path::Path;
 
 use solid_core::case::SolidProbeKind;
-use solid_core::setup::{AnyBase, NoChecks, ResolvedProbe, SolidBase, SolverInfo};
-use sph_core::case::CaseError;
+use solid_core::setup::{AnyDim, NoChecks, ResolvedProbe, SolidBase, SolverInfo};
 use sph_core::kernel::Kernel;
 use sph_core::Real;
+use spillway_infra::case::CaseError;
 
 use crate::solver::{Solid, SolidParams};
 
@@ -92,13 +92,7 @@ impl<const D: usize> Setup<D> {
 }
 
 /// A setup of either dimension.
-#[derive(Debug)]
-pub enum AnySetup {
-    /// 2D
-    D2(Setup<2>),
-    /// 3D
-    D3(Setup<3>),
-}
+pub type AnySetup = AnyDim<Setup<2>, Setup<3>>;
 
 /// Loads and checks `path` with `overrides`, and builds the particles.
 pub fn prepare(path: &Path, overrides: &[String]) -> Result<AnySetup, CaseError> {
@@ -113,8 +107,8 @@ pub fn prepare_ignoring(
 ) -> Result<AnySetup, CaseError> {
     Ok(
         match solid_core::setup::prepare(path, overrides, ignore, &SOLVER, &mut NoChecks)? {
-            AnyBase::D2(b) => AnySetup::D2(Setup::new(b)),
-            AnyBase::D3(b) => AnySetup::D3(Setup::new(b)),
+            AnyDim::D2(b) => AnyDim::D2(Setup::new(b)),
+            AnyDim::D3(b) => AnyDim::D3(Setup::new(b)),
         },
     )
 }

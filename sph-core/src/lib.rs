@@ -1,15 +1,8 @@
-//! Shared SPH primitives of Spillway.
-//!
-//! Everything here is used by more than one solver: smoothing kernels ([`kernel`]), the neighbour grid
-//! ([`grid`]), lattice generation for boxes ([`lattice`]), the case-file loader with located errors
-//! ([`case`]), the output writers ([`io`]) and the solvers' shared command line ([`cli`]). Nothing here knows about GPUs or inter-process
-//! communication.
+//! Shared SPH primitives of Spillway: smoothing kernels ([`kernel`]), the neighbour grid ([`grid`]) and
+//! lattice generation for boxes ([`lattice`]). Nothing here knows about GPUs or inter-process
+//! communication; case files, outputs, checkpoints and the command line are `spillway-infra`'s.
 
-pub mod budget;
-pub mod case;
-pub mod cli;
 pub mod grid;
-pub mod io;
 pub mod kernel;
 pub mod lattice;
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use coupler::Scheme;
 use serde::de::IgnoredAny;
 use serde::Deserialize;
-use sph_core::case::{check_header, CaseError};
+use spillway_infra::case::{check_header, CaseError};
 
 /// Default `[coupling].timeout`, s.
 pub const DEFAULT_TIMEOUT_S: f64 = 60.0;
@@ -165,7 +165,7 @@ pub fn whole_multiple(a: f64, b: f64) -> bool {
 
 /// Loads and checks the header and `[coupling]`, with every error located.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
-    let loaded = sph_core::case::load::<CoupledCase>(path, overrides)?;
+    let loaded = spillway_infra::case::load::<CoupledCase>(path, overrides)?;
     let mut ck = loaded.checker;
     let c = loaded.case;
     check_header(
@@ -249,7 +249,7 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
 /// Checks `[coupling]`'s implicit keys: with an explicit scheme each is an error; otherwise the
 /// ranges, and the IQN-ILS keys only with `acceleration = "iqn-ils"`.
 fn implicit_settings(
-    ck: &mut sph_core::case::Checker,
+    ck: &mut spillway_infra::case::Checker,
     cp: &CouplingSection,
     scheme: Scheme,
 ) -> Option<super::implicit::Settings> {
@@ -339,7 +339,7 @@ fn implicit_settings(
 /// `fluid.dx` and `solid.dx` of the case text with the overrides applied (None where absent or not a
 /// number).
 fn spacings(text: &str, overrides: &[String]) -> [Option<f64>; 2] {
-    use sph_core::case::node::{apply_override, parse_document, Value};
+    use spillway_infra::case::node::{apply_override, parse_document, Value};
     let Ok(mut root) = parse_document(text) else {
         return [None, None];
     };

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use coupler::{Plan, Role};
 use serde_json::{json, Value};
-use sph_core::io::checkpoint::fnv1a;
+use spillway_infra::io::checkpoint::fnv1a;
 
 use super::case::Resolved;
 

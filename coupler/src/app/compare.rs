@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
-use sph_core::io::reference::interpolate;
+use spillway_infra::io::reference::interpolate;
 
 /// Probe columns by name: (t, v).
 type Columns = BTreeMap<String, (Vec<f64>, Vec<f64>)>;
@@ -259,7 +259,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>) -> u8 {
                 (r.label.clone(), t.as_slice(), v.as_slice())
             })
             .collect();
-        if let Err(e) = sph_core::io::plot::plot_series(
+        if let Err(e) = spillway_infra::io::plot::plot_series(
             &out.join(format!("{name}.png")),
             &format!("{}: {name}", cases[0]),
             name,
@@ -275,7 +275,7 @@ pub fn compare(dirs: &[PathBuf], out: Option<&Path>) -> u8 {
         ("compare.json", json_text.as_str()),
         ("compare.md", md.as_str()),
     ] {
-        if let Err(e) = sph_core::io::atomic::write_atomic(&out.join(file), text.as_bytes()) {
+        if let Err(e) = spillway_infra::io::atomic::write_atomic(&out.join(file), text.as_bytes()) {
             eprintln!("coupler compare: cannot write {file}: {e}");
             return 1;
         }

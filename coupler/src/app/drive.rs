@@ -71,7 +71,7 @@ pub fn validate(o: &Options) -> Result<(Resolved, [Program; 2]), u8> {
     ];
     // A table our own solver needs, missing: one error with a hint, before any participant's check
     // (which would report the table and then every key it should hold).
-    let missing: Vec<sph_core::case::Diagnostic> = progs
+    let missing: Vec<spillway_infra::case::Diagnostic> = progs
         .iter()
         .zip(["fluid", "solid"])
         .zip(case.tables)
@@ -81,7 +81,7 @@ pub fn validate(o: &Options) -> Result<(Resolved, [Program; 2]), u8> {
         })
         .map(|((_, table), _)| {
             let alone = if table == "fluid" { "solid" } else { "fluid" };
-            sph_core::case::Diagnostic::at_file(
+            spillway_infra::case::Diagnostic::at_file(
                 table.to_string(),
                 format!(
                     "missing table `[{table}]`: a coupled case needs `[fluid]` and `[solid]` (and \
@@ -92,7 +92,7 @@ pub fn validate(o: &Options) -> Result<(Resolved, [Program; 2]), u8> {
         })
         .collect();
     if !missing.is_empty() {
-        let e = sph_core::case::CaseError {
+        let e = spillway_infra::case::CaseError {
             file: o.case.clone(),
             diagnostics: missing,
         };

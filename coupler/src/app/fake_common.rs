@@ -270,7 +270,9 @@ pub fn terminated(flag: &AtomicBool) -> bool {
 /// Writes `DIR/summary.json`.
 pub fn write_summary(dir: &Path, value: &serde_json::Value) {
     let text = serde_json::to_string_pretty(value).unwrap_or_default();
-    if let Err(e) = sph_core::io::atomic::write_atomic(&dir.join("summary.json"), text.as_bytes()) {
+    if let Err(e) =
+        spillway_infra::io::atomic::write_atomic(&dir.join("summary.json"), text.as_bytes())
+    {
         eprintln!("cannot write {}: {e}", dir.join("summary.json").display());
     }
 }
@@ -300,7 +302,7 @@ pub fn write_checkpoint(
         "state": state,
     });
     let text = serde_json::to_string(&v).map_err(std::io::Error::other)?;
-    sph_core::io::atomic::write_atomic(&checkpoint_path(dir, role, window), text.as_bytes())?;
+    spillway_infra::io::atomic::write_atomic(&checkpoint_path(dir, role, window), text.as_bytes())?;
     let prefix = format!("{role}_w");
     let mut windows: Vec<u64> = std::fs::read_dir(&cdir)?
         .flatten()
@@ -363,8 +365,8 @@ pub fn probe_file(
     path: &Path,
     names: &[String],
     t_restart: Option<f64>,
-) -> std::io::Result<sph_core::io::probes_csv::ProbeCsv> {
-    use sph_core::io::probes_csv::ProbeCsv;
+) -> std::io::Result<spillway_infra::io::probes_csv::ProbeCsv> {
+    use spillway_infra::io::probes_csv::ProbeCsv;
     match t_restart {
         Some(t) if path.is_file() => {
             // Rows are written to 10 significant digits: keep the one at the restart time itself.

@@ -55,7 +55,7 @@ pub fn write_case(out: &Path, case: &Resolved, plan: Option<(&Plan, &str)>) -> s
             p.checkpoint_every
         ));
     }
-    sph_core::io::atomic::write_atomic(&out.join("case.toml"), s.as_bytes())
+    spillway_infra::io::atomic::write_atomic(&out.join("case.toml"), s.as_bytes())
 }
 
 /// Reads a participant's `summary.json`, if there is a valid one.
@@ -171,7 +171,7 @@ pub fn merge_probes(out: &Path) -> std::io::Result<Option<ProbeMerge>> {
         }
         m.rows += 1;
     }
-    sph_core::io::atomic::write_atomic(&out.join("probes.csv"), text.as_bytes())?;
+    spillway_infra::io::atomic::write_atomic(&out.join("probes.csv"), text.as_bytes())?;
     Ok(Some(m))
 }
 
@@ -249,7 +249,7 @@ pub fn write_summary(out: &Path, s: &Summary<'_>) -> std::io::Result<()> {
         "solid": solid,
     });
     let text = serde_json::to_string_pretty(&v).map_err(std::io::Error::other)?;
-    sph_core::io::atomic::write_atomic(&out.join("summary.json"), text.as_bytes())
+    spillway_infra::io::atomic::write_atomic(&out.join("summary.json"), text.as_bytes())
 }
 
 #[cfg(test)]

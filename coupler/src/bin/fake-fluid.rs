@@ -24,8 +24,8 @@ use fake_common::{
 use serde::de::IgnoredAny;
 use serde::Deserialize;
 use serde_json::json;
-use sph_core::case::{check_header, CaseError};
-use sph_core::io::probes_csv::ProbeCsv;
+use spillway_infra::case::{check_header, CaseError};
+use spillway_infra::io::probes_csv::ProbeCsv;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -43,7 +43,7 @@ struct Setup {
 }
 
 fn setup(path: &Path, set: &[String]) -> Result<Setup, CaseError> {
-    let loaded = sph_core::case::load::<Case>(path, set)?;
+    let loaded = spillway_infra::case::load::<Case>(path, set)?;
     let mut ck = loaded.checker;
     let c = loaded.case;
     check_header(

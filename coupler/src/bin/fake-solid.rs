@@ -27,10 +27,10 @@ use fake_common::{
 use serde::de::{IgnoredAny, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 use serde_json::json;
-use sph_core::case::{check_header, CaseError, Checker};
-use sph_core::io::probes_csv::ProbeCsv;
 use sph_core::lattice::{fill_box, Aabb};
 use sph_core::Vect;
+use spillway_infra::case::{check_header, CaseError, Checker};
+use spillway_infra::io::probes_csv::ProbeCsv;
 
 /// The keys of `[solid]` the fake reads; the rest (the real solid's material etc.) is ignored.
 #[derive(Debug, Default)]
@@ -119,7 +119,7 @@ fn particles<const D: usize>(blocks: &[BoxSpec], dx: f64) -> Vec<[f64; 3]> {
 }
 
 fn setup(path: &Path, set: &[String]) -> Result<Setup, CaseError> {
-    let loaded = sph_core::case::load::<Case>(path, set)?;
+    let loaded = spillway_infra::case::load::<Case>(path, set)?;
     let mut ck: Checker = loaded.checker;
     let c = loaded.case;
     check_header(
@@ -191,14 +191,14 @@ fn setup(path: &Path, set: &[String]) -> Result<Setup, CaseError> {
         // Positions (3 f64) and the exchanged state and forces (12 f32): 72 bytes a particle.
         let count: f64 = blocks
             .iter()
-            .map(|b| sph_core::budget::box_sites(&b.min, &b.max, dx))
+            .map(|b| spillway_infra::budget::box_sites(&b.min, &b.max, dx))
             .sum();
-        let item = sph_core::budget::Item {
+        let item = spillway_infra::budget::Item {
             what: "interface particles",
             count,
             bytes_each: 72.0,
         };
-        ok &= sph_core::budget::check(&mut ck, "solid.dx", &[item]);
+        ok &= spillway_infra::budget::check(&mut ck, "solid.dx", &[item]);
     }
     let x0 = if !ok || dx <= 0.0 || blocks.is_empty() {
         Vec::new()

@@ -1,7 +1,7 @@
 //! PNG plots of a probe against its reference data (plotters, bitmap backend).
 //!
 //! Text is drawn with plotters' pure-Rust `ab_glyph` path from DejaVu Sans, shipped in
-//! `sph-core/assets/fonts/` (Bitstream Vera licence beside it), so plotting needs no system font
+//! `spillway-infra/assets/fonts/` (Bitstream Vera licence beside it), so plotting needs no system font
 //! library or installed font.
 
 use std::path::Path;
