@@ -1257,32 +1257,34 @@ def case_timeout(case: dict) -> float:
     return float(t) if isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 else 60.0
 
 
-def run_solid(solver, args: Args | None = None, case: dict | None = None,
-              who: str = "python-solid") -> int:
-    """The whole participation of a solid around ``solver`` (see the module's docstring); returns the
-    exit code: 0 completed or stopped by the coupler, 143/130 after SIGTERM/SIGINT, 1 on a failure.
-    ``args``: the ``participant`` command line (default: parsed from ``sys.argv``); ``case``: the parsed
-    case (for ``coupling.timeout``; default: loaded from ``args.case``)."""
+def _participate(solver, args, case, who, role, section, hello, summary_extra, hooks) -> int:
+    """What ``run_solid`` and ``run_fluid`` share: the command line and case, the output folder, the
+    hello and the plan, the restart checkpoint, ``probes.csv``, the window grants (Stop, Save), the
+    probe, checkpoint and WindowDone schedule, every ending (summary, error report, close) and the
+    final ``finalize``. ``role`` is ``ROLE_SOLID`` or ``ROLE_FLUID``, ``section`` its name (``"solid"``,
+    ``"fluid"``: the case section, the checkpoint role); ``hello()`` gives the hello's interface count
+    and ids hash (or, with ``args``' output folder, ``None`` and an exit code: refused before the hello);
+    ``summary_extra(p)`` the role's summary entries; ``hooks(p, plan, restored, row)`` returns the
+    role's ``(restore, start, window)``: ``restore()`` applies the restart checkpoint (its failure is a
+    failed restart), ``start()`` runs after the plan and before window ``first_window``, ``window(w)``
+    steps window ``w`` after its grant and returns a function of the probe values at its end;
+    ``row(t, values)`` writes a probe row (``values`` a function, called only when there is a file)."""
     install_signal_handlers()
     if args is None:
         args = parse_command_line(sys.argv[1:])
     if args.mode != "participant":
-        raise UsageError("run_solid needs the `participant` command line")
+        raise UsageError(f"run_{section} needs the `participant` command line")
     if case is None:
         try:
-            case = load_case(args.case, args.overrides, own_sections=("solid",))
+            case = load_case(args.case, args.overrides, own_sections=(section,))
         except CaseError:
             case = {}
     started = time.monotonic()
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
-    positions = solver.interface_positions()
-    n = len(positions)
-    ids = list(solver.interface_ids()) if hasattr(solver, "interface_ids") else list(range(n))
-    if len(ids) != n or n == 0:
-        print(f"{who}: {n} interface particles and {len(ids)} ids", file=sys.stderr)
-        write_summary(out, {"status": "failed: no interface particles", "participant": who})
-        return 1
+    count_hash, refused = hello(out)
+    if count_hash is None:
+        return refused
     # the plan comes within coupling.timeout of the hellos: wait at least that, and as long as the
     # parent lives up to twice it (the Rust solvers wait 60 or 120 s)
     plan_wait = max(60.0, 2.0 * case_timeout(case or {}))
@@ -1291,10 +1293,10 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
     probes = None
 
     def summary(status):
-        s = {"status": status, "participant": who, "solver": f"{who} (Python)", "particles": n,
-             "dx": getattr(solver, "dx", None), "interface_particles": n,
-             "windows": windows_reached, "wall_time_s": time.monotonic() - started,
-             "timings": p.timings() if p else {"wait_s": 0.0, "exchange_s": 0.0, "windows": 0}}
+        s = {"status": status, "participant": who, "solver": f"{who} (Python)"}
+        s.update(summary_extra(p))
+        s.update({"windows": windows_reached, "wall_time_s": time.monotonic() - started,
+                  "timings": p.timings() if p else {"wait_s": 0.0, "exchange_s": 0.0, "windows": 0}})
         if hasattr(solver, "summary"):
             try:
                 s.update(solver.summary())
@@ -1313,7 +1315,7 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
         return code
 
     try:
-        p = Participant.open(args.run_id, ROLE_SOLID, solver.dimension, n, ids_hash(ids),
+        p = Participant.open(args.run_id, role, solver.dimension, count_hash[0], count_hash[1],
                              float(solver.stable_dt()), plan_timeout_s=plan_wait)
     except Stopped as e:
         print(f"{who}: {e}", file=sys.stderr)
@@ -1326,12 +1328,16 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
     plan = p.plan
     dt = plan.time_window
     w0 = plan.first_window
+
+    def row(t, values):
+        if probes is not None and names:
+            probes.row(t, values())
+
     try:
-        state = read_checkpoint(args.restart, "solid", w0)
-        if state is not None:
-            if not hasattr(solver, "restore"):
-                raise ValueError("this solver cannot restore a checkpoint")
-            solver.restore(state)
+        restored = read_checkpoint(args.restart, section, w0)
+        restore, start, window = hooks(p, plan, restored, row)
+        if restored is not None:
+            restore()
     except Exception as e:
         print(f"{who}: cannot restart: {e}", file=sys.stderr)
         return ending(f"failed: cannot restart: {e}", 1, f"cannot restart: {e}")
@@ -1345,14 +1351,10 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
         probes = None
 
     def checkpoint(b):
-        if hasattr(solver, "save"):
-            write_checkpoint(out, "solid", b, solver.save())
-        else:
-            write_checkpoint(out, "solid", b, None)
+        write_checkpoint(out, section, b, solver.save() if hasattr(solver, "save") else None)
 
     try:
-        p.write_volumes(solver.volumes())
-        p.write(w0, solver.state(w0 * dt))
+        start()
         windows_reached = w0
         for w in range(w0, plan.windows):
             sig = signal_received()
@@ -1367,15 +1369,9 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
                     return ending("stopped by the coupler", 0)
                 checkpoint(cmd.window)  # SAVE: the state now, boundary w
                 p.saved(cmd.window)
-            forces = p.read(w)
-            if probes is not None and w == 0 and names:
-                # the row at t = 0 (a fresh run only): the initial state, the forces read in window 0
-                probes.row(0.0, solver.probes(0.0, forces))
-            solver.step(forces, dt, plan.substeps)
-            t_end = (w + 1) * dt
-            p.write(w + 1, solver.state(t_end))
-            if probes is not None and names and (w + 1) % max(1, plan.probe_every) == 0:
-                probes.row(t_end, solver.probes(t_end, forces))
+            values = window(w)
+            if (w + 1) % max(1, plan.probe_every) == 0:
+                row((w + 1) * dt, values)
             if plan.checkpoint_every > 0 and (w + 1) % plan.checkpoint_every == 0:
                 try:
                     checkpoint(w + 1)
@@ -1409,6 +1405,54 @@ def run_solid(solver, args: Args | None = None, case: dict | None = None,
     return 0
 
 
+def run_solid(solver, args: Args | None = None, case: dict | None = None,
+              who: str = "python-solid") -> int:
+    """The whole participation of a solid around ``solver`` (see the module's docstring); returns the
+    exit code: 0 completed or stopped by the coupler, 143/130 after SIGTERM/SIGINT, 1 on a failure.
+    ``args``: the ``participant`` command line (default: parsed from ``sys.argv``); ``case``: the parsed
+    case (for ``coupling.timeout``; default: loaded from ``args.case``)."""
+    positions = solver.interface_positions()
+    n = len(positions)
+    ids = list(solver.interface_ids()) if hasattr(solver, "interface_ids") else list(range(n))
+
+    def hello(out):
+        if len(ids) != n or n == 0:
+            print(f"{who}: {n} interface particles and {len(ids)} ids", file=sys.stderr)
+            write_summary(out, {"status": "failed: no interface particles", "participant": who})
+            return None, 1
+        return (n, ids_hash(ids)), None
+
+    def summary_extra(p):
+        return {"particles": n, "dx": getattr(solver, "dx", None), "interface_particles": n}
+
+    def hooks(p, plan, restored, row):
+        dt = plan.time_window
+        w0 = plan.first_window
+
+        def restore():
+            if not hasattr(solver, "restore"):
+                raise ValueError("this solver cannot restore a checkpoint")
+            solver.restore(restored)
+
+        def start():
+            p.write_volumes(solver.volumes())
+            p.write(w0, solver.state(w0 * dt))
+
+        def window(w):
+            forces = p.read(w)
+            if w == 0:
+                # the row at t = 0 (a fresh run only): the initial state, the forces read in window 0
+                row(0.0, lambda: solver.probes(0.0, forces))
+            solver.step(forces, dt, plan.substeps)
+            t_end = (w + 1) * dt
+            p.write(w + 1, solver.state(t_end))
+            return lambda: solver.probes(t_end, forces)
+
+        return restore, start, window
+
+    return _participate(solver, args, case, who, ROLE_SOLID, "solid", hello, summary_extra, hooks)
+
+
 def run_fluid(solver, args: Args | None = None, case: dict | None = None,
               who: str = "python-fluid") -> int:
     """The whole participation of a fluid around ``solver``; returns the exit code as ``run_solid``.
@@ -1424,142 +1468,48 @@ def run_fluid(solver, args: Args | None = None, case: dict | None = None,
     and the solid's state tagged ``first_window`` W (as ``fluid-solver``), ``start``; parallel-explicit:
     ``forces()`` tagged W. Window n: the grant (Stop, Save), for n > W the solid's state tagged n,
     ``step``, ``forces()`` tagged n (serial) or n + 1 (parallel), probes, checkpoint, WindowDone."""
-    install_signal_handlers()
-    if args is None:
-        args = parse_command_line(sys.argv[1:])
-    if args.mode != "participant":
-        raise UsageError("run_fluid needs the `participant` command line")
-    if case is None:
-        try:
-            case = load_case(args.case, args.overrides, own_sections=("fluid",))
-        except CaseError:
-            case = {}
-    started = time.monotonic()
-    out = os.path.abspath(args.out)
-    os.makedirs(out, exist_ok=True)
-    plan_wait = max(60.0, 2.0 * case_timeout(case or {}))
-    windows_reached = 0
-    p = None
-    probes = None
-
-    def summary(status):
-        s = {"status": status, "participant": who, "solver": f"{who} (Python)",
-             "interface_particles": p.plan.interface_count if p and p.plan else None,
-             "windows": windows_reached, "wall_time_s": time.monotonic() - started,
-             "timings": p.timings() if p else {"wait_s": 0.0, "exchange_s": 0.0, "windows": 0}}
-        if hasattr(solver, "summary"):
-            try:
-                s.update(solver.summary())
-            except Exception as e:  # pragma: no cover
-                s["summary_error"] = str(e)
-        return s
-
-    def ending(status, code, error=None):
-        if probes is not None:
-            probes.close()
-        if error is not None and p is not None:
-            p.report_error(error)
-        write_summary(out, summary(status))
-        if p is not None:
-            p.close()
-        return code
-
-    try:
+    def hello(out):
         # the fluid's hello: count 0 and hash 0 ("sized by the solid"), as both Rust fluids
-        p = Participant.open(args.run_id, ROLE_FLUID, solver.dimension, 0, 0,
-                             float(solver.stable_dt()), plan_timeout_s=plan_wait)
-    except Stopped as e:
-        print(f"{who}: {e}", file=sys.stderr)
-        return ending("stopped by the coupler", 0)
-    except Interrupted as e:
-        return ending(f"interrupted: {e.signame}", 128 + getattr(signal, e.signame))
-    except InterfaceError as e:
-        print(f"{who}: {e}", file=sys.stderr)
-        return ending(f"failed: {e}", 1)
-    plan = p.plan
-    dt = plan.time_window
-    w0 = plan.first_window
-    parallel = plan.scheme == SCHEME_PARALLEL_EXPLICIT
-    try:
-        restored = read_checkpoint(args.restart, "fluid", w0)
-        if restored is not None and not hasattr(solver, "restore"):
-            raise ValueError("this fluid cannot restore a checkpoint")
-    except Exception as e:
-        print(f"{who}: cannot restart: {e}", file=sys.stderr)
-        return ending(f"failed: cannot restart: {e}", 1, f"cannot restart: {e}")
+        return (0, 0), None
 
-    names = list(solver.probe_names()) if hasattr(solver, "probe_names") else []
-    try:
-        probes = ProbeFile(os.path.join(out, "probes.csv"), names,
-                           w0 * dt if args.restart is not None else None)
-    except Exception as e:
-        print(f"{who}: probes.csv: {e}", file=sys.stderr)
-        probes = None
+    def summary_extra(p):
+        return {"interface_particles": p.plan.interface_count if p and p.plan else None}
 
-    def checkpoint(b):
-        write_checkpoint(out, "fluid", b, solver.save() if hasattr(solver, "save") else None)
+    def hooks(p, plan, restored, row):
+        dt = plan.time_window
+        w0 = plan.first_window
+        parallel = plan.scheme == SCHEME_PARALLEL_EXPLICIT
+        state = None
 
-    try:
-        volumes = p.read_volumes()
-        state = p.read(w0)
-        solver.start(volumes, state)
-        if restored is not None:
-            solver.restore(restored)
-        if probes is not None and names and w0 == 0:
-            probes.row(0.0, solver.probes(0.0))
-        if parallel:
-            p.write(w0, solver.forces())
-        windows_reached = w0
-        for w in range(w0, plan.windows):
-            sig = signal_received()
-            if sig is not None:
-                return ending(f"interrupted: {sig}", 128 + getattr(signal, sig))
-            while True:
-                cmd = p.begin_window(w)
-                if cmd.kind == Command.GO:
-                    break
-                if cmd.kind == Command.STOP:
-                    print(f"{who}: stopped by the coupler: {cmd.reason}", file=sys.stderr)
-                    return ending("stopped by the coupler", 0)
-                checkpoint(cmd.window)  # SAVE: the state now, boundary w
-                p.saved(cmd.window)
+        def restore():
+            # applied in start(), once the solid's geometry is known
+            if not hasattr(solver, "restore"):
+                raise ValueError("this fluid cannot restore a checkpoint")
+
+        def start():
+            nonlocal state
+            volumes = p.read_volumes()
+            state = p.read(w0)
+            solver.start(volumes, state)
+            if restored is not None:
+                solver.restore(restored)
+            if w0 == 0:
+                row(0.0, lambda: solver.probes(0.0))
+            if parallel:
+                p.write(w0, solver.forces())
+
+        def window(w):
+            nonlocal state
             if w > w0:
                 state = p.read(w)
             solver.step(state, w * dt, dt)
             p.write(w + 1 if parallel else w, solver.forces())
             t_end = (w + 1) * dt
-            if probes is not None and names and (w + 1) % max(1, plan.probe_every) == 0:
-                probes.row(t_end, solver.probes(t_end))
-            if plan.checkpoint_every > 0 and (w + 1) % plan.checkpoint_every == 0:
-                try:
-                    checkpoint(w + 1)
-                except Exception as e:
-                    print(f"{who}: cannot write the checkpoint of window {w + 1}: {e}", file=sys.stderr)
-            p.end_window(w, float(solver.stable_dt()))
-            windows_reached = w + 1
-    except Stopped as e:
-        print(f"{who}: {e}", file=sys.stderr)
-        return ending("stopped by the coupler", 0)
-    except Interrupted as e:
-        return ending(f"interrupted: {e.signame}", 128 + getattr(signal, e.signame))
-    except CouplerGone as e:
-        print(f"{who}: {e}", file=sys.stderr)
-        return ending(f"failed: {e}", 1)
-    except Exception as e:
-        msg = str(e) if isinstance(e, InterfaceError) else f"{type(e).__name__}: {e}"
-        print(f"{who}: {msg}", file=sys.stderr)
-        return ending(f"failed: {msg}", 1, msg)
+            return lambda: solver.probes(t_end)
 
-    if probes is not None:
-        probes.close()
-        probes = None
-    write_summary(out, summary("completed"))
-    try:
-        p.finalize()
-    except InterfaceError as e:
-        print(f"{who}: {e}", file=sys.stderr)
-        return 1
-    return 0
+        return restore, start, window
+
+    return _participate(solver, args, case, who, ROLE_FLUID, "fluid", hello, summary_extra, hooks)
 
 
 def solid_main(build, who: str, argv=None, accepts_extra: bool = False) -> int:
