@@ -84,7 +84,7 @@ pub fn read(
     solid: &mut FemSolid,
 ) -> anyhow::Result<(LoopState, Option<u64>)> {
     let dofs = solid.state().u.len();
-    let r = frame::read::<FemHeader>(path, id, |h| {
+    let r = frame::read::<FemHeader, _>(path, id, |h| {
         if h.dofs != dofs {
             bail!("holds {} degrees of freedom; this mesh has {dofs}", h.dofs);
         }

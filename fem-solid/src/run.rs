@@ -231,7 +231,7 @@ pub fn log_setup<const D: usize>(s: &FemSetup<D>, solid: &FemSolid) {
 /// mesh.
 pub fn hashes<const D: usize>(s: &FemSetup<D>) -> Hashes {
     let section = toml::to_string(&s.fem).unwrap_or_default();
-    Hashes::new(
+    solid_core::checkpoint::hashes(
         ckpt::PARTICIPANT,
         solid_core::checkpoint::case_hash(&s.base.case, Some(&section)),
         ckpt::mesh_hash(&s.mesh),

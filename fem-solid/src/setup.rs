@@ -12,7 +12,8 @@ use solid_core::setup::{
     fill, initial_velocity_at, resolve_analytic, resolve_periodic, AnyDim, Box3, ResolvedAnalytic,
     SolidBase, SolverChecks, SolverInfo,
 };
-use spillway_infra::case::{CaseError, Checker};
+use spillway_infra::case::node::Value;
+use spillway_infra::case::{CaseError, Checker, Node};
 
 use crate::case::{FemLaw, FemSection};
 use crate::constitutive::Law;
@@ -130,8 +131,12 @@ struct Built {
 #[derive(Default)]
 struct FemChecks {
     standalone: bool,
+    /// A participant of a case whose `[fluid]` is another's (its `dx` sets the interface spacing).
+    coupled: bool,
     section: FemSection,
     built: Option<Built>,
+    not_applying: Vec<String>,
+    fluid_dx: Option<f64>,
 }
 
 impl SolverChecks for FemChecks {
@@ -139,12 +144,16 @@ impl SolverChecks for FemChecks {
         if let Some(Some(f)) = spillway_infra::case::section::<FemSection>(ck, "solid.fem") {
             self.section = f;
         }
+        self.not_applying = sph_keys_given(ck.tree());
     }
 
     fn check(&mut self, c: &SolidCase, m: &Material, ck: &mut Checker) {
         // A standalone run steps `time_step`; a coupled one steps the coupler's windows.
         if self.standalone {
             check_schedule(c, &self.section, ck);
+        }
+        if self.coupled {
+            self.fluid_dx = fluid_dx(&self.section, ck);
         }
         self.built = check_and_mesh(c, &self.section, m, ck);
     }
@@ -154,68 +163,42 @@ impl SolverChecks for FemChecks {
 pub fn prepare(path: &Path, overrides: &[String], ignore: &[&str]) -> Result<AnyFem, CaseError> {
     let mut checks = FemChecks {
         standalone: ignore.is_empty(),
+        coupled: ignore.contains(&"fluid"),
         ..Default::default()
     };
     let base = solid_core::setup::prepare(path, overrides, ignore, &SOLVER, &mut checks)?;
     let built = checks.built.expect("the hook ran and the case is valid");
-    let not_applying = sph_keys_given(path, overrides);
-    // A coupled case's interface points default to the fluid's spacing.
-    let fluid_dx = if ignore.contains(&"fluid") {
-        fluid_dx(path, overrides, &checks.section)?
-    } else {
-        None
-    };
-    let section = checks.section;
+    let (section, not_applying, fluid_dx) = (checks.section, checks.not_applying, checks.fluid_dx);
     Ok(match base {
         AnyDim::D2(b) => AnyDim::D2(finish(b, section, built, not_applying, fluid_dx)),
         AnyDim::D3(b) => AnyDim::D3(finish(b, section, built, not_applying, fluid_dx)),
     })
 }
 
-/// `fluid.dx` of a coupled case (its `--set` override first): the spacing of the fluid's particles,
-/// which the interface points default to (`docs/interface.md`). A case with a `[fluid]` table must give
-/// it as a positive number unless `solid.fem.interface_spacing` is set; a case without one (a stand-in
-/// fluid) falls back to `solid.dx`.
-fn fluid_dx(
-    path: &Path,
-    overrides: &[String],
-    section: &FemSection,
-) -> Result<Option<f64>, CaseError> {
-    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
-    let table = std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok());
-    let has_fluid = table.as_ref().is_some_and(|t| t.contains_key("fluid"))
-        || overrides
-            .iter()
-            .any(|o| o.trim_start().starts_with("fluid."));
-    let from_set = overrides.iter().rev().find_map(|o| {
-        let (k, v) = o.split_once('=')?;
-        (k.trim() == "fluid.dx").then(|| v.trim().parse::<f64>().ok())?
-    });
-    let dx = match from_set {
-        Some(dx) => Some(dx),
-        None => table
-            .as_ref()
-            .and_then(|t| t.get("fluid")?.get("dx"))
-            .and_then(num),
-    };
-    let dx = dx.filter(|dx| dx.is_finite() && *dx > 0.0);
+/// A number of the case's located tree (`--set` overrides applied).
+fn number(node: Option<&Node>) -> Option<f64> {
+    match node?.value {
+        Value::Float(x) => Some(x),
+        Value::Int(i) => Some(i as f64),
+        _ => None,
+    }
+}
+
+/// `fluid.dx` of a coupled case: the spacing of the fluid's particles, which the interface points
+/// default to (`docs/interface.md`). A case with a `[fluid]` table must give it as a positive number
+/// unless `solid.fem.interface_spacing` is set (an error at `fluid.dx` otherwise); a case without one
+/// (a stand-in fluid) falls back to `solid.dx`.
+fn fluid_dx(section: &FemSection, ck: &mut Checker) -> Option<f64> {
+    let tree = ck.tree();
+    let has_fluid = tree.get("fluid").is_some();
+    let dx = number(tree.get("fluid.dx")).filter(|dx| dx.is_finite() && *dx > 0.0);
     if dx.is_none() && has_fluid && section.interface_spacing.is_none() {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
-        let mut tree = spillway_infra::case::node::parse_document(&text)
-            .map_err(|d| CaseError::single(path, d))?;
-        for o in overrides {
-            let _ = spillway_infra::case::node::apply_override(&mut tree, o);
-        }
-        let mut ck = Checker::new(path, tree);
         ck.error(
             "fluid.dx",
             "the fluid's particle spacing is needed (a positive number, m): fem-solid places its interface points at it (docs/interface.md); give fluid.dx, or set solid.fem.interface_spacing",
         );
-        ck.finish()?;
     }
-    Ok(dx)
+    dx
 }
 
 fn finish<const D: usize>(
@@ -258,30 +241,14 @@ fn finish<const D: usize>(
 }
 
 /// The SPH solid's numerical keys the case gives (they are left alone and listed in the log).
-fn sph_keys_given(path: &Path, overrides: &[String]) -> Vec<String> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Vec::new();
-    };
-    let Ok(v) = text.parse::<toml::Table>() else {
-        return Vec::new();
-    };
+fn sph_keys_given(tree: &Node) -> Vec<String> {
     let mut out = Vec::new();
-    if let Some(s) = v.get("solid").and_then(|s| s.as_table()) {
-        if s.contains_key("kernel") {
-            out.push("solid.kernel".to_string());
-        }
-        if let Some(n) = s.get("numerics").and_then(|n| n.as_table()) {
-            for k in n.keys().filter(|k| k.as_str() != "damping") {
-                out.push(format!("solid.numerics.{k}"));
-            }
-        }
+    if tree.get("solid.kernel").is_some() {
+        out.push("solid.kernel".to_string());
     }
-    for o in overrides {
-        let key = o.split('=').next().unwrap_or("").trim();
-        let sph = key == "solid.kernel"
-            || (key.starts_with("solid.numerics.") && key != "solid.numerics.damping");
-        if sph && !out.iter().any(|k| k == key) {
-            out.push(key.to_string());
+    if let Some(Value::Table(entries)) = tree.get("solid.numerics").map(|n| &n.value) {
+        for e in entries.iter().filter(|e| e.key != "damping") {
+            out.push(format!("solid.numerics.{}", e.key));
         }
     }
     out

@@ -105,14 +105,12 @@ fn read_for_restart<const D: usize>(
 ) -> anyhow::Result<ckpt::Restored<D>> {
     let hash = ckpt::case_hash(&setup.case);
     let r = ckpt::read::<D>(checkpoint, &hash, setup.fluid.len(), setup.walls.len())?;
-    if r.state.t >= setup.case.end_time {
-        bail!(
-            "checkpoint {} is at t = {} s, not before end_time = {} s: nothing to continue (raise --end-time)",
-            checkpoint.display(),
-            r.state.t,
-            setup.case.end_time
-        );
-    }
+    spillway_infra::io::frame::check_standalone(
+        &r.state,
+        r.window,
+        checkpoint,
+        setup.case.end_time,
+    )?;
     tracing::info!(
         "restarting from {} at t = {} s, step {}",
         checkpoint.display(),

@@ -9,7 +9,8 @@ use spillway_infra::io::checkpoint::{self, CheckpointError};
 use crate::case::SolidCase;
 
 pub use spillway_infra::io::frame::{
-    check_standalone, geometry_hash, section_f64, Identity, LoopState, Restored, KEEP,
+    check_standalone, geometry_hash, read, section_f64, write, Hashes, Identity, LoopState,
+    Restored, KEEP,
 };
 
 /// File name prefix of solid checkpoints (the coupler's restart search finds them by it).
@@ -28,46 +29,10 @@ pub fn case_hash(case: &SolidCase, section: Option<&str>) -> String {
     spillway_infra::io::frame::text_hash(&text)
 }
 
-/// A solid's checkpoint identity: [`PREFIX`], the participant, the case's and the geometry's hashes.
-pub struct Hashes(spillway_infra::io::frame::Hashes);
-
-impl Hashes {
-    /// `participant`'s identity for a case hashing to `case` ([`case_hash`]) and a geometry hashing to
-    /// `geometry` ([`geometry_hash`]).
-    pub fn new(participant: &'static str, case: String, geometry: String) -> Self {
-        Self(spillway_infra::io::frame::Hashes::new(
-            PREFIX,
-            participant,
-            case,
-            geometry,
-        ))
-    }
-
-    /// The identity a checkpoint is written with and must match.
-    pub fn id(&self) -> Identity<'_> {
-        self.0.id()
-    }
-}
-
-/// Writes a solid checkpoint ([`spillway_infra::io::frame::write`]).
-pub fn write<T: serde::Serialize>(
-    dir: &Path,
-    id: &Identity<'_>,
-    window: Option<u64>,
-    state: &LoopState,
-    solver: &T,
-    sections: &[(&str, Vec<u8>)],
-) -> anyhow::Result<PathBuf> {
-    spillway_infra::io::frame::write(dir, id, window, state, solver, sections)
-}
-
-/// Reads a solid checkpoint ([`spillway_infra::io::frame::read`]).
-pub fn read<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    id: &Identity<'_>,
-    check: impl FnOnce(&T) -> anyhow::Result<()>,
-) -> anyhow::Result<Restored<T>> {
-    spillway_infra::io::frame::read(path, id, check)
+/// A solid's checkpoint identity: [`PREFIX`], `participant`, and the hashes of a case ([`case_hash`])
+/// and of its rebuilt geometry ([`geometry_hash`]).
+pub fn hashes(participant: &'static str, case: String, geometry: String) -> Hashes {
+    Hashes::new(PREFIX, participant, case, geometry)
 }
 
 /// The checkpoint that `--restart ARG` names: `latest` (the newest in `out/checkpoints`), a folder (its

@@ -163,9 +163,9 @@ fn drive<S: CoupledSolid>(
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
     }
     let save = |solid: &S, rec: &Recorder, window: u64| -> anyhow::Result<()> {
+        // the probe counter is the recorder's own; outputs and checkpoints follow the windows
         let ls = LoopState {
             k_out: rec.pvd.len() as u64,
-            k_probe: rec.history_t.len() as u64,
             k_ckpt: window.checked_div(plan.checkpoint_every).unwrap_or(0),
             ..rec.ls.clone()
         };

@@ -99,7 +99,7 @@ pub fn read(
     dimension: usize,
     particles: usize,
 ) -> anyhow::Result<Restored> {
-    let r = frame::read::<SphHeader>(path, id, |h| {
+    let r = frame::read::<SphHeader, _>(path, id, |h| {
         if h.dimension != dimension || h.particles != particles {
             bail!(
                 "holds a {}D solid of {} particles; this case has {dimension}D, {particles}",

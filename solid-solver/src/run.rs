@@ -145,7 +145,7 @@ pub fn out_dir<const D: usize>(out: &Option<PathBuf>, s: &Setup<D>) -> PathBuf {
 /// The identity of the SPH solid's checkpoints for `setup`: the case's physics and its reference
 /// particles.
 pub fn hashes<const D: usize>(setup: &Setup<D>) -> Hashes {
-    Hashes::new(
+    solid_core::checkpoint::hashes(
         ckpt::PARTICIPANT,
         solid_core::checkpoint::case_hash(&setup.case, None),
         solid_core::checkpoint::geometry_hash(&setup.x0, &setup.clamped),

@@ -51,8 +51,9 @@ pub fn load<T: serde::de::DeserializeOwned>(
 /// As [`load`], with the keys in `ignore` removed before deserialising (after the overrides are applied,
 /// so `--set` may name them). A coupled case holds `[fluid]`, `[solid]` and `[coupling]`; each
 /// participant reads the shared header and its own section and leaves the others to their owners. A
-/// dotted key (`solid.fem`) removes a nested table: a solver's own section inside a shared one, which
-/// stays in the checker's tree so that its owner can read it with [`section`] and locate its errors.
+/// dotted key (`solid.fem`) removes a nested table: a solver's own section inside a shared one. Every
+/// removed key stays in the checker's tree (`Checker::tree`), so that its owner can read it with
+/// [`section`] and a solver can read a key of another section it relies on, errors located.
 pub fn load_ignoring<T: serde::de::DeserializeOwned>(
     path: &Path,
     overrides: &[String],
@@ -89,10 +90,12 @@ fn parse<T: serde::de::DeserializeOwned>(
             checker.push(d);
         }
     }
+    // the checker's tree keeps every section, so that a solver can read (and locate errors in) a key
+    // of another's it relies on, and its own sub-table (`section`)
+    checker.set_tree(root.clone());
     if let node::Value::Table(entries) = &mut root.value {
         entries.retain(|e| !ignore.contains(&e.key.as_str()));
     }
-    checker.set_tree(root.clone());
     for path in ignore.iter().filter(|k| k.contains('.')) {
         root.remove(path);
     }
