@@ -160,6 +160,10 @@ fn print_check<const D: usize>(
         m.fixed.iter().filter(|x| **x).count(),
         f.element_size.unwrap()
     );
+    println!("  shapes (the interface lattice at solid.dx)");
+    for sh in &s.base.produced {
+        println!("    {sh}");
+    }
     // where each clamp holds the mesh (its box's edges are mesh lines)
     let tol = 1e-6 * m.min_size();
     for (i, c) in s.base.case.solid.clamps.iter().flatten().enumerate() {

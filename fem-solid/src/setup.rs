@@ -6,11 +6,11 @@
 use std::path::Path;
 
 use nalgebra::Vector3;
-use solid_core::case::{BoxSpec, SolidCase, SolidProbeKind};
+use solid_core::case::{SolidCase, SolidProbeKind};
 use solid_core::material::Material;
 use solid_core::setup::{
-    fill, initial_velocity_at, resolve_analytic, resolve_periodic, AnyDim, Box3, ResolvedAnalytic,
-    SolidBase, SolverChecks, SolverInfo,
+    initial_velocity_at, resolve_analytic, resolve_periodic, AnyDim, ResolvedAnalytic, SolidBase,
+    SolverChecks, SolverInfo,
 };
 use spillway_infra::case::node::Value;
 use spillway_infra::case::{CaseError, Checker, Node};
@@ -66,8 +66,9 @@ pub fn filled(c: &SolidCase, f: &FemSection) -> FemSection {
         c.solid
             .blocks
             .iter()
-            .flat_map(|b| {
-                (0..dim.min(b.min.len()).min(b.max.len())).map(move |d| b.max[d] - b.min[d])
+            .filter_map(|b| b.as_box())
+            .flat_map(|(min, max)| {
+                (0..dim.min(min.len()).min(max.len())).map(move |d| max[d] - min[d])
             })
             .fold(f64::INFINITY, f64::min)
             / 2.0
@@ -366,19 +367,40 @@ fn check_and_mesh(
             }
         })
     };
-    let ok_box = |b: &BoxSpec| {
-        b.min.len() == dim && b.max.len() == dim && (0..dim).all(|d| b.min[d] < b.max[d])
+    let ok_box = |min: &[f64], max: &[f64]| {
+        min.len() == dim && max.len() == dim && (0..dim).all(|d| min[d] < max[d])
     };
-    if !s.blocks.iter().all(ok_box) || !s.clamps.as_deref().unwrap_or_default().iter().all(ok_box) {
+    let mut boxes = Vec::new();
+    for (i, b) in s.blocks.iter().enumerate() {
+        match b.as_box() {
+            Some((min, max)) => boxes.push((min, max)),
+            None => {
+                let what = b.shape.map(|k| k.name()).unwrap_or("box");
+                ck.error(
+                    &format!("solid.blocks[{i}]"),
+                    format!(
+                        "fem-solid meshes plain boxes itself; a {what} block (or one with `subtract`) needs its \
+                         mesh from a file: give solid.fem.mesh (a Gmsh .msh file)"
+                    ),
+                );
+            }
+        }
+    }
+    if boxes.len() < s.blocks.len() {
+        return None;
+    }
+    let clamp_boxes = s.clamps.as_deref().unwrap_or_default();
+    if !boxes.iter().all(|(a, b)| ok_box(a, b))
+        || !clamp_boxes.iter().all(|b| ok_box(&b.min, &b.max))
+    {
         return None; // the SPH solid's checks report the bad box
     }
     // Size the mesh before building it.
-    let nodes: f64 = s
-        .blocks
+    let nodes: f64 = boxes
         .iter()
-        .map(|b| {
+        .map(|(min, max)| {
             (0..dim)
-                .map(|d| order as f64 * ((b.max[d] - b.min[d]) / h).round().max(1.0) + 1.0)
+                .map(|d| order as f64 * ((max[d] - min[d]) / h).round().max(1.0) + 1.0)
                 .product::<f64>()
         })
         .sum();
@@ -390,11 +412,7 @@ fn check_and_mesh(
     if !spillway_infra::budget::check(ck, "solid.fem.element_size", &[item]) {
         return None;
     }
-    let blocks: Vec<_> = s
-        .blocks
-        .iter()
-        .map(|b| (to3(&b.min), to3(&b.max)))
-        .collect();
+    let blocks: Vec<_> = boxes.iter().map(|(a, b)| (to3(a), to3(b))).collect();
     let clamps: Vec<_> = s
         .clamps
         .as_deref()
@@ -502,15 +520,12 @@ impl<const D: usize> FemSetup<D> {
         let x0: Vec<Vector3<f64>> = if sp == s.dx {
             self.base.x0.clone()
         } else {
-            let mut pts = Vec::new();
-            for b in &s.blocks {
-                let bx = Box3 {
-                    min: Vector3::from_fn(|d, _| if d < D { b.min[d] } else { f64::NEG_INFINITY }),
-                    max: Vector3::from_fn(|d, _| if d < D { b.max[d] } else { f64::INFINITY }),
-                };
-                pts.extend(fill::<D>(&bx, sp));
-            }
-            pts
+            self.base
+                .shapes
+                .iter()
+                .flat_map(|sh| spillway_geometry::fill(sh, sp))
+                .map(Vector3::from)
+                .collect()
         };
         let radius = 2.0 * 2.0 * s.h_factor.expect("defaults filled") * sp;
         let ids = solid_core::interface::surface_particles(&x0, D, sp, radius);

@@ -44,14 +44,15 @@ pub struct FluidSection {
     /// Compute backend (default `"cpu"`; `"gpu"`: wgpu, standalone and coupled); `--backend`
     /// overrides it.
     pub backend: Option<BackendKind>,
-    /// Boxes filled with fluid particles at rest.
-    pub blocks: Vec<BoxSpec>,
+    /// Shapes filled with fluid particles at rest (`cases/README.md`, "Shapes").
+    pub blocks: Vec<ShapeSpec>,
     /// Fixed walls.
     pub walls: Option<Vec<WallSpec>>,
     /// Named probes, sampled every `probe_interval` into `probes.csv`.
     pub probes: Option<Vec<ProbeSpec>>,
 }
 
+pub use spillway_geometry::ShapeSpec;
 pub use spillway_infra::case::BoxSpec;
 
 /// `[fluid.numerics]`.
@@ -126,21 +127,19 @@ pub enum WallVelocity {
     NoSlip,
 }
 
-/// A fixed wall block.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WallSpec {
-    /// `"container"` (default): layers outside the faces of the inner box `[min, max]`;
-    /// `"solid"`: the box `[min, max]` filled with wall particles.
-    pub kind: Option<WallKind>,
-    /// Lower corner, m.
-    pub min: Vec<f64>,
-    /// Upper corner, m.
-    pub max: Vec<f64>,
-    /// Layers of a container (default `ceil(2 h / dx)`, the kernel support).
-    pub layers: Option<u32>,
-    /// Faces of a container left open (default `["+y"]` in 2D, `["+z"]` in 3D).
-    pub open: Option<Vec<Face>>,
+spillway_geometry::shape_schema! {
+    /// A fixed wall: a shape filled with wall particles, or wall layers outside a shape's surface (a
+    /// container: the fluid inside).
+    pub struct WallSpec {
+        /// `"container"` (default): layers outside the shape's surface; `"solid"`: the shape filled
+        /// with wall particles (an obstacle).
+        pub kind: Option<WallKind>,
+        /// Layers of a container (default `ceil(2 h / dx)`, the kernel support).
+        pub layers: Option<u32>,
+        /// Faces of a box container left open (default `["+y"]` in 2D, `["+z"]` in 3D); another
+        /// shape's container is opened by `subtract`ing a shape from it.
+        pub open: Option<Vec<Face>>,
+    }
 }
 
 /// Kind of wall block.
@@ -302,7 +301,8 @@ impl FluidCase {
         n.gravity_ramp.get_or_insert(0.0);
         for w in f.walls.get_or_insert_with(Vec::new) {
             w.kind.get_or_insert(WallKind::Container);
-            if w.kind == Some(WallKind::Container) {
+            let a_box = matches!(w.shape, None | Some(spillway_geometry::ShapeKind::Box));
+            if w.kind == Some(WallKind::Container) && a_box {
                 w.open
                     .get_or_insert_with(|| vec![if dim == 3 { Face::PlusZ } else { Face::PlusY }]);
             }

@@ -424,6 +424,10 @@ fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
         "  backend            {:?}",
         s.case.fluid.backend.unwrap_or_default()
     );
+    println!("  shapes");
+    for p in &s.produced {
+        println!("    {p}");
+    }
     println!(
         "\n# resolved case\n{}",
         toml::to_string_pretty(&s.case).unwrap_or_default()

@@ -4,8 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use sph_core::kernel::{lattice_sum, Kernel};
-use sph_core::lattice::{container_walls, fill_box, sites_across, Aabb};
+use sph_core::lattice::{container_walls, fill_box, Aabb};
 use sph_core::{vect_from, Real, Vect};
+use spillway_geometry::{HasShape as _, Produced, Shape};
 use spillway_infra::case::{self, CaseError, Checker};
 use spillway_infra::io::reference::ReferenceSeries;
 
@@ -29,6 +30,8 @@ pub struct Setup<const D: usize> {
     pub domain: Aabb<D>,
     /// Reference series of each probe (same order as the probes).
     pub references: Vec<Vec<ReferenceSeries>>,
+    /// What each block's and wall's shape produced (printed by `check`).
+    pub produced: Vec<Produced>,
 }
 
 /// A setup of either dimension.
@@ -152,50 +155,107 @@ const BYTES_PER_PARTICLE: [f64; 2] = [500.0, 650.0];
 /// probes), for a domain much larger than its particles.
 const BYTES_PER_CELL: f64 = 16.0;
 
-/// What the case would allocate, from its boxes' lattice counts alone (before any particle exists).
-fn footprint(
+/// A wall resolved from its keys: its shape and how it is made.
+struct Wall<const D: usize> {
+    index: usize,
+    shape: Shape,
+    /// `None`: filled (`kind = "solid"`); `Some(layers)`: a container.
+    layers: Option<usize>,
+    /// A box container's open faces (`open[d] = (low, high)`).
+    open: [(bool, bool); D],
+}
+
+impl<const D: usize> Wall<D> {
+    /// A box container: its inner box (the legacy, face-by-face container).
+    fn box_container(&self) -> Option<Aabb<D>> {
+        match (self.layers, self.shape.as_box()) {
+            (Some(_), Some((min, max))) => Some(Aabb::new(
+                Vect::<D>::from_fn(|d, _| min[d] as Real),
+                Vect::<D>::from_fn(|d, _| max[d] as Real),
+            )),
+            _ => None,
+        }
+    }
+
+    /// The box its particles occupy.
+    fn extent(&self, dx: f64) -> ([f64; 3], [f64; 3]) {
+        let (mut lo, mut hi) = self.shape.bounds();
+        if let Some(l) = self.layers {
+            let thick = l as f64 * dx;
+            for d in 0..D {
+                if !self.open[d].0 {
+                    lo[d] -= thick;
+                }
+                if !self.open[d].1 {
+                    hi[d] += thick;
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Whether a wall particle of this wall would sit at `p`.
+    fn holds(&self, p: [f64; 3], dx: f64) -> bool {
+        match self.layers {
+            None => self.shape.contains(p),
+            Some(l) => {
+                let thick = l as f64 * dx;
+                match self.box_container() {
+                    Some(inner) => {
+                        let (lo, hi) = self.extent(dx);
+                        let inside_outer = (0..D).all(|d| p[d] > lo[d] && p[d] < hi[d]);
+                        let x = Vect::<D>::from_fn(|d, _| p[d] as Real);
+                        inside_outer && !inner.contains(&x, 1e-6 * dx as Real)
+                    }
+                    None => spillway_geometry::shell_holds(&self.shape, thick, p),
+                }
+            }
+        }
+    }
+}
+
+/// What the case would allocate, from its shapes' lattice estimates alone (before any particle exists).
+fn footprint<const D: usize>(
     f: &crate::case::FluidSection,
-    dim: usize,
-    layers: usize,
+    blocks: &[(usize, Shape)],
+    walls: &[Wall<D>],
 ) -> Vec<spillway_infra::budget::Item> {
     use spillway_infra::budget::{box_sites, Item};
     let dx = f.dx;
     let mut particles = 0.0;
-    let mut lo = vec![f64::INFINITY; dim];
-    let mut hi = vec![f64::NEG_INFINITY; dim];
-    let mut extend = |min: &[f64], max: &[f64]| {
-        if min.len() == dim && max.len() == dim {
-            for d in 0..dim {
-                lo[d] = lo[d].min(min[d]);
-                hi[d] = hi[d].max(max[d]);
-            }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut extend = |(a, b): ([f64; 3], [f64; 3])| {
+        for d in 0..D {
+            lo[d] = lo[d].min(a[d]);
+            hi[d] = hi[d].max(b[d]);
         }
     };
-    for b in &f.blocks {
-        particles += box_sites(&b.min, &b.max, dx);
-        extend(&b.min, &b.max);
+    for (_, b) in blocks {
+        particles += spillway_geometry::estimate_fill(b, dx);
+        extend(b.bounds());
     }
-    for w in f.walls.as_deref().unwrap_or_default() {
-        match w.kind.unwrap_or(WallKind::Container) {
-            WallKind::Solid => {
-                particles += box_sites(&w.min, &w.max, dx);
-                extend(&w.min, &w.max);
+    for w in walls {
+        let (a, b) = w.extent(dx);
+        particles += match (w.layers, w.box_container()) {
+            (None, _) => spillway_geometry::estimate_fill(&w.shape, dx),
+            (Some(_), Some(_)) => {
+                let (min, max) = w.shape.as_box().expect("a box");
+                (box_sites(&a[..D], &b[..D], dx) - box_sites(&min[..D], &max[..D], dx)).max(0.0)
             }
-            WallKind::Container => {
-                let thick = w.layers.map(|l| l as usize).unwrap_or(layers) as f64 * dx;
-                let grow = |v: &[f64], s: f64| v.iter().map(|x| x + s * thick).collect::<Vec<_>>();
-                let (omin, omax) = (grow(&w.min, -1.0), grow(&w.max, 1.0));
-                particles += (box_sites(&omin, &omax, dx) - box_sites(&w.min, &w.max, dx)).max(0.0);
-                extend(&omin, &omax);
-            }
-        }
+            (Some(l), None) => spillway_geometry::estimate_shell(&w.shape, dx, l as f64 * dx),
+        };
+        extend((a, b));
     }
     let (dmin, dmax) = match &f.domain {
-        Some(d) => (d.min.clone(), d.max.clone()),
-        None => (lo.clone(), hi.clone()),
+        Some(d) if d.min.len() == D && d.max.len() == D => (
+            std::array::from_fn(|i| d.min.get(i).copied().unwrap_or(0.0)),
+            std::array::from_fn(|i| d.max.get(i).copied().unwrap_or(0.0)),
+        ),
+        _ => (lo, hi),
     };
-    let cells = if dmin.len() == dim && dmax.len() == dim && dmin.iter().all(|x| x.is_finite()) {
-        (0..dim)
+    let cells = if (0..D).all(|d| dmin[d].is_finite() && dmax[d].is_finite()) {
+        (0..D)
             .map(|d| ((dmax[d] - dmin[d]).abs() * 1.2 / dx).ceil().max(1.0))
             .product()
     } else {
@@ -205,7 +265,7 @@ fn footprint(
         Item {
             what: "fluid and wall particles",
             count: particles,
-            bytes_each: BYTES_PER_PARTICLE[(dim == 3) as usize],
+            bytes_each: BYTES_PER_PARTICLE[(D == 3) as usize],
         },
         Item {
             what: "grid cells",
@@ -215,60 +275,49 @@ fn footprint(
     ]
 }
 
-fn build<const D: usize>(
-    c: FluidCase,
-    case_dir: PathBuf,
-    mut ck: Checker,
-) -> Result<Setup<D>, CaseError> {
-    let f = &c.fluid;
-    let dx = f.dx as Real;
-    let h = (f.h_factor.unwrap() * f.dx) as Real;
-    let kernel = Kernel::new(f.kernel.unwrap(), h, D);
-    let default_layers = (kernel.support() / dx - 1e-4).ceil() as usize;
-    let gravity: Vect<D> = vect_from(c.gravity.as_ref().unwrap());
-
-    // Size the case from its keys before generating anything: an absurd spacing is refused here, not
-    // by the allocator.
-    if !spillway_infra::budget::check(&mut ck, "fluid.dx", &footprint(f, D, default_layers)) {
-        ck.finish()?;
-        unreachable!("the budget check recorded its error");
-    }
-
-    // Fluid blocks.
-    let mut blocks: Vec<(usize, Aabb<D>)> = Vec::new();
-    for (i, b) in f.blocks.iter().enumerate() {
-        let key = format!("fluid.blocks[{i}]");
-        if let Some(bx) = check_box::<D>(&mut ck, &key, &b.min, &b.max) {
-            let n: usize = (0..D)
-                .map(|d| sites_across(bx.max[d] - bx.min[d], dx))
-                .product();
-            if n == 0 {
-                ck.error(
-                    &key,
-                    format!(
-                        "holds no particle at dx = {}: every side must be at least dx",
-                        f.dx
-                    ),
-                );
+/// The lattice sites filling `shape`. A box on its own lattice (anchored at its `min`) is filled as
+/// boxes always were, in the fluid's precision (`sph-core`'s `fill_box`), so a box case keeps its
+/// particles bit for bit; any other shape through `spillway-geometry`.
+fn fill_shape<const D: usize>(shape: &Shape, dx: Real) -> Vec<Vect<D>> {
+    match shape.base {
+        spillway_geometry::Primitive::Box { min, max } if min == shape.anchor => {
+            let bx = Aabb::<D>::new(to_vect(min), to_vect(max));
+            let mut pts = fill_box(&bx, dx);
+            if !shape.minus.is_empty() {
+                pts.retain(|x| {
+                    !shape.removed(std::array::from_fn(
+                        |d| if d < D { x[d] as f64 } else { 0.0 },
+                    ))
+                });
             }
-            for (j, other) in &blocks {
-                if bx.overlaps(other, 1e-6 * dx) {
-                    ck.error(&key, format!("overlaps fluid.blocks[{j}]"));
-                }
-            }
-            blocks.push((i, bx));
+            pts
         }
+        _ => spillway_geometry::fill(shape, dx as f64)
+            .into_iter()
+            .map(to_vect)
+            .collect(),
     }
+}
 
-    // Walls: the particles and the regions they fill (for the overlap check).
-    let mut walls: Vec<Vect<D>> = Vec::new();
-    let mut wall_regions: Vec<(usize, Aabb<D>, Option<Aabb<D>>)> = Vec::new();
+fn to_vect<const D: usize>(p: [f64; 3]) -> Vect<D> {
+    Vect::<D>::from_fn(|d, _| p[d] as Real)
+}
+
+/// Resolves the walls' shapes and options (reads their files; makes no particle).
+fn resolve_walls<const D: usize>(
+    ck: &mut Checker,
+    f: &crate::case::FluidSection,
+    case_dir: &Path,
+    default_layers: usize,
+) -> Vec<Wall<D>> {
+    let mut out = Vec::new();
     for (i, w) in f.walls.as_deref().unwrap_or_default().iter().enumerate() {
         let key = format!("fluid.walls[{i}]");
-        let Some(bx) = check_box::<D>(&mut ck, &key, &w.min, &w.max) else {
+        let Some(shape) = spillway_geometry::resolve(ck, &key, &w.shape_spec(), D, case_dir) else {
             continue;
         };
-        match w.kind.unwrap() {
+        let mut open = [(false, false); D];
+        let layers = match w.kind.unwrap() {
             WallKind::Solid => {
                 if w.layers.is_some() || w.open.is_some() {
                     ck.error(
@@ -276,12 +325,7 @@ fn build<const D: usize>(
                         "`layers` and `open` apply to kind = \"container\" only",
                     );
                 }
-                let pts = fill_box(&bx, dx);
-                if pts.is_empty() {
-                    ck.error(&key, "holds no particle: every side must be at least dx");
-                }
-                walls.extend(pts);
-                wall_regions.push((i, bx, None));
+                None
             }
             WallKind::Container => {
                 let layers = w.layers.map(|l| l as usize).unwrap_or(default_layers);
@@ -292,8 +336,15 @@ fn build<const D: usize>(
                 if layers < default_layers {
                     tracing::warn!("{key}: {layers} layers is thinner than the kernel support ({default_layers})");
                 }
-                let mut open = [(false, false); D];
-                for (k, face) in w.open.as_deref().unwrap_or_default().iter().enumerate() {
+                let faces = w.open.as_deref().unwrap_or_default();
+                if !faces.is_empty() && shape.as_box().is_none() {
+                    ck.error(
+                        &format!("{key}.open"),
+                        "`open` names the faces of a box container; open another shape's container by \
+                         `subtract`ing a shape from it",
+                    );
+                }
+                for (k, face) in faces.iter().enumerate() {
                     let (axis, high) = face.axis_side();
                     if axis >= D {
                         ck.error(
@@ -308,58 +359,189 @@ fn build<const D: usize>(
                         open[axis].0 = true;
                     }
                 }
-                let thick = layers as Real * dx;
-                let mut outer = bx;
-                for d in 0..D {
-                    if !open[d].0 {
-                        outer.min[d] -= thick;
-                    }
-                    if !open[d].1 {
-                        outer.max[d] += thick;
-                    }
-                }
-                walls.extend(container_walls(&bx, dx, layers, open));
-                wall_regions.push((i, outer, Some(bx)));
+                Some(layers)
             }
+        };
+        out.push(Wall {
+            index: i,
+            shape,
+            layers,
+            open,
+        });
+    }
+    out
+}
+
+fn build<const D: usize>(
+    c: FluidCase,
+    case_dir: PathBuf,
+    mut ck: Checker,
+) -> Result<Setup<D>, CaseError> {
+    let f = &c.fluid;
+    let dx = f.dx as Real;
+    let h = (f.h_factor.unwrap() * f.dx) as Real;
+    let kernel = Kernel::new(f.kernel.unwrap(), h, D);
+    let default_layers = (kernel.support() / dx - 1e-4).ceil() as usize;
+    let gravity: Vect<D> = vect_from(c.gravity.as_ref().unwrap());
+
+    // Shapes first: they read their files but make no particle.
+    let mut block_shapes: Vec<(usize, Shape)> = Vec::new();
+    for (i, b) in f.blocks.iter().enumerate() {
+        let key = format!("fluid.blocks[{i}]");
+        if let Some(s) = spillway_geometry::resolve(&mut ck, &key, b, D, &case_dir) {
+            block_shapes.push((i, s));
         }
     }
-    for (bi, b) in &blocks {
-        for (wi, outer, inner) in &wall_regions {
-            let tol = 1e-6 * dx;
-            let hits = b.overlaps(outer, tol)
-                && match inner {
-                    None => true,
-                    Some(inner) => {
-                        let room = inner.grown(tol);
-                        !(room.contains(&b.min, 0.0) && room.contains(&b.max, 0.0))
-                    }
-                };
+    let wall_shapes = resolve_walls::<D>(&mut ck, f, &case_dir, default_layers);
+
+    // Size the case from its shapes before generating anything: an absurd spacing is refused here,
+    // not by the allocator.
+    if !spillway_infra::budget::check(
+        &mut ck,
+        "fluid.dx",
+        &footprint::<D>(f, &block_shapes, &wall_shapes),
+    ) {
+        ck.finish()?;
+        unreachable!("the budget check recorded its error");
+    }
+    let cell = f.dx.powi(D as i32);
+    let mut produced = Vec::new();
+
+    // Fluid blocks.
+    let mut blocks: Vec<(usize, Vec<[f64; 3]>)> = Vec::new();
+    for (i, shape) in &block_shapes {
+        let key = format!("fluid.blocks[{i}]");
+        let pts: Vec<[f64; 3]> = fill_shape::<D>(shape, dx)
+            .into_iter()
+            .map(|x| std::array::from_fn(|d| if d < D { x[d] as f64 } else { 0.0 }))
+            .collect();
+        if pts.is_empty() {
+            ck.error(
+                &key,
+                format!(
+                    "holds no particle at dx = {}: the shape must hold at least one lattice site \
+                     (a box: every side at least dx)",
+                    f.dx
+                ),
+            );
+        }
+        for (j, other) in &block_shapes[..blocks.len()] {
+            let overlap = match (shape.as_box(), other.as_box()) {
+                (Some(a), Some(b)) => Aabb::<D>::new(to_vect(a.0), to_vect(a.1))
+                    .overlaps(&Aabb::new(to_vect(b.0), to_vect(b.1)), 1e-6 * dx),
+                _ => pts.iter().any(|p| other.contains(*p)),
+            };
+            if overlap {
+                ck.error(&key, format!("overlaps fluid.blocks[{j}]"));
+            }
+        }
+        produced.push(Produced {
+            key,
+            shape: shape.describe(),
+            how: "filled".into(),
+            count: pts.len(),
+            measure: shape.measure(),
+            cell,
+        });
+        blocks.push((*i, pts));
+    }
+
+    // Walls: the particles and the regions they fill (for the overlap check).
+    let mut walls: Vec<Vect<D>> = Vec::new();
+    for w in &wall_shapes {
+        let key = format!("fluid.walls[{}]", w.index);
+        let pts: Vec<Vect<D>> = match (w.layers, w.box_container()) {
+            (None, _) => fill_shape::<D>(&w.shape, dx),
+            (Some(l), Some(inner)) => container_walls(&inner, dx, l, w.open),
+            (Some(l), None) => spillway_geometry::shell(&w.shape, f.dx, l as f64 * f.dx)
+                .into_iter()
+                .map(to_vect)
+                .collect(),
+        };
+        if pts.is_empty() {
+            ck.error(&key, "holds no particle: every side must be at least dx");
+        }
+        produced.push(Produced {
+            key,
+            shape: w.shape.describe(),
+            how: match w.layers {
+                None => "filled".into(),
+                Some(l) => format!("{l} layers outside"),
+            },
+            count: pts.len(),
+            measure: if w.layers.is_none() {
+                w.shape.measure()
+            } else {
+                None
+            },
+            cell,
+        });
+        walls.extend(pts);
+    }
+    for ((bi, pts), (_, bshape)) in blocks.iter().zip(&block_shapes) {
+        for w in &wall_shapes {
+            let hits = match (
+                bshape.as_box(),
+                w.box_container().is_some() || w.shape.as_box().is_some(),
+            ) {
+                // Boxes against boxes: by their extents, as always.
+                (Some((bmin, bmax)), true) => {
+                    let b = Aabb::<D>::new(to_vect(bmin), to_vect(bmax));
+                    let (lo, hi) = w.extent(f.dx);
+                    let outer = Aabb::<D>::new(to_vect(lo), to_vect(hi));
+                    let tol = 1e-6 * dx;
+                    b.overlaps(&outer, tol)
+                        && match w.box_container() {
+                            None => true,
+                            Some(inner) => {
+                                let room = inner.grown(tol);
+                                !(room.contains(&b.min, 0.0) && room.contains(&b.max, 0.0))
+                            }
+                        }
+                }
+                // Any other shape: by the particles.
+                _ => pts.iter().any(|p| w.holds(*p, f.dx)),
+            };
             if hits {
                 ck.error(
                     &format!("fluid.blocks[{bi}]"),
-                    format!("overlaps the wall particles of fluid.walls[{wi}]"),
+                    format!(
+                        "overlaps the wall particles of fluid.walls[{}] (subtract the wall's shape from the block)",
+                        w.index
+                    ),
                 );
             }
         }
     }
 
-    let fluid: Vec<Vect<D>> = blocks.iter().flat_map(|(_, b)| fill_box(b, dx)).collect();
+    let fluid: Vec<Vect<D>> = blocks
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|x| to_vect(*x)))
+        .collect();
     if fluid.is_empty() && !ck.has_error("fluid.blocks") {
         ck.error("fluid.blocks", "the blocks hold no fluid particle");
     }
 
     // Domain.
-    let mut all = blocks
-        .iter()
-        .map(|(_, b)| *b)
-        .chain(wall_regions.iter().map(|(_, o, _)| *o));
+    let block_boxes = block_shapes.iter().map(|(_, s)| {
+        let (a, b) = s.bounds();
+        Aabb::<D>::new(to_vect(a), to_vect(b))
+    });
+    let wall_boxes = wall_shapes.iter().map(|w| {
+        let (a, b) = w.extent(f.dx);
+        Aabb::<D>::new(to_vect(a), to_vect(b))
+    });
+    let mut all = block_boxes.chain(wall_boxes);
     let bbox = all.next().map(|first| all.fold(first, |a, b| a.union(&b)));
     let domain = match &f.domain {
         Some(d) => {
             let dom = check_box::<D>(&mut ck, "fluid.domain", &d.min, &d.max);
             if let Some(dom) = dom {
-                for (i, b) in &blocks {
-                    if !dom.contains(&b.min, 1e-6 * dx) || !dom.contains(&b.max, 1e-6 * dx) {
+                for (i, s) in &block_shapes {
+                    let (a, b) = s.bounds();
+                    if !dom.contains(&to_vect(a), 1e-6 * dx)
+                        || !dom.contains(&to_vect(b), 1e-6 * dx)
+                    {
                         ck.error(
                             &format!("fluid.blocks[{i}]"),
                             "lies (partly) outside fluid.domain",
@@ -544,5 +726,6 @@ fn build<const D: usize>(
         walls,
         domain: domain.expect("checked"),
         references,
+        produced,
     })
 }

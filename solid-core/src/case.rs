@@ -45,8 +45,9 @@ pub struct SolidSection {
     pub h_factor: Option<f64>,
     /// Kernel (default `"wendland-c2"`).
     pub kernel: Option<KernelKind>,
-    /// Boxes filled with solid particles (must not overlap).
-    pub blocks: Vec<BoxSpec>,
+    /// Shapes filled with solid particles (must not overlap; `cases/README.md`, "Shapes"). The
+    /// finite-element solid meshes boxes itself and reads any other shape's mesh from `[solid.fem]`.
+    pub blocks: Vec<ShapeSpec>,
     /// Boxes whose particles are clamped (held fixed; they still act as neighbours).
     pub clamps: Option<Vec<BoxSpec>>,
     /// Initial velocity (default: at rest).
@@ -57,6 +58,7 @@ pub struct SolidSection {
     pub probes: Option<Vec<SolidProbe>>,
 }
 
+pub use spillway_geometry::ShapeSpec;
 pub use spillway_infra::case::BoxSpec;
 
 /// `[solid.numerics]`.

@@ -132,6 +132,10 @@ pub struct SolidBase<const D: usize> {
     pub probes: Vec<ResolvedProbe>,
     /// Reference series of each probe (same order as the probes).
     pub references: Vec<Vec<ReferenceSeries>>,
+    /// What each block's shape produced (printed by `check`).
+    pub produced: Vec<spillway_geometry::Produced>,
+    /// The blocks' shapes (a solver that fills them at another spacing).
+    pub shapes: Vec<spillway_geometry::Shape>,
 }
 
 impl<const D: usize> SolidBase<D> {
@@ -296,27 +300,6 @@ pub fn check_box<const D: usize>(ck: &mut Checker, key: &str, b: &BoxSpec) -> Op
     })
 }
 
-fn sites(len: f64, dx: f64) -> usize {
-    (len / dx + 1e-4).floor().max(0.0) as usize
-}
-
-/// Lattice points `min + (i + 1/2) dx` filling `b` (x fastest), z = 0 in 2D.
-pub fn fill<const D: usize>(b: &Box3, dx: f64) -> Vec<Vector3<f64>> {
-    let n: Vec<usize> = (0..D).map(|d| sites(b.max[d] - b.min[d], dx)).collect();
-    let total: usize = n.iter().product();
-    (0..total)
-        .map(|lin| {
-            let mut rest = lin;
-            let mut x = Vector3::zeros();
-            for d in 0..D {
-                x[d] = b.min[d] + ((rest % n[d]) as f64 + 0.5) * dx;
-                rest /= n[d];
-            }
-            x
-        })
-        .collect()
-}
-
 fn build<const D: usize>(
     c: SolidCase,
     material: Material,
@@ -329,11 +312,18 @@ fn build<const D: usize>(
     let dx = s.dx;
     let tol = 1e-6 * dx;
 
-    // Size the case from its blocks before generating anything.
-    let particles: f64 = s
-        .blocks
+    // Shapes first: they read their files but make no particle.
+    let mut shapes: Vec<(usize, spillway_geometry::Shape)> = Vec::new();
+    for (i, b) in s.blocks.iter().enumerate() {
+        let key = format!("solid.blocks[{i}]");
+        if let Some(sh) = spillway_geometry::resolve(&mut ck, &key, b, D, &case_dir) {
+            shapes.push((i, sh));
+        }
+    }
+    // Size the case from its shapes before generating anything.
+    let particles: f64 = shapes
         .iter()
-        .map(|b| spillway_infra::budget::box_sites(&b.min, &b.max, dx))
+        .map(|(_, sh)| spillway_geometry::estimate_fill(sh, dx))
         .sum();
     let item = spillway_infra::budget::Item {
         what: "solid particles",
@@ -345,27 +335,42 @@ fn build<const D: usize>(
         unreachable!("the budget check recorded its error");
     }
 
-    let mut boxes: Vec<(usize, Box3)> = Vec::new();
     let mut x0 = Vec::new();
-    for (i, b) in s.blocks.iter().enumerate() {
+    let mut produced = Vec::new();
+    let mut filled: Vec<(usize, &spillway_geometry::Shape)> = Vec::new();
+    for (i, sh) in &shapes {
         let key = format!("solid.blocks[{i}]");
-        let Some(bx) = check_box::<D>(&mut ck, &key, b) else {
-            continue;
-        };
-        let pts = fill::<D>(&bx, dx);
+        let pts = spillway_geometry::fill(sh, dx);
         if pts.is_empty() {
             ck.error(
                 &key,
-                format!("holds no particle at dx = {dx}: every side must be at least dx"),
+                format!(
+                    "holds no particle at dx = {dx}: the shape must hold at least one lattice site \
+                     (a box: every side at least dx)"
+                ),
             );
         }
-        for (j, o) in &boxes {
-            if (0..D).all(|d| bx.min[d] < o.max[d] - tol && o.min[d] < bx.max[d] - tol) {
+        for (j, o) in &filled {
+            let overlap = match (sh.as_box(), o.as_box()) {
+                (Some((a0, a1)), Some((b0, b1))) => {
+                    (0..D).all(|d| a0[d] < b1[d] - tol && b0[d] < a1[d] - tol)
+                }
+                _ => pts.iter().any(|p| o.contains(*p)),
+            };
+            if overlap {
                 ck.error(&key, format!("overlaps solid.blocks[{j}]"));
             }
         }
-        boxes.push((i, bx));
-        x0.extend(pts);
+        produced.push(spillway_geometry::Produced {
+            key,
+            shape: sh.describe(),
+            how: "filled".into(),
+            count: pts.len(),
+            measure: sh.measure(),
+            cell: dx.powi(D as i32),
+        });
+        filled.push((*i, sh));
+        x0.extend(pts.into_iter().map(Vector3::from));
     }
     let mut clamped = vec![false; x0.len()];
     for (i, b) in s.clamps.as_deref().unwrap_or_default().iter().enumerate() {
@@ -557,6 +562,8 @@ fn build<const D: usize>(
         clamped,
         probes,
         references,
+        produced,
+        shapes: shapes.into_iter().map(|(_, s)| s).collect(),
     })
 }
 

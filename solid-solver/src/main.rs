@@ -151,6 +151,10 @@ fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
     );
     println!("  c_s                {:.4} m/s", m.sound_speed());
     println!("  first dt           {:.4e} s", p.stable_dt(0.0));
+    println!("  shapes");
+    for sh in &s.produced {
+        println!("    {sh}");
+    }
     for pr in &s.probes {
         println!(
             "  probe {:<12} particle {} at {:?}",
