@@ -279,3 +279,157 @@ fn restart_is_bit_identical() {
         assert_eq!(read(x), read(y), "{} differs", x.display());
     }
 }
+
+/// The cantilevers again, on meshes Gmsh made (`cases/geometry/make_meshes.py`): unstructured Q9
+/// quadrangles in 2D, transfinite hex27 in 3D, clamped by a physical group. The same Euler-Bernoulli
+/// bounds as the structured meshes (1% in 2D, 1.5% in 3D), and within 0.5% of the structured 2D mesh
+/// (two discretisations of one body).
+#[test]
+fn gmsh_meshes_match_euler_bernoulli() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = case("cantilever_gravity_2d.toml");
+    let mesh = [
+        "--set",
+        "solid.fem.mesh=\"geometry/cantilever_q9.msh\"",
+        "--set",
+        "solid.fem.clamp_groups=[\"clamp\"]",
+    ];
+    let s = fem_run(&c, &dir.path().join("q9"), &mesh);
+    let e = s["analytic"]["tip_dy"]["rel_error"].as_f64().unwrap();
+    eprintln!(
+        "Gmsh Q9 cantilever ({} elements): tip {e:+.4}",
+        s["elements"]
+    );
+    assert!(e.abs() < 0.01, "tip deflection error {e}");
+    let st = fem_run(&c, &dir.path().join("structured"), &[]);
+    let (a, b) = (
+        s["analytic"]["tip_dy"]["measured"].as_f64().unwrap(),
+        st["analytic"]["tip_dy"]["measured"].as_f64().unwrap(),
+    );
+    assert!(
+        (a - b).abs() < 0.005 * b.abs(),
+        "Gmsh {a} against structured {b}"
+    );
+
+    let file = dir.path().join("cantilever_3d.toml");
+    let msh = case("geometry/cantilever_hex27.msh");
+    std::fs::write(
+        &file,
+        format!(
+            r#"name = "cantilever_3d"
+dimension = 3
+end_time = 0.1
+output_interval = 0.05
+probe_interval = 0.0005
+gravity = [0.0, -9.81, 0.0]
+
+[solid]
+dx = 0.0025
+density = 1000.0
+youngs_modulus = 5.0e7
+poisson_ratio = 0.0
+
+[solid.numerics]
+damping = 240.0
+
+[solid.fem]
+mesh = "{}"
+clamp_groups = ["clamp"]
+
+[[solid.blocks]]
+min = [-0.02, -0.01, 0.0]
+max = [0.2, 0.01, 0.02]
+
+[[solid.probes]]
+name = "tip_dy"
+kind = "displacement"
+point = [0.2, 0.0, 0.01]
+component = "y"
+
+[solid.probes.analytic]
+kind = "cantilever-gravity"
+length = 0.2
+thickness = 0.02
+"#,
+            msh.display()
+        ),
+    )
+    .unwrap();
+    let s = fem_run(&file, &dir.path().join("hex27"), &[]);
+    let e = s["analytic"]["tip_dy"]["rel_error"].as_f64().unwrap();
+    eprintln!(
+        "Gmsh hex27 cantilever ({} elements): tip {e:+.4}",
+        s["elements"]
+    );
+    assert!(e.abs() < 0.015, "tip deflection error {e}");
+}
+
+/// A curved body: the quarter-ring cantilever of `curved_cantilever_2d.toml` on its Gmsh mesh, at rest
+/// under its own weight, against Castigliano's theorem on the thin curved beam (the case's header):
+/// dy = -0.3669 q R^4/(E'I), |dx| = 0.2511 q R^4/(E'I). Bound 3%: the terms the thin-beam energy leaves
+/// out (axial, shear, the Winkler curvature correction) are of order (t/R)^2 = 3.3%.
+#[test]
+fn curved_cantilever_matches_castigliano() {
+    let dir = tempfile::tempdir().unwrap();
+    fem_run(&case("curved_cantilever_2d.toml"), dir.path(), &[]);
+    let (header, rows) = spillway_tests::read_probes(dir.path());
+    assert_eq!(header, ["t", "tip_dy", "tip_dx"]);
+    let last = rows.last().unwrap();
+    let (q, r, t) = (1000.0 * 9.81 * 0.02, 0.11f64, 0.02f64);
+    let scale = q * r.powi(4) / (5.0e7 / (1.0 - 0.09) * t.powi(3) / 12.0);
+    let (dy, dx) = (-0.366_850_3 * scale, 0.251_106_4 * scale);
+    eprintln!(
+        "curved cantilever: dy {:.4e} against {dy:.4e}, dx {:.4e} against {dx:.4e}",
+        last[1], last[2]
+    );
+    assert!(
+        (last[1] - dy).abs() < 0.03 * dy.abs(),
+        "dy {} against {dy}",
+        last[1]
+    );
+    assert!(
+        (last[2].abs() - dx).abs() < 0.03 * dx,
+        "dx {} against {dx}",
+        last[2]
+    );
+}
+
+/// A Gmsh mesh's problems are located errors at `solid.fem.*`, naming the file.
+#[test]
+fn bad_meshes_are_located_errors() {
+    let c = case("cantilever_gravity_2d.toml");
+    let c = c.to_str().unwrap();
+    let err = refused(&[
+        "check",
+        c,
+        "--set",
+        "solid.fem.mesh=\"geometry/cantilever_q9.msh\"",
+        "--set",
+        "solid.fem.clamp_groups=[\"wall\"]",
+        "--set",
+        "solid.fem.order=1",
+    ]);
+    assert!(
+        err.contains("solid.fem.clamp_groups[0]")
+            && err.contains("`wall`")
+            && err.contains("`clamp`"),
+        "{err}"
+    );
+    assert!(
+        err.contains("solid.fem.order") && err.contains("comes from the mesh"),
+        "{err}"
+    );
+    let err = refused(&["check", c, "--set", "solid.fem.mesh=\"nowhere.msh\""]);
+    assert!(
+        err.contains("solid.fem.mesh") && err.contains("nowhere.msh"),
+        "{err}"
+    );
+    // A 2D mesh for a 3D case.
+    let err = refused(&[
+        "check",
+        c,
+        "--set",
+        "solid.fem.mesh=\"geometry/cantilever_hex27.msh\"",
+    ]);
+    assert!(err.contains("3D cells") && err.contains("2D"), "{err}");
+}

@@ -234,6 +234,26 @@ fn bad_shapes_are_located_errors() {
             "outside fluid.domain",
         ],
     );
+    // A huge shape is sized from its volume before any particle is made: 4.2e15 sites.
+    let c = write(
+        dir.path(),
+        "huge.toml",
+        &format!(
+            "{}[[fluid.blocks]]\nshape = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1.0\n",
+            head.replace("dx = 0.01", "dx = 1e-5")
+        ),
+    );
+    let o = Command::new(binary("fluid-solver"))
+        .args(["check", c.to_str().unwrap()])
+        .env_remove("SPILLWAY_MAX_MEMORY")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("fluid.dx") && err.contains("would need about"),
+        "{err}"
+    );
     // 2D: a self-intersecting polygon; a block overlapping an obstacle not subtracted from it.
     let head2 = head.replace("dimension = 3", "dimension = 2");
     let c = write(

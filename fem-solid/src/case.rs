@@ -10,6 +10,13 @@ use serde::{Deserialize, Serialize};
 pub struct FemSection {
     /// Element order: 1 (Q4 in 2D, hex8 in 3D) or 2 (Q9, hex27; default).
     pub order: Option<u32>,
+    /// A Gmsh mesh of the body (MSH 4.1, ASCII or binary: quadrangles in 2D, hexahedra in 3D, first or
+    /// second order), relative to the case file; without it the solver meshes the blocks, which must
+    /// then be plain boxes. `order` and `element_size` come from the file.
+    pub mesh: Option<String>,
+    /// Names of the mesh's physical groups whose nodes are clamped (held fixed), besides the nodes inside
+    /// `solid.clamps` boxes.
+    pub clamp_groups: Option<Vec<String>>,
     /// Target element size, m (default: the thinnest block side / 2, so two quadratic elements through a
     /// plate's thickness); each block side is split into `round(side / element_size)` equal elements.
     pub element_size: Option<f64>,

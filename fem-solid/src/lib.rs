@@ -8,7 +8,8 @@
 //!
 //! * [`case`]: `[solid.fem]`, this solver's own section.
 //! * [`element`]: tensor-product Lagrange elements (Q4/Q9, hex8/hex27) and Gauss rules.
-//! * [`mesh`]: structured meshes of the blocks, shared nodes, clamps, point location.
+//! * [`mesh`]: structured meshes of the blocks, shared nodes, clamps, point location; isoparametric
+//!   elements of a mesh read from a file ([`gmsh`]: MSH 4.1, physical groups).
 //! * [`constitutive`]: corotated linear and Saint Venant-Kirchhoff laws with their tangents.
 //! * [`solver`]: total-Lagrangian assembly, implicit Newmark, Newton on faer's sparse LU.
 //! * [`interface`]: the points exchanged with the fluid, shape-function interpolation and force spreading.
@@ -21,6 +22,7 @@ pub mod case;
 pub mod checkpoint;
 pub mod constitutive;
 pub mod element;
+pub mod gmsh;
 pub mod interface;
 pub mod mesh;
 pub mod output;

@@ -9,15 +9,21 @@ use nalgebra::Vector3;
 
 use crate::element::RefElement;
 
-/// One element: an axis-aligned box and its nodes in the reference element's local order.
+/// One element: its nodes in the reference element's local order, and its geometry: an axis-aligned
+/// box (a structured mesh's), or mapped from its nodes (isoparametric: a mesh read from a file).
 #[derive(Clone, Debug)]
 pub struct Element {
     /// Global node indices, local order (x fastest).
     pub nodes: Vec<u32>,
-    /// Lower corner, m.
+    /// Lower corner, m (a mapped element: of its nodes' bounding box).
     pub min: Vector3<f64>,
-    /// Side lengths, m (z = 1 in 2D).
+    /// Side lengths, m (z = 1 in 2D); a mapped element: its shortest corner-to-corner edge in every
+    /// component (the length scale of tolerances).
     pub size: Vector3<f64>,
+    /// Isoparametric (geometry from the nodes) rather than an axis-aligned box.
+    pub mapped: bool,
+    /// A mapped element's Gmsh tag (for messages); 0 otherwise.
+    pub tag: u64,
 }
 
 /// A block's element grid, for locating points.
@@ -43,6 +49,20 @@ pub struct Mesh {
     /// Fixed (clamped) nodes.
     pub fixed: Vec<bool>,
     blocks: Vec<BlockGrid>,
+    /// A mesh from a file: its elements binned by bounding box, for locating points.
+    bins: Option<Bins>,
+}
+
+/// Elements binned on a uniform grid by their bounding boxes.
+#[derive(Clone, Debug)]
+struct Bins {
+    lo: Vector3<f64>,
+    cell: f64,
+    n: [usize; 3],
+    /// Elements whose (slightly grown) box overlaps each cell.
+    cells: Vec<Vec<u32>>,
+    /// Each element's box `(min, max)`, grown by a tolerance.
+    boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
 }
 
 /// A block cut from a case's block: lower and upper corners, and the index of the case's block.
@@ -188,6 +208,8 @@ impl Mesh {
                             nodes: conn,
                             min,
                             size,
+                            mapped: false,
+                            tag: 0,
                         });
                     }
                 }
@@ -209,12 +231,301 @@ impl Mesh {
             elements,
             fixed,
             blocks: grids,
+            bins: None,
+        }
+    }
+
+    /// A mesh of isoparametric elements (node indices in local order) of order `order`, with the nodes
+    /// `fixed` held; `Err(k)` names element `k` whose Jacobian is not positive at a Gauss point or a
+    /// node (inverted, or numbered clockwise).
+    pub fn from_elements(
+        dim: usize,
+        order: usize,
+        nodes: Vec<Vector3<f64>>,
+        cells: Vec<(Vec<u32>, u64)>,
+        fixed: Vec<bool>,
+    ) -> Result<Self, usize> {
+        let re = RefElement::new(dim, order);
+        let corners: Vec<usize> = (0..1usize << dim)
+            .map(|c| {
+                let m = order + 1;
+                let i = |d: usize| if c >> d & 1 == 1 { order } else { 0 };
+                i(0) + m * (i(1) + if dim == 3 { m * i(2) } else { 0 })
+            })
+            .collect();
+        let mut elements = Vec::with_capacity(cells.len());
+        for (conn, tag) in cells {
+            let mut lo = Vector3::repeat(f64::INFINITY);
+            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+            for &n in &conn {
+                lo = lo.inf(&nodes[n as usize]);
+                hi = hi.sup(&nodes[n as usize]);
+            }
+            // Shortest edge between corners that differ in one index.
+            let mut h = f64::INFINITY;
+            for (a, &ca) in corners.iter().enumerate() {
+                for (b, &cb) in corners.iter().enumerate() {
+                    if (a ^ b).count_ones() == 1 {
+                        let e = nodes[conn[ca] as usize] - nodes[conn[cb] as usize];
+                        h = h.min(e.norm());
+                    }
+                }
+            }
+            let mut size = Vector3::repeat(h);
+            if dim == 2 {
+                size[2] = 1.0;
+                lo[2] = 0.0;
+            }
+            elements.push(Element {
+                nodes: conn,
+                min: lo,
+                size,
+                mapped: true,
+                tag,
+            });
+            let _ = hi;
+        }
+        let mut mesh = Self {
+            dim,
+            re,
+            nodes,
+            elements,
+            fixed,
+            blocks: Vec::new(),
+            bins: None,
+        };
+        // Positive Jacobian at every Gauss point and node.
+        let mut probe_points: Vec<[f64; 3]> = mesh.re.gauss.iter().map(|(xi, _)| *xi).collect();
+        for l in 0..mesh.re.nodes {
+            let idx = mesh.re.node_index(l);
+            let mut xi = [0.0; 3];
+            for d in 0..dim {
+                xi[d] = -1.0 + 2.0 * idx[d] as f64 / order as f64;
+            }
+            probe_points.push(xi);
+        }
+        for e in 0..mesh.elements.len() {
+            for xi in &probe_points {
+                if mesh.gradients(e, xi).1 <= 0.0 {
+                    return Err(e);
+                }
+            }
+        }
+        mesh.bin();
+        Ok(mesh)
+    }
+
+    fn bin(&mut self) {
+        let dim = self.dim;
+        let boxes: Vec<(Vector3<f64>, Vector3<f64>)> = self
+            .elements
+            .iter()
+            .map(|e| {
+                let mut lo = Vector3::repeat(f64::INFINITY);
+                let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+                for &n in &e.nodes {
+                    lo = lo.inf(&self.nodes[n as usize]);
+                    hi = hi.sup(&self.nodes[n as usize]);
+                }
+                // Curved (second-order) edges may bulge past the nodes' box a little.
+                let grow = 0.25 * (hi - lo).max() + 1e-12;
+                (lo.add_scalar(-grow), hi.add_scalar(grow))
+            })
+            .collect();
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        let mut mean = 0.0;
+        for (a, b) in &boxes {
+            lo = lo.inf(a);
+            hi = hi.sup(b);
+            mean += (b - a).max();
+        }
+        mean /= boxes.len().max(1) as f64;
+        let cell = mean.max(1e-12);
+        let mut n = [1usize; 3];
+        for d in 0..dim {
+            n[d] = (((hi[d] - lo[d]) / cell).ceil() as usize).clamp(1, 4096);
+        }
+        let cell_of =
+            |x: f64, d: usize| (((x - lo[d]) / cell).floor().max(0.0) as usize).min(n[d] - 1);
+        let mut cells = vec![Vec::new(); n[0] * n[1] * n[2]];
+        for (e, (a, b)) in boxes.iter().enumerate() {
+            let (i0, i1) = (cell_of(a[0], 0), cell_of(b[0], 0));
+            let (j0, j1) = (cell_of(a[1], 1), cell_of(b[1], 1));
+            let (k0, k1) = if dim == 3 {
+                (cell_of(a[2], 2), cell_of(b[2], 2))
+            } else {
+                (0, 0)
+            };
+            for k in k0..=k1 {
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        cells[i + n[0] * (j + n[1] * k)].push(e as u32);
+                    }
+                }
+            }
+        }
+        self.bins = Some(Bins {
+            lo,
+            cell,
+            n,
+            cells,
+            boxes,
+        });
+    }
+
+    /// The body's area (2D) or volume (3D), by the elements' Gauss rules.
+    pub fn measure(&self) -> f64 {
+        (0..self.elements.len())
+            .map(|e| {
+                self.re
+                    .gauss
+                    .iter()
+                    .map(|(xi, w)| w * self.gradients(e, xi).1)
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+
+    /// Reference point `xi` mapped to space in element `e`.
+    pub fn map(&self, e: usize, xi: &[f64; 3]) -> Vector3<f64> {
+        let el = &self.elements[e];
+        if !el.mapped {
+            let mut x = Vector3::zeros();
+            for d in 0..self.dim {
+                x[d] = el.min[d] + 0.5 * (xi[d] + 1.0) * el.size[d];
+            }
+            return x;
+        }
+        let n = self.re.shape(xi);
+        let mut x = Vector3::zeros();
+        for (a, s) in n.iter().enumerate() {
+            x += *s * self.nodes[el.nodes[a] as usize];
+        }
+        x
+    }
+
+    /// The shape functions' gradients in space at reference point `xi` of element `e`, one per local
+    /// node, and the Jacobian determinant `det dx/dxi` there.
+    pub fn gradients(&self, e: usize, xi: &[f64; 3]) -> (Vec<[f64; 3]>, f64) {
+        let el = &self.elements[e];
+        let dim = self.dim;
+        let g = self.re.shape_grad(xi);
+        if !el.mapped {
+            let det: f64 = (0..dim).map(|d| 0.5 * el.size[d]).product();
+            let grads = g
+                .into_iter()
+                .map(|ga| {
+                    let mut p = [0.0; 3];
+                    for d in 0..dim {
+                        p[d] = ga[d] * 2.0 / el.size[d];
+                    }
+                    p
+                })
+                .collect();
+            return (grads, det);
+        }
+        // J_ij = sum_a x_a,i dN_a/dxi_j
+        let mut j = nalgebra::Matrix3::<f64>::identity();
+        for r in 0..dim {
+            for c in 0..dim {
+                j[(r, c)] = 0.0;
+            }
+        }
+        for (a, ga) in g.iter().enumerate() {
+            let x = self.nodes[el.nodes[a] as usize];
+            for r in 0..dim {
+                for c in 0..dim {
+                    j[(r, c)] += x[r] * ga[c];
+                }
+            }
+        }
+        let det = j.determinant();
+        let Some(inv) = j.try_inverse() else {
+            return (vec![[0.0; 3]; g.len()], 0.0);
+        };
+        // grad N_a = J^-T dN_a/dxi
+        let grads = g
+            .iter()
+            .map(|ga| {
+                let mut p = [0.0; 3];
+                for r in 0..dim {
+                    p[r] = (0..dim).map(|c| inv[(c, r)] * ga[c]).sum();
+                }
+                p
+            })
+            .collect();
+        (grads, det)
+    }
+
+    /// Inverse map in element `e` by Newton's method from the centre: the reference point of `x`, if
+    /// it converges inside the element (a relative tolerance of 1e-9).
+    fn inverse(&self, e: usize, x: &Vector3<f64>) -> Option<[f64; 3]> {
+        let dim = self.dim;
+        let mut xi = [0.0; 3];
+        let scale = self.elements[e].size[0].max(1e-300);
+        for _ in 0..30 {
+            let r = self.map(e, &xi) - x;
+            if r.norm() <= 1e-12 * scale {
+                break;
+            }
+            let el = &self.elements[e];
+            let g = self.re.shape_grad(&xi);
+            let mut j = nalgebra::Matrix3::<f64>::identity();
+            for rr in 0..dim {
+                for c in 0..dim {
+                    j[(rr, c)] = g
+                        .iter()
+                        .enumerate()
+                        .map(|(a, ga)| self.nodes[el.nodes[a] as usize][rr] * ga[c])
+                        .sum();
+                }
+            }
+            let inv = j.try_inverse()?;
+            let step = inv * r;
+            for d in 0..dim {
+                xi[d] -= step[d];
+                if !xi[d].is_finite() || xi[d].abs() > 3.0 {
+                    return None;
+                }
+            }
+        }
+        if (self.map(e, &xi) - x).norm() > 1e-9 * scale {
+            return None;
+        }
+        let tol = 1e-9;
+        if (0..dim).all(|d| xi[d].abs() <= 1.0 + tol) {
+            for c in xi.iter_mut().take(dim) {
+                *c = c.clamp(-1.0, 1.0);
+            }
+            Some(xi)
+        } else {
+            None
         }
     }
 
     /// The element holding reference point `x` (the first block's, on a shared face) and the point's
     /// reference coordinates in it; `None` outside the body (beyond a relative tolerance of 1e-9).
     pub fn locate(&self, x: &Vector3<f64>) -> Option<(usize, [f64; 3])> {
+        if let Some(b) = &self.bins {
+            let mut c = [0usize; 3];
+            for d in 0..self.dim {
+                let s = ((x[d] - b.lo[d]) / b.cell).floor();
+                if s < 0.0 || s >= b.n[d] as f64 {
+                    return None;
+                }
+                c[d] = s as usize;
+            }
+            for &e in &b.cells[c[0] + b.n[0] * (c[1] + b.n[1] * c[2])] {
+                let (lo, hi) = &b.boxes[e as usize];
+                if (0..self.dim).all(|d| x[d] >= lo[d] && x[d] <= hi[d]) {
+                    if let Some(xi) = self.inverse(e as usize, x) {
+                        return Some((e as usize, xi));
+                    }
+                }
+            }
+            return None;
+        }
         for g in &self.blocks {
             let tol = 1e-9 * (g.max - g.min).norm();
             if !(0..self.dim).all(|d| x[d] >= g.min[d] - tol && x[d] <= g.max[d] + tol) {

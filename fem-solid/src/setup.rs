@@ -210,6 +210,19 @@ fn finish<const D: usize>(
     fluid_dx: Option<f64>,
 ) -> FemSetup<D> {
     let mut fem = filled(&base.case, &section);
+    if let Some(file) = &section.mesh {
+        // A mesh from a file brings its order and element size.
+        fem.order = Some(b.mesh.re.order as u32);
+        fem.element_size = Some(b.mesh.min_size());
+        // It should be the body `[solid.blocks]` describes (the SPH solid's, and the probes' lattice).
+        let filled = base.x0.len() as f64 * base.case.solid.dx.powi(D as i32);
+        let meshed = b.mesh.measure();
+        if (meshed - filled).abs() > 0.05 * filled {
+            tracing::warn!(
+                "solid.fem.mesh: {file} measures {meshed:.4e}, solid.blocks fill {filled:.4e} at solid.dx: do they describe the same body?"
+            );
+        }
+    }
     if section.interface_spacing.is_none() {
         if let Some(dx) = fluid_dx {
             fem.interface_spacing = Some(dx);
@@ -355,9 +368,6 @@ fn check_and_mesh(
     if !ck.is_empty() {
         return None;
     }
-    let f = filled(c, section);
-    let h = f.element_size.unwrap();
-    let order = f.order.unwrap() as usize;
     let to3 = |v: &[f64]| {
         Vector3::from_fn(|d, _| {
             if d < dim {
@@ -367,6 +377,113 @@ fn check_and_mesh(
             }
         })
     };
+    let clamps: Vec<(Vector3<f64>, Vector3<f64>)> = s
+        .clamps
+        .as_deref()
+        .unwrap_or_default()
+        .iter()
+        .filter(|b| b.min.len() == dim && b.max.len() == dim)
+        .map(|b| (to3(&b.min), to3(&b.max)))
+        .collect();
+    let mesh = match &section.mesh {
+        Some(file) => mesh_file(c, section, file, &clamps, ck)?,
+        None => mesh_boxes(c, section, ck)?,
+    };
+    let tol = 1e-6 * mesh.min_size();
+    for (i, (a, b)) in clamps.iter().enumerate() {
+        let any = mesh
+            .nodes
+            .iter()
+            .any(|x| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
+        if !any {
+            ck.error(
+                &format!("solid.clamps[{i}]"),
+                format!(
+                    "holds no node of the finite-element mesh (smallest element side {:.4e} m)",
+                    mesh.min_size()
+                ),
+            );
+        }
+    }
+    if mesh.fixed.iter().all(|f| *f) {
+        ck.error(
+            "solid.clamps",
+            "clamps every node of the mesh: nothing can move",
+        );
+    }
+    // Initial velocity at the nodes.
+    let mut v0 = vec![0.0; mesh.nodes.len() * dim];
+    if let Some(iv) = &s.initial_velocity {
+        for (n, x) in mesh.nodes.iter().enumerate() {
+            let v = initial_velocity_at(iv, material, dim, x);
+            for d in 0..dim {
+                v0[n * dim + d] = v[d];
+            }
+        }
+    }
+    let g = c.gravity.as_deref().unwrap_or_default();
+    let gravity = to3(g);
+    let mut probes = Vec::new();
+    for (k, p) in s.probes.as_deref().unwrap_or_default().iter().enumerate() {
+        let key = format!("solid.probes[{k}].point");
+        if p.point.len() != dim {
+            return None;
+        }
+        let x = to3(&p.point);
+        let Ok(at) = PointSet::locate(&mesh, vec![x]) else {
+            ck.error(
+                &key,
+                format!("{:?} lies outside the solid's blocks", &p.point),
+            );
+            continue;
+        };
+        let component = p.component.index();
+        let clamped = clamps
+            .iter()
+            .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
+        let v_at = match (&s.initial_velocity, clamped) {
+            (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
+            _ => Vector3::zeros(),
+        };
+        let analytic = match (&p.analytic, &p.periodic) {
+            (Some(a), _) if component < dim => Some(resolve_analytic(
+                a,
+                material,
+                &gravity,
+                component,
+                &x,
+                v_at[component],
+            )),
+            (None, Some(r)) => resolve_periodic(r, &format!("solid.probes[{k}].periodic"), ck),
+            _ => None,
+        };
+        probes.push(FemProbe {
+            name: p.name.clone(),
+            kind: p.kind,
+            component,
+            at,
+            analytic,
+        });
+    }
+    Some(Built { mesh, probes, v0 })
+}
+
+/// `fem-solid`'s own structured mesh of the blocks (plain boxes only), cut along the clamp boxes.
+fn mesh_boxes(c: &SolidCase, section: &FemSection, ck: &mut Checker) -> Option<Mesh> {
+    let dim = c.dimension as usize;
+    let s = &c.solid;
+    let to3 = |v: &[f64]| {
+        Vector3::from_fn(|d, _| {
+            if d < dim {
+                v.get(d).copied().unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        })
+    };
+    let f = filled(c, section);
+    let h = f.element_size.unwrap();
+    let order = f.order.unwrap() as usize;
     let ok_box = |min: &[f64], max: &[f64]| {
         min.len() == dim && max.len() == dim && (0..dim).all(|d| min[d] < max[d])
     };
@@ -434,80 +551,114 @@ fn check_and_mesh(
         );
         return None;
     }
-    let tol = 1e-6 * mesh.min_size();
-    for (i, (a, b)) in clamps.iter().enumerate() {
-        let any = mesh
-            .nodes
-            .iter()
-            .any(|x| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
-        if !any {
+    Some(mesh)
+}
+
+/// A mesh read from the Gmsh file `file` (relative to the case), its nodes clamped by `clamps` boxes
+/// and `solid.fem.clamp_groups`.
+fn mesh_file(
+    c: &SolidCase,
+    section: &FemSection,
+    file: &str,
+    clamps: &[(Vector3<f64>, Vector3<f64>)],
+    ck: &mut Checker,
+) -> Option<Mesh> {
+    let dim = c.dimension as usize;
+    for (key, given) in [
+        ("order", section.order.is_some()),
+        ("element_size", section.element_size.is_some()),
+    ] {
+        if given {
             ck.error(
-                &format!("solid.clamps[{i}]"),
-                format!("holds no node of the finite-element mesh (element size {h} m)"),
+                &format!("solid.fem.{key}"),
+                "comes from the mesh file when solid.fem.mesh is given; leave it out",
             );
         }
     }
-    if mesh.fixed.iter().all(|f| *f) {
-        ck.error(
-            "solid.clamps",
-            "clamps every node of the mesh: nothing can move",
-        );
+    let dir = ck
+        .file()
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let path = dir.join(file);
+    let g = match crate::gmsh::read(&path, dim) {
+        Ok(g) => g,
+        Err(e) => {
+            ck.error("solid.fem.mesh", e);
+            return None;
+        }
+    };
+    let item = spillway_infra::budget::Item {
+        what: "finite-element nodes",
+        count: g.nodes.len() as f64,
+        bytes_each: bytes_per_node(g.nodes.len() as f64, dim),
+    };
+    if !spillway_infra::budget::check(ck, "solid.fem.mesh", &[item]) {
+        return None;
     }
-    // Initial velocity at the nodes.
-    let mut v0 = vec![0.0; mesh.nodes.len() * dim];
-    if let Some(iv) = &s.initial_velocity {
-        for (n, x) in mesh.nodes.iter().enumerate() {
-            let v = initial_velocity_at(iv, material, dim, x);
-            for d in 0..dim {
-                v0[n * dim + d] = v[d];
+    let mut fixed = vec![false; g.nodes.len()];
+    let mut names: Vec<&String> = g.groups.keys().collect();
+    names.sort();
+    for (i, name) in section
+        .clamp_groups
+        .as_deref()
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+    {
+        match g.groups.get(name) {
+            Some(ids) if !ids.is_empty() => {
+                for &n in ids {
+                    fixed[n as usize] = true;
+                }
+            }
+            _ => {
+                ck.error(
+                    &format!("solid.fem.clamp_groups[{i}]"),
+                    format!(
+                    "{} has no physical group `{name}` holding nodes of the body (its groups: {})",
+                    path.display(),
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                    }
+                ),
+                )
             }
         }
     }
-    let g = c.gravity.as_deref().unwrap_or_default();
-    let gravity = to3(g);
-    let mut probes = Vec::new();
-    for (k, p) in s.probes.as_deref().unwrap_or_default().iter().enumerate() {
-        let key = format!("solid.probes[{k}].point");
-        if p.point.len() != dim {
-            return None;
-        }
-        let x = to3(&p.point);
-        let Ok(at) = PointSet::locate(&mesh, vec![x]) else {
-            ck.error(
-                &key,
-                format!("{:?} lies outside the solid's blocks", &p.point),
-            );
-            continue;
-        };
-        let component = p.component.index();
-        let clamped = clamps
-            .iter()
-            .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol));
-        let v_at = match (&s.initial_velocity, clamped) {
-            (Some(iv), false) => initial_velocity_at(iv, material, dim, &x),
-            _ => Vector3::zeros(),
-        };
-        let analytic = match (&p.analytic, &p.periodic) {
-            (Some(a), _) if component < dim => Some(resolve_analytic(
-                a,
-                material,
-                &gravity,
-                component,
-                &x,
-                v_at[component],
-            )),
-            (None, Some(r)) => resolve_periodic(r, &format!("solid.probes[{k}].periodic"), ck),
-            _ => None,
-        };
-        probes.push(FemProbe {
-            name: p.name.clone(),
-            kind: p.kind,
-            component,
-            at,
-            analytic,
-        });
+    let order = g.order;
+    let cells = g.elements;
+    // Nodes inside the clamp boxes are held as with a structured mesh.
+    let mut smallest = f64::INFINITY;
+    for (a, b) in clamps {
+        smallest = smallest.min((b - a).norm());
     }
-    Some(Built { mesh, probes, v0 })
+    let tol = 1e-9 * smallest.min(1.0);
+    for (x, f) in g.nodes.iter().zip(fixed.iter_mut()) {
+        if clamps
+            .iter()
+            .any(|(a, b)| (0..dim).all(|d| x[d] >= a[d] - tol && x[d] <= b[d] + tol))
+        {
+            *f = true;
+        }
+    }
+    match Mesh::from_elements(dim, order, g.nodes, cells.clone(), fixed) {
+        Ok(m) => Some(m),
+        Err(k) => {
+            ck.error(
+                "solid.fem.mesh",
+                format!(
+                    "{}: element {} is inverted or degenerate (its Jacobian is not positive somewhere): in 2D \
+                     number the quadrangles counter-clockwise seen from +z",
+                    path.display(),
+                    cells[k].1
+                ),
+            );
+            None
+        }
+    }
 }
 
 impl<const D: usize> FemSetup<D> {
@@ -517,7 +668,35 @@ impl<const D: usize> FemSetup<D> {
     pub fn interface_points(&self) -> anyhow::Result<(PointSet, f64)> {
         let sp = self.fem.interface_spacing.unwrap();
         let s = &self.base.case.solid;
-        let x0: Vec<Vector3<f64>> = if sp == s.dx {
+        let x0: Vec<Vector3<f64>> = if self.fem.mesh.is_some() {
+            // A mesh from a file is the body: its lattice at the spacing, the sites inside an element.
+            let (mut lo, mut hi) = (
+                Vector3::repeat(f64::INFINITY),
+                Vector3::repeat(f64::NEG_INFINITY),
+            );
+            for x in &self.mesh.nodes {
+                lo = lo.inf(x);
+                hi = hi.sup(x);
+            }
+            let n: Vec<usize> = (0..D)
+                .map(|d| ((hi[d] - lo[d]) / sp).ceil() as usize + 1)
+                .collect();
+            let total: usize = n.iter().product();
+            (0..total)
+                .map(|lin| {
+                    let mut x = Vector3::zeros();
+                    let mut rest = lin;
+                    for d in 0..D {
+                        // The lattice anchored at the origin, as the shapes' (sites at (i + 1/2) sp).
+                        let i0 = (lo[d] / sp - 0.5).floor();
+                        x[d] = (i0 + (rest % n[d]) as f64 + 0.5) * sp;
+                        rest /= n[d];
+                    }
+                    x
+                })
+                .filter(|x| self.mesh.locate(x).is_some())
+                .collect()
+        } else if sp == s.dx {
             self.base.x0.clone()
         } else {
             self.base

@@ -136,21 +136,16 @@ impl FemSolid {
         let geo: Vec<Geometry> = mesh
             .elements
             .iter()
-            .map(|e| {
+            .enumerate()
+            .map(|(e, _)| {
                 let mut shape = Vec::with_capacity(re.gauss.len() * nen);
                 let mut grad = Vec::with_capacity(re.gauss.len() * nen);
                 let mut wdet = Vec::with_capacity(re.gauss.len());
-                let jac: f64 = (0..dim).map(|d| 0.5 * e.size[d]).product();
                 for (xi, w) in &re.gauss {
                     shape.extend(re.shape(xi));
-                    for g in re.shape_grad(xi) {
-                        let mut p = [0.0; 3];
-                        for d in 0..dim {
-                            p[d] = g[d] * 2.0 / e.size[d];
-                        }
-                        grad.push(p);
-                    }
-                    wdet.push(w * jac);
+                    let (g, det) = mesh.gradients(e, xi);
+                    grad.extend(g);
+                    wdet.push(w * det);
                 }
                 Geometry { shape, grad, wdet }
             })
@@ -673,13 +668,13 @@ impl FemSolid {
     /// Cauchy stress in element `e` at reference point `xi`.
     pub fn cauchy_at(&self, e: usize, xi: &[f64; 3]) -> Matrix3<f64> {
         let el = &self.mesh.elements[e];
-        let g = self.mesh.re.shape_grad(xi);
+        let (g, _) = self.mesh.gradients(e, xi);
         let mut f = Matrix3::identity();
         for (a, ga) in g.iter().enumerate() {
             let n = el.nodes[a] as usize;
             for i in 0..self.dim {
                 for jj in 0..self.dim {
-                    f[(i, jj)] += self.state.u[n * self.dim + i] * ga[jj] * 2.0 / el.size[jj];
+                    f[(i, jj)] += self.state.u[n * self.dim + i] * ga[jj];
                 }
             }
         }
