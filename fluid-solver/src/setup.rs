@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use sph_core::kernel::{lattice_sum, Kernel};
-use sph_core::lattice::{container_walls, fill_box, Aabb};
+use sph_core::lattice::{container_walls, fill_box, sites_across, Aabb};
 use sph_core::{vect_from, Real, Vect};
 use spillway_geometry::{HasShape as _, Produced, Shape};
 use spillway_infra::case::{self, CaseError, Checker};
@@ -278,21 +278,33 @@ fn footprint<const D: usize>(
 /// The lattice sites filling `shape`. A box on its own lattice (anchored at its `min`) is filled as
 /// boxes always were, in the fluid's precision (`sph-core`'s `fill_box`), so a box case keeps its
 /// particles bit for bit; any other shape through `spillway-geometry`.
-fn fill_shape<const D: usize>(shape: &Shape, dx: Real) -> Vec<Vect<D>> {
+fn fill_shape<const D: usize>(shape: &Shape, dx: f64) -> Vec<Vect<D>> {
     match shape.base {
         spillway_geometry::Primitive::Box { min, max } if min == shape.anchor => {
             let bx = Aabb::<D>::new(to_vect(min), to_vect(max));
-            let mut pts = fill_box(&bx, dx);
-            if !shape.minus.is_empty() {
-                pts.retain(|x| {
-                    !shape.removed(std::array::from_fn(
-                        |d| if d < D { x[d] as f64 } else { 0.0 },
-                    ))
-                });
+            let pts = fill_box(&bx, dx as Real);
+            if shape.minus.is_empty() {
+                return pts;
             }
-            pts
+            // What is removed is decided on the f64 sites, as every other shape's fill decides.
+            let n: Vec<usize> = (0..D)
+                .map(|d| sites_across(bx.max[d] - bx.min[d], dx as Real))
+                .collect();
+            pts.into_iter()
+                .enumerate()
+                .filter(|(lin, _)| {
+                    let mut rest = *lin;
+                    let mut p = [0.0; 3];
+                    for d in 0..D {
+                        p[d] = min[d] + ((rest % n[d]) as f64 + 0.5) * dx;
+                        rest /= n[d];
+                    }
+                    !shape.removed(p)
+                })
+                .map(|(_, x)| x)
+                .collect()
         }
-        _ => spillway_geometry::fill(shape, dx as f64)
+        _ => spillway_geometry::fill(shape, dx)
             .into_iter()
             .map(to_vect)
             .collect(),
@@ -411,7 +423,7 @@ fn build<const D: usize>(
     let mut blocks: Vec<(usize, Vec<[f64; 3]>)> = Vec::new();
     for (i, shape) in &block_shapes {
         let key = format!("fluid.blocks[{i}]");
-        let pts: Vec<[f64; 3]> = fill_shape::<D>(shape, dx)
+        let pts: Vec<[f64; 3]> = fill_shape::<D>(shape, f.dx)
             .into_iter()
             .map(|x| std::array::from_fn(|d| if d < D { x[d] as f64 } else { 0.0 }))
             .collect();
@@ -451,7 +463,7 @@ fn build<const D: usize>(
     for w in &wall_shapes {
         let key = format!("fluid.walls[{}]", w.index);
         let pts: Vec<Vect<D>> = match (w.layers, w.box_container()) {
-            (None, _) => fill_shape::<D>(&w.shape, dx),
+            (None, _) => fill_shape::<D>(&w.shape, f.dx),
             (Some(l), Some(inner)) => container_walls(&inner, dx, l, w.open),
             (Some(l), None) => spillway_geometry::shell(&w.shape, f.dx, l as f64 * f.dx)
                 .into_iter()

@@ -2,7 +2,8 @@
 //!
 //! Sites lie at `anchor + (i + 1/2) dx`. A box anchored at its own `min` (the default) keeps the rule
 //! boxes always had: the lattice cells that fit inside it, so every box case gives the particles it did.
-//! Any other shape takes the sites strictly inside it (signed distance < 0). Sites come out x fastest,
+//! Any other shape takes the sites inside it or on its surface ([`Shape::contains`]); wall layers take
+//! the sites strictly outside, so no site is claimed twice. Sites come out x fastest,
 //! then y, then z, in the same order on every run.
 
 use rayon::prelude::*;
@@ -120,13 +121,13 @@ pub fn shell(shape: &Shape, dx: f64, thickness: f64) -> Vec<P3> {
         hi[d] += thickness;
     }
     sites_where(lo, hi, shape.anchor, dx, shape.dim, |p| {
-        let s = shape.base.signed_distance(p, shape.dim);
-        (0.0..thickness).contains(&s) && !shape.removed(p)
+        shell_holds(shape, thickness, p)
     })
 }
 
-/// Whether a container wall of `thickness` around `shape` holds the point `p`.
+/// Whether a container wall of `thickness` around `shape` holds the point `p`: strictly outside the
+/// surface (a site on it is the inside's), less than `thickness` from it, not removed.
 pub fn shell_holds(shape: &Shape, thickness: f64, p: P3) -> bool {
     let s = shape.base.signed_distance(p, shape.dim);
-    (0.0..thickness).contains(&s) && !shape.removed(p)
+    s > shape.tol && s < thickness && !shape.removed(p)
 }

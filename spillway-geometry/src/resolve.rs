@@ -183,11 +183,17 @@ pub fn resolve(
     if minus.len() != spec.subtract.as_ref().map_or(0, |s| s.len()) {
         return None;
     }
+    let (lo, hi) = base.bounds(dim);
+    let size = (0..dim)
+        .map(|d| (hi[d] - lo[d]).powi(2))
+        .sum::<f64>()
+        .sqrt();
     Some(Shape {
         dim,
         base,
         minus,
         anchor,
+        tol: 1e-9 * size,
     })
 }
 

@@ -279,6 +279,9 @@ pub struct Shape {
     pub minus: Vec<Shape>,
     /// Lattice anchor: sites at `anchor + (i + 1/2) dx`.
     pub anchor: P3,
+    /// Distance within which a point counts as on the surface (1e-9 of the base's size): far above
+    /// rounding, far below any spacing.
+    pub tol: f64,
 }
 
 impl Shape {
@@ -291,9 +294,11 @@ impl Shape {
         d
     }
 
-    /// Whether `p` lies strictly inside.
+    /// Whether `p` lies inside or on the surface (within [`Shape::tol`]). A lattice site exactly on a
+    /// body's surface thus belongs to the body, and to nothing it is subtracted from, however the
+    /// site's coordinates were rounded.
     pub fn contains(&self, p: P3) -> bool {
-        self.signed_distance(p) < 0.0
+        self.signed_distance(p) <= self.tol
     }
 
     /// Whether `p` lies inside one of the removed shapes.
