@@ -21,7 +21,8 @@ fn mean_after(rows: &[Vec<f64>], k: usize, t0: f64) -> f64 {
 fn cylinder_at_rest_carries_its_buoyancy() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("cyl");
-    // The case at its own dx = 5 mm (r = 10 dx), 0.7 s of rest after the 0.5 s gravity ramp.
+    // The case as it is: dx = 5 mm (r = 10 dx), averaged over its last 0.5 s, after the 0.5 s gravity
+    // ramp and 0.5 s of settling (the protocol of tests/hydrostatic_2d.rs).
     run_ok(
         "fluid-solver",
         &[
@@ -29,13 +30,11 @@ fn cylinder_at_rest_carries_its_buoyancy() {
             case("cylinder_at_rest_2d.toml").to_str().unwrap(),
             "--out",
             dir.to_str().unwrap(),
-            "--set",
-            "end_time=1.2",
         ],
     );
     let (header, rows) = read_probes(&dir);
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    let t0 = 0.8;
+    let t0 = 1.0;
     // Archimedes: the water's force on a body held under it is rho g times its area (N/m), upward.
     // Within 3%, the tolerance of Pascal's law in tests/hydrostatic_2d.rs (the stair-stepped disc itself
     // holds 0.6% more area than pi r^2 at this dx).
