@@ -20,7 +20,10 @@ fn hydrostatic_pressure_and_containment() {
         ],
     );
     let (header, rows) = read_probes(&dir);
-    assert_eq!(header, ["t", "p_bottom", "f_walls_y", "f_bottom_y"]);
+    assert_eq!(
+        header,
+        ["t", "p_bottom", "eta_mid", "f_walls_y", "f_bottom_y"]
+    );
     // Mean over the last 0.5 s, well after the 0.5 s ramp.
     let tail: Vec<f64> = rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[1]).collect();
     assert!(tail.len() > 50);
@@ -48,7 +51,7 @@ fn hydrostatic_pressure_and_containment() {
         * 9.81;
     let mean_of =
         |k: usize| tail_rows(&rows, k).iter().sum::<f64>() / tail_rows(&rows, k).len() as f64;
-    let (walls, bottom) = (mean_of(2), mean_of(3));
+    let (walls, bottom) = (mean_of(3), mean_of(4));
     eprintln!("wall force {walls:.3} N/m, floor {bottom:.3} N/m, weight {weight:.3} N/m");
     assert!(
         (walls + weight).abs() < 5e-3 * weight,
@@ -57,6 +60,25 @@ fn hydrostatic_pressure_and_containment() {
     assert!(
         (bottom + weight).abs() < 2e-2 * weight,
         "floor carries {bottom} N/m of {weight} N/m"
+    );
+
+    // The free surface. On the initial lattice the probe's 1/2 level of the fluid fraction lies exactly on
+    // the surface (mirror symmetry of the top layer's kernel sums): 0.1 m within dx/40. At rest the column
+    // is compressed: with the Tait EOS rho/rho0 = 1 + g (H - z) / c0^2 to first order, so mass
+    // conservation lowers the surface by H g H / (2 c0^2) = H / 400 (c0 = 10 sqrt(2 g H)): 0.09975 m.
+    // Bound dx/4: the free-surface layer, at zero pressure, settles by a fraction of a spacing beyond the
+    // continuum's compression (measured: 0.0992 m, -0.14 dx from 0.09975 m at dx = 4 mm).
+    assert!(
+        (rows[0][2] - 0.1).abs() < 0.004 / 40.0,
+        "initial free surface at {} m",
+        rows[0][2]
+    );
+    let eta = mean_of(2);
+    let want = 0.1 * (1.0 - 1.0 / 400.0);
+    eprintln!("free surface {eta:.5} m against {want:.5} m");
+    assert!(
+        (eta - want).abs() < 0.25 * 0.004,
+        "free surface at {eta} m against {want} m"
     );
 
     // Containment: every fluid particle of the last output is inside the tank's inner box.

@@ -202,7 +202,8 @@ pub struct ProbeSpec {
     /// `front`: a particle counts if it has at least this many fluid neighbours (default 1), which
     /// ignores isolated spray.
     pub min_neighbours: Option<u32>,
-    /// `pressure`: the point, m.
+    /// `pressure`: the point, m; `elevation`: a point of its vertical line (the last component is
+    /// ignored), m.
     pub point: Option<Vec<f64>>,
     /// `wall-force`: the box whose wall particles are summed, m.
     pub region: Option<BoxSpec>,
@@ -223,6 +224,10 @@ pub enum ProbeKind {
     /// of depth in 2D. The exact opposite of the wall terms in the fluid's momentum equation, so the
     /// sum over all walls balances the fluid's weight at rest.
     WallForce,
+    /// Free-surface height on the vertical line through `point` (its last, vertical component is
+    /// ignored): the highest point of the line where the kernel-smoothed fluid fraction
+    /// `sum_j (m_j / rho_j) W(x - x_j)` reaches 1/2, m; NaN where the line is dry.
+    Elevation,
 }
 
 /// A coordinate axis.

@@ -25,6 +25,11 @@ pub enum Probe<const D: usize> {
         /// The point.
         point: Vect<D>,
     },
+    /// Free-surface height on the vertical line through a point (m).
+    Elevation {
+        /// A point of the line (its last component is ignored).
+        point: Vect<D>,
+    },
     /// Fluid force on the wall particles in a box (N, or N/m in 2D).
     WallForce {
         /// The box.
@@ -50,6 +55,9 @@ impl<const D: usize> Probe<D> {
                 min_neighbours: spec.min_neighbours.unwrap_or(1),
             },
             ProbeKind::Pressure => Probe::Pressure {
+                point: vect_from(spec.point.as_deref().unwrap_or_default()),
+            },
+            ProbeKind::Elevation => Probe::Elevation {
                 point: vect_from(spec.point.as_deref().unwrap_or_default()),
             },
         }
@@ -141,6 +149,7 @@ impl<const D: usize> Probe<D> {
                     f64::NAN
                 }
             }
+            Probe::Elevation { point } => elevation(state, params, point),
             Probe::Pressure { point } => {
                 let k = params.kernel;
                 let s2 = k.support() * k.support();
@@ -161,4 +170,75 @@ impl<const D: usize> Probe<D> {
             }
         }
     }
+}
+
+/// The free-surface height on the vertical (last-axis) line through `point`: the highest point of the
+/// line where the fluid fraction `C(z) = sum_j (m / rho_j) W(x - x_j)` reaches 1/2 (1 inside the fluid,
+/// 0 outside; 1/2 on a flat free surface, where the kernel's support is half filled). Marches down from
+/// above the highest fluid particle near the line in steps of `dx/4`, then bisects the crossing to
+/// `1e-4 dx`. NaN when no fluid lies within the kernel support of the line.
+fn elevation<const D: usize>(
+    state: &FluidState<D>,
+    params: &FluidParams<D>,
+    point: &Vect<D>,
+) -> f64 {
+    let k = params.kernel;
+    let s = k.support();
+    let v = D - 1;
+    let horizontal = |x: &Vect<D>| (0..v).map(|d| (x[d] - point[d]).powi(2)).sum::<Real>();
+    let near: Vec<(Vect<D>, f64)> = state
+        .pos
+        .iter()
+        .zip(&state.rho)
+        .filter(|(x, _)| horizontal(x) < s * s)
+        .map(|(x, rho)| (*x, (params.mass / *rho) as f64))
+        .collect();
+    if near.is_empty() {
+        return f64::NAN;
+    }
+    let fraction = |z: f64| -> f64 {
+        let mut q = *point;
+        q[v] = z as Real;
+        near.iter()
+            .map(|(x, vol)| {
+                let r = (x - q).norm();
+                if r < s {
+                    vol * k.w(r) as f64
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    };
+    let top = near
+        .iter()
+        .map(|(x, _)| x[v])
+        .fold(Real::NEG_INFINITY, Real::max) as f64
+        + s as f64;
+    let bottom = near
+        .iter()
+        .map(|(x, _)| x[v])
+        .fold(Real::INFINITY, Real::min) as f64
+        - s as f64;
+    let step = 0.25 * params.dx as f64;
+    let mut hi = top;
+    let mut z = top - step;
+    while z > bottom {
+        if fraction(z) >= 0.5 {
+            // The crossing lies in [z, hi]: bisect.
+            let mut lo = z;
+            while hi - lo > 1e-4 * params.dx as f64 {
+                let mid = 0.5 * (lo + hi);
+                if fraction(mid) >= 0.5 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return 0.5 * (lo + hi);
+        }
+        hi = z;
+        z -= step;
+    }
+    f64::NAN
 }

@@ -345,7 +345,7 @@ pub(crate) fn write_summary<const D: usize, B: FluidBackend<D>>(
             probe_errors.insert(spec.name.clone(), compare);
         }
         let unit = match spec.kind {
-            crate::case::ProbeKind::Front => "m",
+            crate::case::ProbeKind::Front | crate::case::ProbeKind::Elevation => "m",
             crate::case::ProbeKind::Pressure => "Pa",
             crate::case::ProbeKind::WallForce if D == 2 => "N/m",
             crate::case::ProbeKind::WallForce => "N",

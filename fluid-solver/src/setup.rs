@@ -637,13 +637,13 @@ fn build<const D: usize>(
         }
         names.push(&p.name);
         match p.kind {
-            ProbeKind::Pressure => match &p.point {
+            ProbeKind::Pressure | ProbeKind::Elevation => match &p.point {
                 Some(pt) => {
                     ck.vector(&format!("{key}.point"), pt, D);
                 }
                 None => ck.error(
                     &format!("{key}.point"),
-                    "missing key (a pressure probe needs its point)",
+                    "missing key (a pressure or elevation probe needs its point)",
                 ),
             },
             ProbeKind::WallForce => {
