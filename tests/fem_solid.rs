@@ -96,16 +96,11 @@ fn turek_hron_csm3_large_deflection() {
     assert!(rel(fy, 1.0995).abs() < 0.01, "frequency {fy}");
 }
 
-/// A 3D cantilever of hex27 elements under its own weight: with `nu = 0` the beam's modulus is `E`
-/// exactly (no plane-strain or anticlastic factor), so the plane-strain Euler-Bernoulli reference
-/// (`E' = E` at `nu = 0`) applies; bound 1.5% (shear adds about 0.6% at L/H = 10, nu = 0).
-#[test]
-fn cantilever_3d_hex27_matches_euler_bernoulli() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("cantilever_3d.toml");
-    std::fs::write(
-        &file,
-        r#"name = "cantilever_3d"
+/// The 3D cantilever under its own weight (L = 0.2 m, H = 0.02 m along y, 0.02 m wide, nu = 0, critically
+/// damped), with `clamp` appended (its clamp box, or a Gmsh mesh's section), written into `dir`.
+fn cantilever_3d(dir: &Path, clamp: &str) -> std::path::PathBuf {
+    let file = dir.join("cantilever_3d.toml");
+    let text = r#"name = "cantilever_3d"
 dimension = 3
 end_time = 0.1
 output_interval = 0.05
@@ -125,10 +120,6 @@ damping = 240.0
 min = [-0.02, -0.01, 0.0]
 max = [0.2, 0.01, 0.02]
 
-[[solid.clamps]]
-min = [-0.02, -0.01, 0.0]
-max = [0.0, 0.01, 0.02]
-
 [[solid.probes]]
 name = "tip_dy"
 kind = "displacement"
@@ -139,9 +130,22 @@ component = "y"
 kind = "cantilever-gravity"
 length = 0.2
 thickness = 0.02
-"#,
-    )
-    .unwrap();
+
+"#;
+    std::fs::write(&file, format!("{text}{clamp}")).unwrap();
+    file
+}
+
+/// A 3D cantilever of hex27 elements under its own weight: with `nu = 0` the beam's modulus is `E`
+/// exactly (no plane-strain or anticlastic factor), so the plane-strain Euler-Bernoulli reference
+/// (`E' = E` at `nu = 0`) applies; bound 1.5% (shear adds about 0.6% at L/H = 10, nu = 0).
+#[test]
+fn cantilever_3d_hex27_matches_euler_bernoulli() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = cantilever_3d(
+        dir.path(),
+        "[[solid.clamps]]\nmin = [-0.02, -0.01, 0.0]\nmax = [0.0, 0.01, 0.02]\n",
+    );
     let out = dir.path().join("out");
     let s = fem_run(&file, &out, &[]);
     let e = s["analytic"]["tip_dy"]["rel_error"].as_f64().unwrap();
@@ -311,50 +315,14 @@ fn gmsh_meshes_match_euler_bernoulli() {
         "Gmsh {a} against structured {b}"
     );
 
-    let file = dir.path().join("cantilever_3d.toml");
     let msh = case("geometry/cantilever_hex27.msh");
-    std::fs::write(
-        &file,
-        format!(
-            r#"name = "cantilever_3d"
-dimension = 3
-end_time = 0.1
-output_interval = 0.05
-probe_interval = 0.0005
-gravity = [0.0, -9.81, 0.0]
-
-[solid]
-dx = 0.0025
-density = 1000.0
-youngs_modulus = 5.0e7
-poisson_ratio = 0.0
-
-[solid.numerics]
-damping = 240.0
-
-[solid.fem]
-mesh = "{}"
-clamp_groups = ["clamp"]
-
-[[solid.blocks]]
-min = [-0.02, -0.01, 0.0]
-max = [0.2, 0.01, 0.02]
-
-[[solid.probes]]
-name = "tip_dy"
-kind = "displacement"
-point = [0.2, 0.0, 0.01]
-component = "y"
-
-[solid.probes.analytic]
-kind = "cantilever-gravity"
-length = 0.2
-thickness = 0.02
-"#,
+    let file = cantilever_3d(
+        dir.path(),
+        &format!(
+            "[solid.fem]\nmesh = \"{}\"\nclamp_groups = [\"clamp\"]\n",
             msh.display()
         ),
-    )
-    .unwrap();
+    );
     let s = fem_run(&file, &dir.path().join("hex27"), &[]);
     let e = s["analytic"]["tip_dy"]["rel_error"].as_f64().unwrap();
     eprintln!(

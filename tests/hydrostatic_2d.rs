@@ -49,8 +49,7 @@ fn hydrostatic_pressure_and_containment() {
     let weight = summary["fluid_particles"].as_f64().unwrap()
         * summary["particle_mass"].as_f64().unwrap()
         * 9.81;
-    let mean_of =
-        |k: usize| tail_rows(&rows, k).iter().sum::<f64>() / tail_rows(&rows, k).len() as f64;
+    let mean_of = |k: usize| mean_after(&rows, k, 1.0);
     let (walls, bottom) = (mean_of(3), mean_of(4));
     eprintln!("wall force {walls:.3} N/m, floor {bottom:.3} N/m, weight {weight:.3} N/m");
     assert!(
@@ -95,9 +94,4 @@ fn hydrostatic_pressure_and_containment() {
     }
     assert_eq!(summary["particles_outside_domain"], 0);
     assert_eq!(summary["status"], "completed");
-}
-
-/// Column `k` of the rows with t >= 1 s.
-fn tail_rows(rows: &[Vec<f64>], k: usize) -> Vec<f64> {
-    rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[k]).collect()
 }

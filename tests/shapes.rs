@@ -10,13 +10,6 @@ use spillway_tests::*;
 
 const RHO_G: f64 = 1000.0 * 9.81;
 
-/// Mean of column `k` over the rows with `t >= t0`.
-fn mean_after(rows: &[Vec<f64>], k: usize, t0: f64) -> f64 {
-    let v: Vec<f64> = rows.iter().filter(|r| r[0] >= t0).map(|r| r[k]).collect();
-    assert!(v.len() > 20, "too few samples after {t0} s");
-    v.iter().sum::<f64>() / v.len() as f64
-}
-
 #[test]
 fn cylinder_at_rest_carries_its_buoyancy() {
     let out = tempfile::tempdir().unwrap();

@@ -235,8 +235,8 @@ impl Mesh {
         }
     }
 
-    /// A mesh of isoparametric elements (node indices in local order) of order `order`, with the nodes
-    /// `fixed` held; `Err(k)` names element `k` whose Jacobian is not positive at a Gauss point or a
+    /// A mesh of isoparametric elements (node indices in local order, and a tag each) of order `order`,
+    /// with the nodes `fixed` held; `Err(tag)` names the element whose Jacobian is not positive at a Gauss point or a
     /// node (inverted, or numbered clockwise).
     pub fn from_elements(
         dim: usize,
@@ -244,7 +244,7 @@ impl Mesh {
         nodes: Vec<Vector3<f64>>,
         cells: Vec<(Vec<u32>, u64)>,
         fixed: Vec<bool>,
-    ) -> Result<Self, usize> {
+    ) -> Result<Self, u64> {
         let re = RefElement::new(dim, order);
         let corners: Vec<usize> = (0..1usize << dim)
             .map(|c| {
@@ -256,10 +256,8 @@ impl Mesh {
         let mut elements = Vec::with_capacity(cells.len());
         for (conn, tag) in cells {
             let mut lo = Vector3::repeat(f64::INFINITY);
-            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
             for &n in &conn {
                 lo = lo.inf(&nodes[n as usize]);
-                hi = hi.sup(&nodes[n as usize]);
             }
             // Shortest edge between corners that differ in one index.
             let mut h = f64::INFINITY;
@@ -283,7 +281,6 @@ impl Mesh {
                 mapped: true,
                 tag,
             });
-            let _ = hi;
         }
         let mut mesh = Self {
             dim,
@@ -307,7 +304,7 @@ impl Mesh {
         for e in 0..mesh.elements.len() {
             for xi in &probe_points {
                 if mesh.gradients(e, xi).1 <= 0.0 {
-                    return Err(e);
+                    return Err(mesh.elements[e].tag);
                 }
             }
         }
@@ -425,21 +422,7 @@ impl Mesh {
                 .collect();
             return (grads, det);
         }
-        // J_ij = sum_a x_a,i dN_a/dxi_j
-        let mut j = nalgebra::Matrix3::<f64>::identity();
-        for r in 0..dim {
-            for c in 0..dim {
-                j[(r, c)] = 0.0;
-            }
-        }
-        for (a, ga) in g.iter().enumerate() {
-            let x = self.nodes[el.nodes[a] as usize];
-            for r in 0..dim {
-                for c in 0..dim {
-                    j[(r, c)] += x[r] * ga[c];
-                }
-            }
-        }
+        let j = self.jacobian(e, &g);
         let det = j.determinant();
         let Some(inv) = j.try_inverse() else {
             return (vec![[0.0; 3]; g.len()], 0.0);
@@ -458,6 +441,27 @@ impl Mesh {
         (grads, det)
     }
 
+    /// `dx/dxi` of mapped element `e` from the shape functions' reference gradients `g`:
+    /// `J_ij = sum_a x_a,i dN_a/dxi_j` (identity outside the first `dim` rows and columns).
+    fn jacobian(&self, e: usize, g: &[[f64; 3]]) -> nalgebra::Matrix3<f64> {
+        let el = &self.elements[e];
+        let mut j = nalgebra::Matrix3::<f64>::identity();
+        for r in 0..self.dim {
+            for c in 0..self.dim {
+                j[(r, c)] = 0.0;
+            }
+        }
+        for (a, ga) in g.iter().enumerate() {
+            let x = self.nodes[el.nodes[a] as usize];
+            for r in 0..self.dim {
+                for c in 0..self.dim {
+                    j[(r, c)] += x[r] * ga[c];
+                }
+            }
+        }
+        j
+    }
+
     /// Inverse map in element `e` by Newton's method from the centre: the reference point of `x`, if
     /// it converges inside the element (a relative tolerance of 1e-9).
     fn inverse(&self, e: usize, x: &Vector3<f64>) -> Option<[f64; 3]> {
@@ -469,18 +473,7 @@ impl Mesh {
             if r.norm() <= 1e-12 * scale {
                 break;
             }
-            let el = &self.elements[e];
-            let g = self.re.shape_grad(&xi);
-            let mut j = nalgebra::Matrix3::<f64>::identity();
-            for rr in 0..dim {
-                for c in 0..dim {
-                    j[(rr, c)] = g
-                        .iter()
-                        .enumerate()
-                        .map(|(a, ga)| self.nodes[el.nodes[a] as usize][rr] * ga[c])
-                        .sum();
-                }
-            }
+            let j = self.jacobian(e, &self.re.shape_grad(&xi));
             let inv = j.try_inverse()?;
             let step = inv * r;
             for d in 0..dim {

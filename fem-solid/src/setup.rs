@@ -368,15 +368,7 @@ fn check_and_mesh(
     if !ck.is_empty() {
         return None;
     }
-    let to3 = |v: &[f64]| {
-        Vector3::from_fn(|d, _| {
-            if d < dim {
-                v.get(d).copied().unwrap_or(0.0)
-            } else {
-                0.0
-            }
-        })
-    };
+    let to3 = |v: &[f64]| to3(v, dim);
     let clamps: Vec<(Vector3<f64>, Vector3<f64>)> = s
         .clamps
         .as_deref()
@@ -387,7 +379,7 @@ fn check_and_mesh(
         .collect();
     let mesh = match &section.mesh {
         Some(file) => mesh_file(c, section, file, &clamps, ck)?,
-        None => mesh_boxes(c, section, ck)?,
+        None => mesh_boxes(c, section, &clamps, ck)?,
     };
     let tol = 1e-6 * mesh.min_size();
     for (i, (a, b)) in clamps.iter().enumerate() {
@@ -468,19 +460,27 @@ fn check_and_mesh(
     Some(Built { mesh, probes, v0 })
 }
 
+/// The first `dim` components of `v` as a 3-vector (z = 0 in 2D).
+fn to3(v: &[f64], dim: usize) -> Vector3<f64> {
+    Vector3::from_fn(|d, _| {
+        if d < dim {
+            v.get(d).copied().unwrap_or(0.0)
+        } else {
+            0.0
+        }
+    })
+}
+
 /// `fem-solid`'s own structured mesh of the blocks (plain boxes only), cut along the clamp boxes.
-fn mesh_boxes(c: &SolidCase, section: &FemSection, ck: &mut Checker) -> Option<Mesh> {
+/// `clamps` are the clamp boxes (z ignored in 2D).
+fn mesh_boxes(
+    c: &SolidCase,
+    section: &FemSection,
+    clamps: &[(Vector3<f64>, Vector3<f64>)],
+    ck: &mut Checker,
+) -> Option<Mesh> {
     let dim = c.dimension as usize;
     let s = &c.solid;
-    let to3 = |v: &[f64]| {
-        Vector3::from_fn(|d, _| {
-            if d < dim {
-                v.get(d).copied().unwrap_or(0.0)
-            } else {
-                0.0
-            }
-        })
-    };
     let f = filled(c, section);
     let h = f.element_size.unwrap();
     let order = f.order.unwrap() as usize;
@@ -529,18 +529,14 @@ fn mesh_boxes(c: &SolidCase, section: &FemSection, ck: &mut Checker) -> Option<M
     if !spillway_infra::budget::check(ck, "solid.fem.element_size", &[item]) {
         return None;
     }
-    let blocks: Vec<_> = boxes.iter().map(|(a, b)| (to3(a), to3(b))).collect();
-    let clamps: Vec<_> = s
-        .clamps
-        .as_deref()
-        .unwrap_or_default()
+    let blocks: Vec<_> = boxes
         .iter()
-        .map(|b| (to3(&b.min), to3(&b.max)))
+        .map(|(a, b)| (to3(a, dim), to3(b, dim)))
         .collect();
     // Mesh lines on every clamp edge: the blocks are cut along the clamp boxes' faces.
-    let pieces = split_at_clamps(dim, &blocks, &clamps, 1e-9 * h);
+    let pieces = split_at_clamps(dim, &blocks, clamps, 1e-9 * h);
     let cut: Vec<_> = pieces.iter().map(|(a, b, _)| (*a, *b)).collect();
-    let mesh = Mesh::build(dim, order, h, &cut, &clamps);
+    let mesh = Mesh::build(dim, order, h, &cut, clamps);
     if let Some((i, j)) = mesh.nonconforming() {
         let (i, j) = (pieces[i].2, pieces[j].2);
         ck.error(
@@ -629,7 +625,6 @@ fn mesh_file(
         }
     }
     let order = g.order;
-    let cells = g.elements;
     // Nodes inside the clamp boxes are held as with a structured mesh.
     let mut smallest = f64::INFINITY;
     for (a, b) in clamps {
@@ -644,16 +639,16 @@ fn mesh_file(
             *f = true;
         }
     }
-    match Mesh::from_elements(dim, order, g.nodes, cells.clone(), fixed) {
+    match Mesh::from_elements(dim, order, g.nodes, g.elements, fixed) {
         Ok(m) => Some(m),
-        Err(k) => {
+        Err(tag) => {
             ck.error(
                 "solid.fem.mesh",
                 format!(
                     "{}: element {} is inverted or degenerate (its Jacobian is not positive somewhere): in 2D \
                      number the quadrangles counter-clockwise seen from +z",
                     path.display(),
-                    cells[k].1
+                    tag
                 ),
             );
             None
@@ -669,33 +664,21 @@ impl<const D: usize> FemSetup<D> {
         let sp = self.fem.interface_spacing.unwrap();
         let s = &self.base.case.solid;
         let x0: Vec<Vector3<f64>> = if self.fem.mesh.is_some() {
-            // A mesh from a file is the body: its lattice at the spacing, the sites inside an element.
-            let (mut lo, mut hi) = (
-                Vector3::repeat(f64::INFINITY),
-                Vector3::repeat(f64::NEG_INFINITY),
-            );
+            // A mesh from a file is the body: the shapes' lattice (anchored at the origin) at the
+            // spacing over the nodes' box, the sites inside an element.
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
             for x in &self.mesh.nodes {
-                lo = lo.inf(x);
-                hi = hi.sup(x);
+                for d in 0..D {
+                    lo[d] = lo[d].min(x[d]);
+                    hi[d] = hi[d].max(x[d]);
+                }
             }
-            let n: Vec<usize> = (0..D)
-                .map(|d| ((hi[d] - lo[d]) / sp).ceil() as usize + 1)
-                .collect();
-            let total: usize = n.iter().product();
-            (0..total)
-                .map(|lin| {
-                    let mut x = Vector3::zeros();
-                    let mut rest = lin;
-                    for d in 0..D {
-                        // The lattice anchored at the origin, as the shapes' (sites at (i + 1/2) sp).
-                        let i0 = (lo[d] / sp - 0.5).floor();
-                        x[d] = (i0 + (rest % n[d]) as f64 + 0.5) * sp;
-                        rest /= n[d];
-                    }
-                    x
-                })
-                .filter(|x| self.mesh.locate(x).is_some())
-                .collect()
+            spillway_geometry::lattice_sites(lo, hi, [0.0; 3], sp, D, |p| {
+                self.mesh.locate(&Vector3::from(p)).is_some()
+            })
+            .into_iter()
+            .map(Vector3::from)
+            .collect()
         } else if sp == s.dx {
             self.base.x0.clone()
         } else {

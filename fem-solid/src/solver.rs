@@ -133,11 +133,8 @@ impl FemSolid {
         }
         let re = &mesh.re;
         let nen = re.nodes;
-        let geo: Vec<Geometry> = mesh
-            .elements
-            .iter()
-            .enumerate()
-            .map(|(e, _)| {
+        let geo: Vec<Geometry> = (0..mesh.elements.len())
+            .map(|e| {
                 let mut shape = Vec::with_capacity(re.gauss.len() * nen);
                 let mut grad = Vec::with_capacity(re.gauss.len() * nen);
                 let mut wdet = Vec::with_capacity(re.gauss.len());

@@ -10,9 +10,10 @@ use rayon::prelude::*;
 
 use crate::shape::{Primitive, Shape, P3};
 
-/// Sites across a length (a tolerance of 1e-4 dx absorbs the rounding of lengths such as 0.146/0.002).
+/// Sites across a length: the budget's count (a tolerance of 1e-4 dx absorbs the rounding of lengths
+/// such as 0.146 / 0.002), the rule boxes have always been filled by.
 fn sites_across(len: f64, dx: f64) -> usize {
-    (len / dx + 1e-4).floor().max(0.0) as usize
+    spillway_infra::budget::sites(len, dx) as usize
 }
 
 /// The lattice anchored at `anchor` over the box `[lo, hi]`: the first site index and count per axis.
@@ -28,8 +29,9 @@ fn span(lo: P3, hi: P3, anchor: P3, dx: f64, dim: usize) -> ([i64; 3], [usize; 3
     (first, n)
 }
 
-/// Lattice sites in `[lo, hi]` that `keep` accepts, x fastest.
-fn sites_where(
+/// The lattice sites anchored at `anchor` (`anchor + (i + 1/2) dx`) in the box `[lo, hi]` (first `dim`
+/// components) that `keep` accepts, x fastest; `keep` runs in parallel.
+pub fn lattice_sites(
     lo: P3,
     hi: P3,
     anchor: P3,
@@ -64,9 +66,7 @@ fn own_box(shape: &Shape) -> Option<(P3, P3)> {
 /// memory check): exact for a box, the measure over `dx^dim` (plus a boundary layer) otherwise.
 pub fn estimate_fill(shape: &Shape, dx: f64) -> f64 {
     if let Some((min, max)) = shape.as_box() {
-        return (0..shape.dim)
-            .map(|d| sites_across(max[d] - min[d], dx) as f64)
-            .product();
+        return spillway_infra::budget::box_sites(&min[..shape.dim], &max[..shape.dim], dx);
     }
     let cell = dx.powi(shape.dim as i32);
     (shape.base.measure(shape.dim) + shape.base.boundary_measure(shape.dim) * dx) / cell
@@ -109,7 +109,7 @@ pub fn fill(shape: &Shape, dx: f64) -> Vec<P3> {
             .collect();
     }
     let (lo, hi) = shape.bounds();
-    sites_where(lo, hi, shape.anchor, dx, dim, |p| shape.contains(p))
+    lattice_sites(lo, hi, shape.anchor, dx, dim, |p| shape.contains(p))
 }
 
 /// The lattice sites of wall layers `thickness` deep outside the base's surface (a container: its
@@ -120,7 +120,7 @@ pub fn shell(shape: &Shape, dx: f64, thickness: f64) -> Vec<P3> {
         lo[d] -= thickness;
         hi[d] += thickness;
     }
-    sites_where(lo, hi, shape.anchor, dx, shape.dim, |p| {
+    lattice_sites(lo, hi, shape.anchor, dx, shape.dim, |p| {
         shell_holds(shape, thickness, p)
     })
 }

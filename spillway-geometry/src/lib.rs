@@ -11,7 +11,7 @@ pub mod resolve;
 pub mod shape;
 pub mod spec;
 
-pub use fill::{estimate_fill, estimate_shell, fill, shell, shell_holds};
+pub use fill::{estimate_fill, estimate_shell, fill, lattice_sites, shell, shell_holds};
 pub use resolve::resolve;
 pub use shape::{Primitive, Shape, P3};
 pub use spec::{HasShape, ShapeKind, ShapeSpec};

@@ -98,3 +98,10 @@ pub fn rms_vs_experiment(summary: &serde_json::Value, probe: &str) -> f64 {
         .as_f64()
         .unwrap()
 }
+
+/// Mean of column `k` over the rows with `t >= t0`.
+pub fn mean_after(rows: &[Vec<f64>], k: usize, t0: f64) -> f64 {
+    let v: Vec<f64> = rows.iter().filter(|r| r[0] >= t0).map(|r| r[k]).collect();
+    assert!(v.len() > 20, "too few samples after {t0} s");
+    v.iter().sum::<f64>() / v.len() as f64
+}
