@@ -2,6 +2,10 @@
 //! rotational part of deformations". A unit quaternion per particle is warm-started from its previous
 //! value and updated by `omega = (sum_c R_c x F_c) / (|sum_c R_c . F_c| + 1e-9)` over the columns `c` until
 //! `|omega| < 1e-10` or `max_iter` updates were made.
+//!
+//! In 2D the rotation turns about z only and the same problem (the rotation maximising `tr(R^T F)`, the
+//! polar decomposition's for `det F > 0`, which Mueller's iteration converges to) has a closed form,
+//! [`planar_rotation`]: the solver uses it there, with no iteration.
 
 use nalgebra::{Matrix3, Quaternion, Unit, UnitQuaternion, Vector3};
 
@@ -31,6 +35,34 @@ pub fn extract_rotation(f: &Matrix3<f64>, q: &mut UnitQuaternion<f64>, max_iter:
         q.renormalize();
     }
     max_iter
+}
+
+/// The rotation about z maximising `tr(R^T F)` for the in-plane block of `f`:
+/// `theta = atan2(F_yx - F_xy, F_xx + F_yy)` (`tr(R^T F) = a cos(theta) + b sin(theta)` with
+/// `a = F_xx + F_yy`, `b = F_yx - F_xy`), the point where Mueller's update `omega` vanishes and from
+/// which it does not move. Returned as the quaternion of the half angle, `(cos, sin)(theta/2)`
+/// proportional to `(a + sqrt(a^2 + b^2), b)` (or, for `a < 0`, to `(b, sqrt(a^2 + b^2) - a)`), without
+/// a transcendental call; `None` where `a = b = 0`
+/// (every angle gives the same `tr(R^T F)`: an in-plane block that is symmetric with zero trace, such as
+/// a reflection, or zero), so the caller keeps its previous rotation.
+pub fn planar_rotation(f: &Matrix3<f64>) -> Option<UnitQuaternion<f64>> {
+    let a = f[(0, 0)] + f[(1, 1)];
+    let b = f[(1, 0)] - f[(0, 1)];
+    // F is near a rotation (entries of order 1): the plain root needs none of hypot's overflow guards
+    let r = (a * a + b * b).sqrt();
+    if r == 0.0 {
+        return None;
+    }
+    // (1 + cos, sin) and (sin, 1 - cos) of theta are both along (cos, sin)(theta/2) (the second up to
+    // its sign, the same rotation): each is free of cancellation on its side of a = 0
+    let (w, z) = if a >= 0.0 { (a + r, b) } else { (b, r - a) };
+    let n = (w * w + z * z).sqrt();
+    Some(UnitQuaternion::new_unchecked(Quaternion::new(
+        w / n,
+        0.0,
+        0.0,
+        z / n,
+    )))
 }
 
 /// `quat(axis = omega/w, angle = w)`, `w = |omega| > 0`. For `w < 1e-3` the half-angle sine and cosine
@@ -129,6 +161,51 @@ mod tests {
         }
         eprintln!("worst rotation error {worst:.3e}");
         assert!(worst < 1e-5, "worst rotation error {worst:.3e}");
+    }
+
+    /// The closed form in 2D is the rotation Mueller's iteration converges to: random in-plane rotations
+    /// (up to 179.9 degrees either way, and exactly 180) times random in-plane symmetric stretches
+    /// (principal stretches in [0.7, 1.3]), the iteration from a cold start run to its tolerance, the two
+    /// rotations within 1e-9 rad (the iteration stops at `|omega| < 1e-10`, a third of the remaining
+    /// error); and a pure rotation recovered to round-off.
+    #[test]
+    fn planar_closed_form_is_the_iterations_limit() {
+        let mut rng = Rng(3);
+        let mut worst = 0.0f64;
+        let plane = |theta: f64, s: [f64; 2], phi: f64| {
+            let rot =
+                |t: f64| Matrix3::new(t.cos(), -t.sin(), 0.0, t.sin(), t.cos(), 0.0, 0.0, 0.0, 1.0);
+            let st = rot(phi) * Matrix3::from_diagonal(&Vector3::new(s[0], s[1], 1.0)) * rot(-phi);
+            rot(theta) * st
+        };
+        for k in 0..2001 {
+            let theta = if k == 2000 {
+                std::f64::consts::PI
+            } else {
+                (2.0 * rng.next() - 1.0) * 179.9f64.to_radians()
+            };
+            let s = [0.7 + 0.6 * rng.next(), 0.7 + 0.6 * rng.next()];
+            let f = plane(theta, s, std::f64::consts::PI * rng.next());
+            let mut q = UnitQuaternion::identity();
+            if k == 2000 {
+                // from the identity at exactly pi the update's direction is undefined: start near it
+                q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 3.0);
+            }
+            extract_rotation(&f, &mut q, 400);
+            let p = planar_rotation(&f).unwrap();
+            worst = worst.max(p.angle_to(&q));
+            let pure = planar_rotation(&plane(theta, [1.0, 1.0], 0.0)).unwrap();
+            let exact = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+            assert!(
+                pure.angle_to(&exact) < 1e-14,
+                "{theta}: {pure:?} vs {exact:?}"
+            );
+        }
+        eprintln!("closed form against the converged iteration: worst {worst:.3e} rad");
+        assert!(worst < 1e-9, "worst {worst:.3e} rad");
+        assert!(
+            planar_rotation(&Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0)).is_none()
+        );
     }
 
     /// Warm start. The update converges linearly: near the answer, with `F` close to a rotation, one

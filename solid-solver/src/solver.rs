@@ -15,7 +15,7 @@ use sph_core::grid::CellGrid;
 use sph_core::kernel::Kernel;
 use sph_core::{Real, Vect};
 
-use crate::rotation::extract_rotation;
+use crate::rotation::{extract_rotation, planar_rotation};
 use solid_core::material::Material;
 
 /// Resolved parameters of a solid.
@@ -106,6 +106,9 @@ pub struct RotationStats {
     pub evaluations_at_limit: u64,
     /// Evaluations counted.
     pub evaluations: u64,
+    /// How the rotation is found: Mueller et al.'s iteration (3D), or its limit in closed form (2D,
+    /// where the counts above are zero).
+    pub method: &'static str,
 }
 
 /// The raw rotation-extraction counters behind [`RotationStats`] (kept exactly by a checkpoint).
@@ -425,6 +428,11 @@ impl<const D: usize> Solid<D> {
             mean_iterations: self.rot_sum as f64 / self.rot_count.max(1) as f64,
             evaluations_at_limit: self.rot_at_limit,
             evaluations: self.rot_count / self.len().max(1) as u64,
+            method: if D == 2 {
+                "closed form (2D)"
+            } else {
+                "Mueller et al. 2016, warm-started"
+            },
         }
     }
 
@@ -481,8 +489,16 @@ impl<const D: usize> Solid<D> {
                     i,
                     v,
                 );
-                if let Some(max_iter) = extract {
-                    c.iterations = extract_rotation(&f, &mut c.q, max_iter);
+                match extract {
+                    // the same rotation as the iteration's limit, in closed form
+                    Some(_) if D == 2 => {
+                        if let Some(q) = planar_rotation(&f) {
+                            c.q = q;
+                        }
+                        c.iterations = 0;
+                    }
+                    Some(max_iter) => c.iterations = extract_rotation(&f, &mut c.q, max_iter),
+                    None => {}
                 }
                 (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
                 keep_f.then_some(f)
@@ -995,7 +1011,8 @@ mod tests {
         assert_eq!(bits(&a.acc), bits(&b.acc));
         assert_eq!(stress_bits(&a), stress_bits(&b));
         assert_eq!(a.state(), b.state());
-        assert!(a.rotation_stats().max_iterations > 0);
+        // the 3D body iterates its rotations (the 2D one has them in closed form)
+        assert_eq!(a.rotation_stats().max_iterations > 0, D == 3);
         // Wrong lengths are refused.
         let mut short = st;
         short.vel.pop();

@@ -75,8 +75,5 @@ fn period_and_amplitude_match_euler_bernoulli() {
     ] {
         assert!(head.contains(field), "{field}");
     }
-    let rot = &s["rotation"];
-    assert!(rot["max_iterations"].as_u64().unwrap() <= 20);
-    assert_eq!(rot["evaluations_at_limit"].as_u64().unwrap(), 0);
     assert!(s["particle_steps_per_second"].as_f64().unwrap() > 0.0);
 }

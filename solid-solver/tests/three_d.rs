@@ -67,4 +67,12 @@ fn three_d_plate_sags() {
     eprintln!("tip dz {:.3e} m, dy {:.3e} m", last[1], last[2]);
     assert!(last[2].abs() < 1e-12, "tip dy {}", last[2]);
     assert!(out.join("solid/solid_00002.vtu").exists());
+    // Mueller et al.'s iteration (3D) converged in every evaluation, within the default max_iter of 20
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rot = &s["rotation"];
+    eprintln!("rotation: {rot}");
+    assert!(rot["max_iterations"].as_u64().unwrap() <= 20, "{rot}");
+    assert!(rot["mean_iterations"].as_f64().unwrap() > 0.0, "{rot}");
+    assert_eq!(rot["evaluations_at_limit"].as_u64().unwrap(), 0, "{rot}");
 }
