@@ -96,6 +96,10 @@ fn main() -> ExitCode {
     spillway_infra::cli::init_logging();
     faer::set_global_parallelism(faer::Par::Seq);
     let cli = Cli::parse();
+    spillway_infra::cli::on_worker(move || dispatch(cli))
+}
+
+fn dispatch(cli: Cli) -> ExitCode {
     let fail = |e: anyhow::Error| {
         eprintln!("error: {e:#}");
         ExitCode::FAILURE

@@ -89,6 +89,10 @@ enum Command {
 fn main() -> ExitCode {
     spillway_infra::cli::init_logging();
     let cli = Cli::parse();
+    spillway_infra::cli::on_worker(move || dispatch(cli))
+}
+
+fn dispatch(cli: Cli) -> ExitCode {
     match cli.command {
         Command::Run { run, backend } => {
             let mut set = run.overrides();

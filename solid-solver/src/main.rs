@@ -97,6 +97,10 @@ impl SolidApp for Sph {
 fn main() -> ExitCode {
     spillway_infra::cli::init_logging();
     let cli = Cli::parse();
+    spillway_infra::cli::on_worker(move || dispatch(cli))
+}
+
+fn dispatch(cli: Cli) -> ExitCode {
     match cli.command {
         Command::Solid(c) => run_command::<Sph>(c),
         Command::Bench {

@@ -77,6 +77,26 @@ pub struct ParticipantArgs {
     pub restart: Option<PathBuf>,
 }
 
+/// Runs `f` on a thread of a rayon pool of the default size (`RAYON_NUM_THREADS`, else one thread per
+/// core) and returns what it returns; every solver's `main` runs its command through it.
+///
+/// Called from outside a pool, each `par_iter` hands its job to the pool and puts the calling thread to
+/// sleep until the job is done: two thread wake-ups per parallel loop. Called from one of the pool's
+/// threads, the loop is that thread's own job, which it starts at once and shares with whichever
+/// thread is free. A small body pays for the wake-ups: the coupled gate's 425-particle SPH solid (five
+/// loops a step, five steps a window) spent half its time in them (`docs/benchmarks.md`). The pool's
+/// threads get the main thread's usual 8 MiB stack. If the pool cannot be made, `f` runs here.
+pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    match rayon::ThreadPoolBuilder::new()
+        .stack_size(8 << 20)
+        .thread_name(|i| format!("worker-{i}"))
+        .build()
+    {
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
+    }
+}
+
 /// Logs to stderr, `RUST_LOG` filtering (default `info`).
 pub fn init_logging() {
     tracing_subscriber::fmt()
