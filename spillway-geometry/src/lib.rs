@@ -7,11 +7,13 @@
 //! outside its surface. The inside tests and distances of polygons and meshes are parry's.
 
 pub mod fill;
+pub mod motion;
 pub mod resolve;
 pub mod shape;
 pub mod spec;
 
 pub use fill::{estimate_fill, estimate_shell, fill, lattice_sites, shell, shell_holds};
+pub use motion::{resolve_motion, Motion, MotionSpec, MoveKind, MoveSpec, Pose};
 pub use resolve::resolve;
 pub use shape::{Primitive, Shape, P3};
 pub use spec::{HasShape, ShapeKind, ShapeSpec};
