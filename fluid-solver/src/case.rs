@@ -46,13 +46,15 @@ pub struct FluidSection {
     pub backend: Option<BackendKind>,
     /// Shapes filled with fluid particles at rest (`cases/README.md`, "Shapes").
     pub blocks: Vec<ShapeSpec>,
-    /// Fixed walls.
+    /// Walls: fixed, or moving with their `group`'s motion.
     pub walls: Option<Vec<WallSpec>>,
+    /// Prescribed motions of wall groups (`cases/README.md`, "Moving walls"), one per group.
+    pub motion: Option<Vec<MotionSpec>>,
     /// Named probes, sampled every `probe_interval` into `probes.csv`.
     pub probes: Option<Vec<ProbeSpec>>,
 }
 
-pub use spillway_geometry::ShapeSpec;
+pub use spillway_geometry::{MotionSpec, ShapeSpec};
 pub use spillway_infra::case::BoxSpec;
 
 /// `[fluid.numerics]`.
@@ -139,6 +141,8 @@ spillway_geometry::shape_schema! {
         /// Faces of a box container left open (default `["+y"]` in 2D, `["+z"]` in 3D); another
         /// shape's container is opened by `subtract`ing a shape from it.
         pub open: Option<Vec<Face>>,
+        /// The group whose `[[fluid.motion]]` moves this wall (default: none, the wall is fixed).
+        pub group: Option<String>,
     }
 }
 
@@ -207,6 +211,9 @@ pub struct ProbeSpec {
     pub point: Option<Vec<f64>>,
     /// `wall-force`: the box whose wall particles are summed, m.
     pub region: Option<BoxSpec>,
+    /// `wall-force`: the moving group whose wall particles are summed (instead of `region`);
+    /// `pressure`, `elevation`: the moving group the point moves with (given at t = 0).
+    pub group: Option<String>,
     /// Reference data to compare with and plot.
     pub references: Option<Vec<ReferenceSpec>>,
 }
@@ -306,7 +313,8 @@ impl FluidCase {
         n.gravity_ramp.get_or_insert(0.0);
         for w in f.walls.get_or_insert_with(Vec::new) {
             w.kind.get_or_insert(WallKind::Container);
-            let a_box = matches!(w.shape, None | Some(spillway_geometry::ShapeKind::Box));
+            let a_box = matches!(w.shape, None | Some(spillway_geometry::ShapeKind::Box))
+                && w.subtract.as_ref().is_none_or(|s| s.is_empty());
             if w.kind == Some(WallKind::Container) && a_box {
                 w.open
                     .get_or_insert_with(|| vec![if dim == 3 { Face::PlusZ } else { Face::PlusY }]);

@@ -13,6 +13,7 @@ pub mod case;
 pub mod checkpoint;
 pub mod cpu;
 pub mod gpu;
+pub mod moving;
 pub mod output;
 pub mod participant;
 pub mod physics;

@@ -399,6 +399,17 @@ fn print_check<const D: usize>(path: &Path, s: &Setup<D>) {
     println!("  dimension          {D}");
     println!("  fluid particles    {}", s.fluid.len());
     println!("  wall particles     {}", s.walls.len());
+    for g in &s.moving {
+        let p = g.motion.pose(s.case.end_time);
+        println!(
+            "  moving group       `{}`: {} wall particles, {} moves; at end_time displaced by {:?} m, turned {:.3} degrees",
+            g.name(),
+            g.rest.len(),
+            g.motion.moves.len(),
+            &p.d[..D],
+            p.theta.to_degrees()
+        );
+    }
     println!("  dx                 {} m", p.dx);
     println!(
         "  h                  {:.6e} m ({} dx)",

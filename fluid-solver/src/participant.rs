@@ -32,6 +32,7 @@ use crate::backend::{CoupledFluid, FluidBackend, StepStats};
 use crate::checkpoint::{self as ckpt, LoopState};
 use crate::cpu::CpuFluid;
 use crate::gpu::GpuFluid;
+use crate::moving;
 use crate::output::{Outputs, Summary};
 use crate::physics::timestep::stable_dt;
 use crate::probes::Probe;
@@ -181,14 +182,19 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     let params = &setup.params;
     let hash = ckpt::case_hash(case);
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
+    let probes: Vec<Probe<D>> = specs
+        .iter()
+        .map(|s| Probe::from_spec(s, &setup.moving, setup.walls.len()))
+        .collect();
+    // Moving walls (prescribed motion) sit in the backend's structure before the solid's particles.
+    let n_m = moving::count(&setup.moving);
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     // A restart reads its checkpoint before touching any output, so a refused one leaves them as
     // they were.
     let restored = match coupler::restart_point(first, restart)? {
         None => None,
         Some((p, w)) => {
-            let r = ckpt::read::<D>(p, &hash, setup.fluid.len(), setup.walls.len() + n_s)?;
+            let r = ckpt::read::<D>(p, &hash, setup.fluid.len(), setup.walls.len() + n_m + n_s)?;
             coupler::check_restart_window(p, r.window, w)?;
             Some(r)
         }
@@ -197,7 +203,9 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     iface
         .read_volumes(&mut buf)
         .context("reading the solid's interface volumes")?;
-    let scale = mass_scales::<D>(params, &buf)?;
+    let scale: Vec<Real> = std::iter::repeat_n(1.0, n_m)
+        .chain(mass_scales::<D>(params, &buf)?)
+        .collect();
     iface
         .read(first, &mut buf)
         .context("reading the solid's state at the first window")?;
@@ -206,7 +214,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
         None => {
             check_overlap(setup, &base)?;
             let fluid = make(Start::Fresh {
-                motion: base.clone(),
+                motion: with_moving(setup, 0.0, &base),
                 scale,
             })?;
             let outputs = Outputs::create(out, case, source, &names)?;
@@ -244,7 +252,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     tracing::info!("fluid backend: {}", fluid.describe());
     if plan.scheme == Scheme::ParallelExplicit {
         fluid.structure_forces(&mut forces);
-        pack_forces(&forces, &mut packed);
+        pack_forces(&forces[n_m..], &mut packed);
         iface.write(first, &packed)?;
     }
     let mut rec = Record {
@@ -319,9 +327,15 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                     end = Some(unpack::<D>(&buf, n_s)?);
                 }
                 let t0 = Instant::now();
+                let start = with_moving(setup, t_n, &base);
                 match &end {
-                    Some(e) => toward(&base, e, dt_w as Real, &mut window_base),
-                    None => window_base.clone_from(&base),
+                    Some(e) => toward(
+                        &start,
+                        &with_moving(setup, t_n + dt_w, e),
+                        dt_w as Real,
+                        &mut window_base,
+                    ),
+                    None => window_base.clone_from(&start),
                 }
                 check_region(params, &window_base, dt_w as Real, n)?;
                 w.fluid.begin_structure_window(&window_base);
@@ -341,7 +355,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                 }
                 w.fluid.structure_forces(&mut forces);
                 rec.step_time += t0.elapsed().as_secs_f64();
-                pack_forces(&forces, &mut packed);
+                pack_forces(&forces[n_m..], &mut packed);
                 iface.write(tag, &packed)?;
                 Ok(())
             })?;
@@ -463,7 +477,7 @@ fn sample<const D: usize, B: FluidBackend<D>>(
     t: f64,
 ) -> anyhow::Result<()> {
     let (f, w) = fluid.state();
-    let values = Probe::sample_all(probes, f, w, &setup.params, &setup.domain);
+    let values = Probe::sample_all(probes, f, w, &setup.params, &setup.domain, t);
     outputs.write_probes(t, &values)?;
     rec.history_t.push(t);
     for (h, v) in rec.history.iter_mut().zip(&values) {
@@ -536,6 +550,24 @@ pub fn mass_scales<const D: usize>(
         );
     }
     Ok(out)
+}
+
+/// The backend's structure at time `t`: the moving walls at their pose then, followed by the solid's
+/// particles `solid`. Within a window the moving walls follow the same second-order expansion from the
+/// window's start as the solid (`x + v tau + a tau^2 / 2`; implicit schemes: the velocity linear to
+/// their exact end velocity): for a coupling window `dt_w` its position error is at most
+/// `|jerk| dt_w^3 / 6` (SPHERIC 19's cubic gate lift, `|jerk| = 1711 m/s^3`, at `dt_w = 1e-4 s`:
+/// 3e-10 m).
+fn with_moving<const D: usize>(
+    setup: &Setup<D>,
+    t: f64,
+    solid: &StructureMotion<D>,
+) -> StructureMotion<D> {
+    let mut m = moving::state_at(&setup.moving, t);
+    m.pos.extend_from_slice(&solid.pos);
+    m.vel.extend_from_slice(&solid.vel);
+    m.acc.extend_from_slice(&solid.acc);
+    m
 }
 
 /// The solid's interface array as structure motion (z dropped in 2D).

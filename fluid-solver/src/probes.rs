@@ -5,8 +5,13 @@ use sph_core::grid::CellGrid;
 use sph_core::lattice::Aabb;
 use sph_core::{vect_from, Real, Vect};
 
+use std::ops::Range;
+
+use spillway_geometry::Motion;
+
 use crate::case::{ProbeKind, ProbeSpec};
 use crate::cpu::{wall_pair, PairConsts};
+use crate::moving::MovingGroup;
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
 
@@ -22,55 +27,89 @@ pub enum Probe<const D: usize> {
     },
     /// Pressure at a point (Pa).
     Pressure {
-        /// The point.
+        /// The point (at t = 0 where it follows a group).
         point: Vect<D>,
+        /// The moving group's motion it follows.
+        follow: Option<Motion>,
     },
     /// Free-surface height on the vertical line through a point (m).
     Elevation {
         /// A point of the line (its last component is ignored).
         point: Vect<D>,
+        /// The moving group's motion it follows.
+        follow: Option<Motion>,
     },
-    /// Fluid force on the wall particles in a box (N, or N/m in 2D).
+    /// Fluid force on the wall particles in a box, or of a moving group (N, or N/m in 2D).
     WallForce {
         /// The box.
-        region: Aabb<D>,
+        region: Option<Aabb<D>>,
+        /// The group's wall indices.
+        range: Option<Range<usize>>,
         /// Component.
         axis: usize,
     },
 }
 
+/// `point` moved by `follow` to time `t`.
+fn followed<const D: usize>(point: &Vect<D>, follow: &Option<Motion>, t: f64) -> Vect<D> {
+    match follow {
+        None => *point,
+        Some(m) => {
+            let x0: [f64; 3] = std::array::from_fn(|d| if d < D { point[d] as f64 } else { 0.0 });
+            let x = m.pose(t).apply(m.pivot, m.axis, x0).0;
+            Vect::<D>::from_fn(|d, _| x[d] as Real)
+        }
+    }
+}
+
 impl<const D: usize> Probe<D> {
-    /// From a checked spec.
-    pub fn from_spec(spec: &ProbeSpec) -> Self {
+    /// From a checked spec of a case whose moving groups are `moving`, after `n_fixed` fixed walls.
+    pub fn from_spec(spec: &ProbeSpec, moving: &[MovingGroup<D>], n_fixed: usize) -> Self {
+        let follow = spec.group.as_ref().map(|g| {
+            moving
+                .iter()
+                .find(|m| m.name() == g)
+                .expect("checked")
+                .motion
+                .clone()
+        });
         match spec.kind {
-            ProbeKind::WallForce => {
-                let b = spec.region.as_ref().expect("checked");
-                Probe::WallForce {
-                    region: Aabb::new(vect_from(&b.min), vect_from(&b.max)),
-                    axis: spec.axis.map(|a| a.index()).unwrap_or(0),
-                }
-            }
+            ProbeKind::WallForce => Probe::WallForce {
+                region: spec
+                    .region
+                    .as_ref()
+                    .map(|b| Aabb::new(vect_from(&b.min), vect_from(&b.max))),
+                range: spec
+                    .group
+                    .as_ref()
+                    .map(|g| crate::moving::group_range(moving, n_fixed, g).expect("checked")),
+                axis: spec.axis.map(|a| a.index()).unwrap_or(0),
+            },
             ProbeKind::Front => Probe::Front {
                 axis: spec.axis.map(|a| a.index()).unwrap_or(0),
                 min_neighbours: spec.min_neighbours.unwrap_or(1),
             },
             ProbeKind::Pressure => Probe::Pressure {
                 point: vect_from(spec.point.as_deref().unwrap_or_default()),
+                follow,
             },
             ProbeKind::Elevation => Probe::Elevation {
                 point: vect_from(spec.point.as_deref().unwrap_or_default()),
+                follow,
             },
         }
     }
 
-    /// Every probe's value for `state`, in order. The cell list over the fluid that wall-force probes
-    /// search is built once per sample (over `domain`, the case's grid box), and only if one needs it.
+    /// Every probe's value for `state` at time `t`, in order. The cell list over the fluid that
+    /// wall-force probes search is built once per sample (over `domain`, the case's grid box), and only
+    /// if one needs it.
     pub fn sample_all(
         probes: &[Self],
         state: &FluidState<D>,
         walls: &WallState<D>,
         params: &FluidParams<D>,
         domain: &Aabb<D>,
+        t: f64,
     ) -> Vec<f64> {
         let grid = probes
             .iter()
@@ -83,7 +122,7 @@ impl<const D: usize> Probe<D> {
             });
         probes
             .iter()
-            .map(|p| p.sample(state, walls, params, grid.as_ref()))
+            .map(|p| p.sample(state, walls, params, grid.as_ref(), t))
             .collect()
     }
 
@@ -95,17 +134,22 @@ impl<const D: usize> Probe<D> {
         walls: &WallState<D>,
         params: &FluidParams<D>,
         grid: Option<&CellGrid<D>>,
+        t: f64,
     ) -> f64 {
         match self {
-            Probe::WallForce { region, axis } => {
+            Probe::WallForce {
+                region,
+                range,
+                axis,
+            } => {
                 let grid = grid.expect("sample_all builds the grid for wall-force probes");
                 let k = params.kernel;
                 let s2 = k.support() * k.support();
                 let c = PairConsts::new(params);
                 let mut total = 0.0f64;
-                for w in 0..walls.len() {
+                for w in range.clone().unwrap_or(0..walls.len()) {
                     let xw = walls.pos[w];
-                    if !region.contains(&xw, 0.0) {
+                    if region.as_ref().is_some_and(|r| !r.contains(&xw, 0.0)) {
                         continue;
                     }
                     let mut a = Vect::<D>::zeros();
@@ -149,8 +193,11 @@ impl<const D: usize> Probe<D> {
                     f64::NAN
                 }
             }
-            Probe::Elevation { point } => elevation(state, params, point),
-            Probe::Pressure { point } => {
+            Probe::Elevation { point, follow } => {
+                elevation(state, params, &followed(point, follow, t))
+            }
+            Probe::Pressure { point, follow } => {
+                let point = &followed(point, follow, t);
                 let k = params.kernel;
                 let s2 = k.support() * k.support();
                 let (mut sw, mut spw) = (0.0f64, 0.0f64);

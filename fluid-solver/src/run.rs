@@ -11,14 +11,16 @@ use spillway_infra::io::plot::plot_probe_file;
 use spillway_infra::io::progress::Progress;
 use spillway_infra::io::reference::errors_against;
 
-use crate::backend::{FluidBackend, StepStats};
+use crate::backend::{CoupledFluid, FluidBackend, StepStats};
 use crate::checkpoint::{self as ckpt, LoopState};
 use crate::cpu::CpuFluid;
 use crate::gpu::GpuFluid;
+use crate::moving;
 use crate::output::{Outputs, Summary};
 use crate::physics::timestep::stable_dt;
 use crate::probes::Probe;
 use crate::setup::Setup;
+use crate::state::StructureMotion;
 
 /// Runs a checked case on the CPU backend, writing into `out`. Returns the summary (also written);
 /// a run that fails mid-way still writes its summary, with the reason as status, and returns the error.
@@ -27,12 +29,23 @@ pub fn run_cpu<const D: usize>(
     source: &Path,
     out: &Path,
 ) -> anyhow::Result<Summary> {
-    let backend = CpuFluid::new(
-        setup.params.clone(),
-        setup.fluid.clone(),
-        setup.walls.clone(),
-        setup.domain,
-    );
+    let backend = if setup.moving.is_empty() {
+        CpuFluid::new(
+            setup.params.clone(),
+            setup.fluid.clone(),
+            setup.walls.clone(),
+            setup.domain,
+        )
+    } else {
+        CpuFluid::with_structure(
+            moving::standalone_params(&setup),
+            setup.fluid.clone(),
+            setup.walls.clone(),
+            &moving::state_at(&setup.moving, 0.0),
+            &[],
+            setup.domain,
+        )
+    };
     run_with(backend, &setup, source, out, None)
 }
 
@@ -46,13 +59,26 @@ pub fn restart_cpu<const D: usize>(
     checkpoint: &Path,
 ) -> anyhow::Result<Summary> {
     let r = read_for_restart(&setup, checkpoint)?;
-    let backend = CpuFluid::restore(
-        setup.params.clone(),
-        r.fluid,
-        r.walls,
-        r.steps_since_reorder,
-        setup.domain,
-    );
+    let n_m = moving::count(&setup.moving);
+    let backend = if n_m == 0 {
+        CpuFluid::restore(
+            setup.params.clone(),
+            r.fluid,
+            r.walls,
+            r.steps_since_reorder,
+            setup.domain,
+        )
+    } else {
+        CpuFluid::restore_with_structure(
+            moving::standalone_params(&setup),
+            r.fluid,
+            r.walls,
+            n_m,
+            &[],
+            r.steps_since_reorder,
+            setup.domain,
+        )
+    };
     run_with(backend, &setup, source, out, Some(r.state))
 }
 
@@ -67,15 +93,29 @@ pub fn restart_gpu<const D: usize>(
     queue: &wgpu::Queue,
 ) -> anyhow::Result<Summary> {
     let r = read_for_restart(&setup, checkpoint)?;
-    let backend = GpuFluid::restore(
-        device,
-        queue,
-        setup.params.clone(),
-        r.fluid,
-        r.walls,
-        r.steps_since_reorder,
-        setup.domain,
-    )?;
+    let n_m = moving::count(&setup.moving);
+    let backend = if n_m == 0 {
+        GpuFluid::restore(
+            device,
+            queue,
+            setup.params.clone(),
+            r.fluid,
+            r.walls,
+            r.steps_since_reorder,
+            setup.domain,
+        )?
+    } else {
+        GpuFluid::restore_with_structure(
+            device,
+            queue,
+            moving::standalone_params(&setup),
+            r.fluid,
+            r.walls,
+            &vec![1.0; n_m],
+            r.steps_since_reorder,
+            setup.domain,
+        )?
+    };
     run_with(backend, &setup, source, out, Some(r.state))
 }
 
@@ -87,14 +127,27 @@ pub fn run_gpu<const D: usize>(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
 ) -> anyhow::Result<Summary> {
-    let backend = GpuFluid::new(
-        device,
-        queue,
-        setup.params.clone(),
-        setup.fluid.clone(),
-        setup.walls.clone(),
-        setup.domain,
-    )?;
+    let backend = if setup.moving.is_empty() {
+        GpuFluid::new(
+            device,
+            queue,
+            setup.params.clone(),
+            setup.fluid.clone(),
+            setup.walls.clone(),
+            setup.domain,
+        )?
+    } else {
+        GpuFluid::with_structure(
+            device,
+            queue,
+            moving::standalone_params(&setup),
+            setup.fluid.clone(),
+            setup.walls.clone(),
+            &moving::state_at(&setup.moving, 0.0),
+            &vec![1.0; moving::count(&setup.moving)],
+            setup.domain,
+        )?
+    };
     run_with(backend, &setup, source, out, None)
 }
 
@@ -104,7 +157,12 @@ fn read_for_restart<const D: usize>(
     checkpoint: &Path,
 ) -> anyhow::Result<ckpt::Restored<D>> {
     let hash = ckpt::case_hash(&setup.case);
-    let r = ckpt::read::<D>(checkpoint, &hash, setup.fluid.len(), setup.walls.len())?;
+    let r = ckpt::read::<D>(
+        checkpoint,
+        &hash,
+        setup.fluid.len(),
+        setup.walls.len() + moving::count(&setup.moving),
+    )?;
     spillway_infra::io::frame::check_standalone(
         &r.state,
         r.window,
@@ -120,9 +178,9 @@ fn read_for_restart<const D: usize>(
     Ok(r)
 }
 
-/// Runs `backend` (already holding the initial state of `setup`, or the restored state of `resume`) to
-/// the case's end time.
-pub fn run_with<const D: usize, B: FluidBackend<D>>(
+/// Runs `backend` (already holding the initial state of `setup`, or the restored state of `resume`,
+/// its moving walls as its structure) to the case's end time.
+pub fn run_with<const D: usize, B: CoupledFluid<D>>(
     mut backend: B,
     setup: &Setup<D>,
     source: &Path,
@@ -132,7 +190,11 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
     let case = &setup.case;
     let params = &setup.params;
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs.iter().map(Probe::from_spec).collect();
+    let probes: Vec<Probe<D>> = specs
+        .iter()
+        .map(|s| Probe::from_spec(s, &setup.moving, setup.walls.len()))
+        .collect();
+    let mut moved = StructureMotion::<D>::default();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     let resumed = resume.is_some();
     let (mut outputs, mut history_t, mut history, mut ls) = match resume {
@@ -205,7 +267,7 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
             let next_out = ls.k_out as f64 * out_every;
             if ls.t + tol >= next_probe {
                 let (fluid, walls) = backend.state();
-                let values = Probe::sample_all(&probes, fluid, walls, params, &setup.domain);
+                let values = Probe::sample_all(&probes, fluid, walls, params, &setup.domain, ls.t);
                 outputs.write_probes(ls.t, &values)?;
                 history_t.push(ls.t);
                 for (h, v) in history.iter_mut().zip(&values) {
@@ -259,15 +321,30 @@ pub fn run_with<const D: usize, B: FluidBackend<D>>(
                 let factor = 0.5 * (1.0 + (std::f64::consts::PI * (s - 0.5)).sin());
                 backend.set_gravity(params.gravity * factor as Real);
             }
-            let t0 = Instant::now();
-            stats = backend.step(dt as Real);
-            step_time += t0.elapsed().as_secs_f64();
-            ls.steps += 1;
-            ls.t = if (next_event - ls.t - dt).abs() <= tol {
+            let t_new = if (next_event - ls.t - dt).abs() <= tol {
                 next_event
             } else {
                 ls.t + dt
             };
+            let t0 = Instant::now();
+            stats = if setup.moving.is_empty() {
+                backend.step(dt as Real)
+            } else {
+                // the moving walls at their exact pose at the step's end
+                moved.pos.clear();
+                moved.vel.clear();
+                moved.acc.clear();
+                moving::append_state(&setup.moving, t_new, &mut moved);
+                let (out, k) = moving::farthest_outside(&moved, &setup.domain);
+                if out > 0.5 * params.dx as f64 {
+                    bail!("moving wall particle {k} is at {:?} m at t = {t_new:.6} s, outside fluid.domain {:?} .. {:?} m: enlarge the domain; outputs up to the last one are intact", moved.pos[k].as_slice(), setup.domain.min.as_slice(), setup.domain.max.as_slice());
+                }
+                backend.begin_structure_window(&moved);
+                backend.step_coupled(dt as Real, 0.0)
+            };
+            step_time += t0.elapsed().as_secs_f64();
+            ls.steps += 1;
+            ls.t = t_new;
             ls.dt_range = [ls.dt_range[0].min(dt), ls.dt_range[1].max(dt)];
             if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
                 bail!("the fluid state became non-finite at step {}, t = {:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", ls.steps, ls.t, stats.u_max, stats.a_max);

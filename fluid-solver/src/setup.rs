@@ -11,6 +11,7 @@ use spillway_infra::case::{self, CaseError, Checker};
 use spillway_infra::io::reference::ReferenceSeries;
 
 use crate::case::{FluidCase, ProbeKind, WallKind};
+use crate::moving::{self, MovingGroup};
 use crate::physics::params::FluidParams;
 
 /// A checked case with its particles, for dimension `D`.
@@ -24,8 +25,11 @@ pub struct Setup<const D: usize> {
     pub params: FluidParams<D>,
     /// Initial fluid positions.
     pub fluid: Vec<Vect<D>>,
-    /// Wall positions.
+    /// Fixed wall positions.
     pub walls: Vec<Vect<D>>,
+    /// Moving wall groups, in `[[fluid.motion]]` order (a backend holds their particles after the
+    /// fixed walls).
+    pub moving: Vec<MovingGroup<D>>,
     /// Box of the neighbour grid.
     pub domain: Aabb<D>,
     /// Reference series of each probe (same order as the probes).
@@ -163,6 +167,8 @@ struct Wall<const D: usize> {
     layers: Option<usize>,
     /// A box container's open faces (`open[d] = (low, high)`).
     open: [(bool, bool); D],
+    /// The moving group it belongs to.
+    group: Option<String>,
 }
 
 impl<const D: usize> Wall<D> {
@@ -379,6 +385,7 @@ fn resolve_walls<const D: usize>(
             shape,
             layers,
             open,
+            group: w.group.clone(),
         });
     }
     out
@@ -458,8 +465,10 @@ fn build<const D: usize>(
         blocks.push((*i, pts));
     }
 
-    // Walls: the particles and the regions they fill (for the overlap check).
+    // Walls: the particles and the regions they fill (for the overlap check); a moving group's
+    // particles apart, per group.
     let mut walls: Vec<Vect<D>> = Vec::new();
+    let mut grouped: Vec<(String, Vec<Vect<D>>)> = Vec::new();
     for w in &wall_shapes {
         let key = format!("fluid.walls[{}]", w.index);
         let pts: Vec<Vect<D>> = match (w.layers, w.box_container()) {
@@ -488,8 +497,15 @@ fn build<const D: usize>(
             },
             cell,
         });
-        walls.extend(pts);
+        match &w.group {
+            None => walls.extend(pts),
+            Some(g) => match grouped.iter_mut().find(|(n, _)| n == g) {
+                Some((_, v)) => v.extend(pts),
+                None => grouped.push((g.clone(), pts)),
+            },
+        }
     }
+    let moving = resolve_moving::<D>(&mut ck, &c, &case_dir, &wall_shapes, grouped);
     for ((bi, pts), (_, bshape)) in blocks.iter().zip(&block_shapes) {
         for w in &wall_shapes {
             let hits = match (
@@ -543,7 +559,8 @@ fn build<const D: usize>(
         let (a, b) = w.extent(f.dx);
         Aabb::<D>::new(to_vect(a), to_vect(b))
     });
-    let mut all = block_boxes.chain(wall_boxes);
+    let swept = moving::swept_box(&moving, c.end_time);
+    let mut all = block_boxes.chain(wall_boxes).chain(swept);
     let bbox = all.next().map(|first| all.fold(first, |a, b| a.union(&b)));
     let domain = match &f.domain {
         Some(d) => {
@@ -560,6 +577,15 @@ fn build<const D: usize>(
                         );
                     }
                 }
+                moving::check_inside(
+                    &mut ck,
+                    "fluid.motion",
+                    &motion_index(&c),
+                    &moving,
+                    c.end_time,
+                    &dom,
+                    "fluid.domain",
+                );
             }
             dom
         }
@@ -580,6 +606,15 @@ fn build<const D: usize>(
                         "lies (partly) outside fluid.domain (the box the neighbour grid covers)",
                     );
                 }
+                moving::check_inside(
+                    &mut ck,
+                    "fluid.motion",
+                    &motion_index(&c),
+                    &moving,
+                    c.end_time,
+                    &b,
+                    "fluid.structure_region",
+                );
             }
             b
         }
@@ -647,13 +682,18 @@ fn build<const D: usize>(
                 ),
             },
             ProbeKind::WallForce => {
-                match &p.region {
-                    Some(b) => {
+                match (&p.region, &p.group) {
+                    (Some(b), None) => {
                         check_box::<D>(&mut ck, &format!("{key}.region"), &b.min, &b.max);
                     }
-                    None => ck.error(
+                    (Some(_), Some(_)) => ck.error(
+                        &format!("{key}.group"),
+                        "give `region` or `group`, not both",
+                    ),
+                    (None, Some(_)) => {}
+                    (None, None) => ck.error(
                         &format!("{key}.region"),
-                        "missing key (a wall-force probe needs its region)",
+                        "missing key (a wall-force probe needs its region, or the `group` of moving walls it sums)",
                     ),
                 }
                 if p.axis.map(|a| a.index() >= D).unwrap_or(false) {
@@ -673,6 +713,17 @@ fn build<const D: usize>(
                 if p.point.is_some() {
                     ck.error(&format!("{key}.point"), "a front probe takes no point");
                 }
+                if p.group.is_some() {
+                    ck.error(&format!("{key}.group"), "a front probe takes no group");
+                }
+            }
+        }
+        if let Some(g) = &p.group {
+            if !moving.iter().any(|m| m.name() == g) {
+                ck.error(
+                    &format!("{key}.group"),
+                    format!("no moving group is named `{g}` (a group is the `group` of walls that a [[fluid.motion]] moves)"),
+                );
             }
         }
         let mut series = Vec::new();
@@ -722,6 +773,7 @@ fn build<const D: usize>(
         cfl: numerics.cfl.unwrap() as Real,
         reorder_every: numerics.reorder_every.unwrap(),
         structure_region,
+        moving_reach: None,
     };
     let mut case = c;
     case.fluid.sound_speed = Some(c0);
@@ -736,8 +788,65 @@ fn build<const D: usize>(
         params,
         fluid,
         walls,
+        moving,
         domain: domain.expect("checked"),
         references,
         produced,
     })
+}
+
+/// The index in `[[fluid.motion]]` of the motion of group `name`.
+fn motion_index(c: &FluidCase) -> impl Fn(&str) -> usize + '_ {
+    move |name| {
+        c.fluid
+            .motion
+            .iter()
+            .flatten()
+            .position(|m| m.group == name)
+            .unwrap_or(0)
+    }
+}
+
+/// The moving groups: each `[[fluid.motion]]` resolved against the walls' groups, with its particles.
+/// A group that no motion moves is refused at its first wall's `group`.
+fn resolve_moving<const D: usize>(
+    ck: &mut Checker,
+    c: &FluidCase,
+    case_dir: &Path,
+    walls: &[Wall<D>],
+    grouped: Vec<(String, Vec<Vect<D>>)>,
+) -> Vec<MovingGroup<D>> {
+    let specs = c.fluid.motion.as_deref().unwrap_or_default();
+    let names: Vec<String> = grouped.iter().map(|(n, _)| n.clone()).collect();
+    for (name, _) in &grouped {
+        if !specs.iter().any(|m| &m.group == name) {
+            let w = walls
+                .iter()
+                .find(|w| w.group.as_deref() == Some(name.as_str()))
+                .map(|w| w.index)
+                .unwrap_or(0);
+            ck.error(
+                &format!("fluid.walls[{w}].group"),
+                format!("no [[fluid.motion]] moves group `{name}` (a fixed wall needs no group)"),
+            );
+        }
+    }
+    let motions = spillway_geometry::resolve_motion(ck, "fluid.motion", specs, &names, D, case_dir);
+    let mut out = Vec::new();
+    let mut offset = 0;
+    for m in motions.into_iter().flatten() {
+        let rest = grouped
+            .iter()
+            .find(|(n, _)| *n == m.group)
+            .map(|(_, p)| p.clone())
+            .unwrap_or_default();
+        let n = rest.len();
+        out.push(MovingGroup {
+            motion: m,
+            rest,
+            offset,
+        });
+        offset += n;
+    }
+    out
 }

@@ -330,6 +330,7 @@ mod tests {
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,
+            moving_reach: None,
         }
     }
 
@@ -426,6 +427,7 @@ mod stability_tests {
                 cfl: 0.25,
                 reorder_every: 20,
                 structure_region: None,
+                moving_reach: None,
             };
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
             let mut state = FluidState::at_rest(fill_box(&bx, dx), 1000.0);

@@ -37,13 +37,17 @@ pub(crate) fn structure_grid<const D: usize>(
 
 /// With a `fluid.structure_region`, the fixed walls within two kernel supports of it: the only fixed
 /// walls whose wall sums the structure changes, since the participant keeps the structure inside the
-/// region at every window's start and within a support of it at every window's end. `None` (all)
-/// without a region.
+/// region at every window's start and within a support of it at every window's end; without one, of
+/// the moving walls' swept box (`moving_reach`, standalone runs). `None` (all) without either. (A
+/// fixed wall beyond the structure's reach gets `+ 0.0` from it: the set changes no bit.)
 pub(crate) fn near_fixed_walls<const D: usize>(
     p: &FluidParams<D>,
     fixed: &[Vect<D>],
 ) -> Option<Vec<u32>> {
-    let r = p.structure_region?.grown(2.0 * p.kernel.support());
+    let r = p
+        .structure_region
+        .or(p.moving_reach)?
+        .grown(2.0 * p.kernel.support());
     Some(
         (0..fixed.len() as u32)
             .filter(|&i| r.contains(&fixed[i as usize], 0.0))
@@ -268,6 +272,7 @@ mod tests {
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,
+            moving_reach: None,
         }
     }
 

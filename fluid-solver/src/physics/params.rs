@@ -47,6 +47,11 @@ pub struct FluidParams<const D: usize> {
     /// Coupled runs: the box of the structure's cell list (`fluid.structure_region`; `None`: the
     /// domain, and no containment check).
     pub structure_region: Option<Aabb<D>>,
+    /// Standalone runs with moving walls and no `structure_region`: the box their path sweeps to the
+    /// end time; only the fixed walls within two kernel supports of it have wall sums that follow
+    /// them. (The structure's cell list still covers the domain, so a restart to another end time
+    /// sums in the same order, bit for bit.)
+    pub moving_reach: Option<Aabb<D>>,
 }
 
 impl<const D: usize> FluidParams<D> {
