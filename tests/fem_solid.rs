@@ -41,19 +41,38 @@ fn oscillating_plate_matches_euler_bernoulli_within_one_percent() {
 }
 
 /// Source: Euler-Bernoulli static deflection of a cantilever under its own weight,
-/// `q L^4 / (8 E' I)`; bound 1% (shear deformation, which the beam theory leaves out, adds about 0.4%
-/// at L/H = 10).
+/// `q L^4 / (8 E' I)`, in plane strain (`E' = E / (1 - nu^2)`) and plane stress (`E' = E`,
+/// `solid.plane = "stress"`); bound 1% (shear deformation, which the beam theory leaves out, adds
+/// about 0.4% at L/H = 10).
 #[test]
 fn gravity_cantilever_matches_euler_bernoulli_within_one_percent() {
     let dir = tempfile::tempdir().unwrap();
-    let s = fem_run(&case("cantilever_gravity_2d.toml"), dir.path(), &[]);
-    let a = &s["analytic"]["tip_dy"];
-    let e = a["rel_error"].as_f64().unwrap();
-    eprintln!("gravity cantilever: tip deflection {e:+.4} against Euler-Bernoulli");
-    assert!(e.abs() < 0.01, "tip deflection error {e}");
-    // at rest by the end (critically damped): the residual motion is far below the deflection
-    let res = a["residual_motion"].as_f64().unwrap();
-    assert!(res < 1e-3 * a["analytic"].as_f64().unwrap().abs(), "{a}");
+    let mut analytic = Vec::new();
+    for plane in ["strain", "stress"] {
+        let out = dir.path().join(plane);
+        let s = fem_run(
+            &case("cantilever_gravity_2d.toml"),
+            &out,
+            &["--set", &format!("solid.plane=\"{plane}\"")],
+        );
+        let a = &s["analytic"]["tip_dy"];
+        let e = a["rel_error"].as_f64().unwrap();
+        eprintln!(
+            "gravity cantilever, plane {plane}: tip deflection {e:+.4} against Euler-Bernoulli"
+        );
+        assert!(e.abs() < 0.01, "plane {plane}: tip deflection error {e}");
+        // at rest by the end (critically damped): the residual motion is far below the deflection
+        let res = a["residual_motion"].as_f64().unwrap();
+        assert!(res < 1e-3 * a["analytic"].as_f64().unwrap().abs(), "{a}");
+        analytic.push(a["analytic"].as_f64().unwrap());
+    }
+    // plane stress bends with E, plane strain with E / (1 - nu^2): the references differ by 1 - nu^2
+    let nu: f64 = 0.3;
+    let ratio = analytic[1] / analytic[0];
+    assert!(
+        (ratio - 1.0 / (1.0 - nu * nu)).abs() < 1e-9,
+        "reference ratio {ratio}"
+    );
 }
 
 /// Source: Turek & Hron 2006, CSM3 (large deflection, Saint Venant-Kirchhoff, dynamic): point A

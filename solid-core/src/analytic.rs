@@ -17,7 +17,7 @@ pub fn mode_shape(x: f64, length: f64, k_l: f64) -> f64 {
 /// Angular frequency of the first mode, `omega^2 = E' H^2 k^4 / (12 rho)`, `k = 1.875 / L`, rad/s.
 pub fn first_mode_omega(m: &Material, length: f64, thickness: f64) -> f64 {
     let k = crate::case::defaults::K_L / length;
-    (m.plane_strain_modulus() * thickness * thickness * k.powi(4) / (12.0 * m.density)).sqrt()
+    (m.beam_modulus() * thickness * thickness * k.powi(4) / (12.0 * m.density)).sqrt()
 }
 
 /// Static deflection magnitude of a cantilever under its own weight at `x` from the clamp:
@@ -27,7 +27,7 @@ pub fn gravity_deflection(m: &Material, g: f64, length: f64, thickness: f64, x: 
     let q = m.density * g * thickness;
     let i = thickness.powi(3) / 12.0;
     let l = length;
-    q * x * x * (6.0 * l * l - 4.0 * l * x + x * x) / (24.0 * m.plane_strain_modulus() * i)
+    q * x * x * (6.0 * l * l - 4.0 * l * x + x * x) / (24.0 * m.beam_modulus() * i)
 }
 
 /// Static deflection magnitude of a plate clamped at both ends, span `length`, under its own weight, at
@@ -43,7 +43,7 @@ pub fn clamped_gravity_deflection(
     let q = m.density * g * thickness;
     let i = thickness.powi(3) / 12.0;
     let l = length;
-    q * x * x * (l - x) * (l - x) / (24.0 * m.plane_strain_modulus() * i)
+    q * x * x * (l - x) * (l - x) / (24.0 * m.beam_modulus() * i)
 }
 
 /// Period and first amplitude of an oscillating series that starts at zero.

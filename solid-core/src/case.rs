@@ -25,6 +25,16 @@ spillway_infra::case_schema! {
 /// new solid solver with keys of its own adds its section here; the others leave it alone.
 pub const SOLVER_SECTIONS: &[(&str, &str)] = &[("fem", "fem-solid")];
 
+/// A 2D solid's out-of-plane model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlaneModel {
+    /// Plane strain: no strain across the plane (a body long in z).
+    Strain,
+    /// Plane stress: no stress across the plane (a thin sheet).
+    Stress,
+}
+
 /// `[solid]`: material, resolution, geometry, numerics and probes.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,6 +51,10 @@ pub struct SolidSection {
     pub bulk_modulus: Option<f64>,
     /// Shear modulus `G`, Pa (with `bulk_modulus`).
     pub shear_modulus: Option<f64>,
+    /// 2D only: the out-of-plane model, `"strain"` (default: a body long across the plane, no
+    /// out-of-plane strain) or `"stress"` (a thin body, no out-of-plane stress: `lambda` becomes
+    /// `2 lambda G / (lambda + 2 G)`).
+    pub plane: Option<PlaneModel>,
     /// `h = h_factor dx` (default 1.3 in 2D, 1.2 in 3D).
     pub h_factor: Option<f64>,
     /// Kernel (default `"wendland-c2"`).
@@ -251,6 +265,9 @@ impl SolidSection {
             defaults::H_FACTOR_2D
         });
         self.kernel.get_or_insert(KernelKind::WendlandC2);
+        if dim == 2 {
+            self.plane.get_or_insert(PlaneModel::Strain);
+        }
         self.clamps.get_or_insert_with(Vec::new);
         let n = self.numerics.get_or_insert_with(SolidNumerics::default);
         n.kernel_correction.get_or_insert(true);

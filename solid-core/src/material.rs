@@ -21,6 +21,9 @@ pub struct Material {
     pub bulk_modulus: f64,
     /// Shear modulus `G`, Pa.
     pub shear_modulus: f64,
+    /// 2D plane stress (`solid.plane = "stress"`): `lambda` is the plane-stress
+    /// `2 lambda G / (lambda + 2 G)`; otherwise plane strain (and 3D) use the 3D `lambda`.
+    pub plane_stress: bool,
 }
 
 impl Material {
@@ -32,6 +35,7 @@ impl Material {
             poisson_ratio: nu,
             bulk_modulus: e / (3.0 * (1.0 - 2.0 * nu)),
             shear_modulus: e / (2.0 * (1.0 + nu)),
+            plane_stress: false,
         }
     }
 
@@ -43,6 +47,7 @@ impl Material {
             poisson_ratio: (3.0 * k - 2.0 * g) / (2.0 * (3.0 * k + g)),
             bulk_modulus: k,
             shear_modulus: g,
+            plane_stress: false,
         }
     }
 
@@ -61,9 +66,26 @@ impl Material {
         self.youngs_modulus / (1.0 - self.poisson_ratio * self.poisson_ratio)
     }
 
-    /// Lame's first parameter `lambda = K - 2G/3`, Pa.
+    /// The modulus of a beam's bending stiffness `E' I`: `E / (1 - nu^2)` in plane strain (and for a
+    /// plate), `E` in plane stress, Pa.
+    pub fn beam_modulus(&self) -> f64 {
+        if self.plane_stress {
+            self.youngs_modulus
+        } else {
+            self.plane_strain_modulus()
+        }
+    }
+
+    /// Lame's first parameter as the stress law uses it: `lambda = K - 2G/3` (3D and plane strain),
+    /// `2 lambda G / (lambda + 2 G)` in plane stress (so that `sigma_zz = 0`), Pa.
     pub fn lambda(&self) -> f64 {
-        self.bulk_modulus - 2.0 * self.shear_modulus / 3.0
+        let l = self.bulk_modulus - 2.0 * self.shear_modulus / 3.0;
+        if self.plane_stress {
+            let g = self.shear_modulus;
+            2.0 * l * g / (l + 2.0 * g)
+        } else {
+            l
+        }
     }
 
     /// Checks the material keys of `s` (found under `prefix`, e.g. `"solid"`) and resolves them. Every
@@ -151,11 +173,13 @@ impl Material {
             return None;
         }
         let (a, b) = (pairs[0].1?, pairs[1].1?);
-        Some(if en {
+        let mut m = if en {
             Self::from_e_nu(s.density, a, b)
         } else {
             Self::from_k_g(s.density, a, b)
-        })
+        };
+        m.plane_stress = s.plane == Some(crate::case::PlaneModel::Stress);
+        Some(m)
     }
 }
 

@@ -248,6 +248,12 @@ fn check_scalars(c: &SolidCase, ck: &mut Checker) -> Option<Material> {
     let s = &c.solid;
     ck.positive("solid.dx", s.dx, "m");
     let material = Material::check(s, "solid", ck);
+    if s.plane.is_some() && c.dimension == 3 {
+        ck.error(
+            "solid.plane",
+            "a 3D solid has no plane model (`plane` is for 2D: \"strain\" or \"stress\")",
+        );
+    }
     if let Some(v) = s.h_factor {
         ck.in_range("solid.h_factor", v, 0.5, 3.0, false);
     }
