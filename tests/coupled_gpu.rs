@@ -16,37 +16,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use spillway_tests::{binary, case, read_probes, read_summary};
-
-/// Whether a GPU adapter is there (lavapipe counts); panics without one under
-/// `SPILLWAY_REQUIRE_GPU=1`.
-fn gpu_ready() -> bool {
-    let o = Command::new(binary("fluid-solver"))
-        .current_dir(spillway_tests::root())
-        .args([
-            "bench",
-            "--backend",
-            "gpu",
-            "--sizes-2d",
-            "400",
-            "--sizes-3d",
-            "--steps",
-            "1",
-            "--warmup",
-            "0",
-        ])
-        .output()
-        .unwrap();
-    if o.status.success() {
-        return true;
-    }
-    let err = String::from_utf8_lossy(&o.stderr);
-    if std::env::var("SPILLWAY_REQUIRE_GPU").as_deref() == Ok("1") {
-        panic!("SPILLWAY_REQUIRE_GPU=1 but the GPU backend does not start:\n{err}");
-    }
-    eprintln!("SKIPPED: no GPU adapter ({})", err.trim());
-    false
-}
+use spillway_tests::{binary, case, gpu_ready, read_probes, read_summary};
 
 /// `coupler run CASE --out OUT` with `fluid.backend = backend` and `extra`, asserting success.
 fn coupled(case: &Path, out: &Path, backend: &str, extra: &[&str]) -> serde_json::Value {

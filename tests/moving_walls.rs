@@ -5,7 +5,6 @@
 //! located errors. The paper-resolution numbers are in `docs/validation/moving_walls.md`.
 
 use std::path::Path;
-use std::process::Command;
 
 use spillway_tests::*;
 
@@ -155,35 +154,6 @@ fn restart_with_moving_walls_is_bit_identical() {
     assert_eq!(read_summary(&a)["steps"], read_summary(&b)["steps"]);
 }
 
-/// Whether a GPU adapter is there (lavapipe counts); panics without one under
-/// `SPILLWAY_REQUIRE_GPU=1`.
-fn gpu_ready() -> bool {
-    let o = Command::new(binary("fluid-solver"))
-        .args([
-            "bench",
-            "--backend",
-            "gpu",
-            "--sizes-2d",
-            "400",
-            "--sizes-3d",
-            "--steps",
-            "1",
-            "--warmup",
-            "0",
-        ])
-        .output()
-        .unwrap();
-    if o.status.success() {
-        return true;
-    }
-    let err = String::from_utf8_lossy(&o.stderr);
-    if std::env::var("SPILLWAY_REQUIRE_GPU").as_deref() == Ok("1") {
-        panic!("SPILLWAY_REQUIRE_GPU=1 but the GPU backend does not start:\n{err}");
-    }
-    eprintln!("SKIPPED: no GPU adapter ({})", err.trim());
-    false
-}
-
 /// The turning flap, 600 steps, on the GPU backend against the CPU, its oracle: both place the flap
 /// from the same host-side pose each step and run the same arithmetic in the same order, so the load
 /// on the flap and the pressure moving with it agree to round-off until SPH's disorder amplifies a
@@ -226,25 +196,17 @@ fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     p
 }
 
-/// Runs `fluid-solver run` on `case` into a fresh folder: exit 2, every piece of `want` in the
-/// message, no panic, nothing written.
+/// `fluid-solver run` of `case` into a fresh folder is refused (exit 2, every piece of `want` in the
+/// message, no panic) and writes nothing.
 fn refused(case: &Path, want: &[&str]) {
     let out = case.with_extension("out");
-    let o = Command::new(binary("fluid-solver"))
-        .args([
-            "run",
-            case.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    for w in want {
-        assert!(err.contains(w), "missing `{w}` in:\n{err}");
-    }
+    let args = [
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_refused("fluid-solver", &args, want);
     assert!(!out.exists(), "{} was written", out.display());
 }
 

@@ -176,16 +176,7 @@ fn a_solid_of_any_shape() {
 
 /// `fluid-solver check` of `case` fails with exit code 2 and every `want` in its message, with no panic.
 fn refused(case: &Path, want: &[&str]) {
-    let o = Command::new(binary("fluid-solver"))
-        .args(["check", case.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    for w in want {
-        assert!(err.contains(w), "missing `{w}` in:\n{err}");
-    }
+    assert_refused("fluid-solver", &["check", case.to_str().unwrap()], want);
 }
 
 #[test]

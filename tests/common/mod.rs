@@ -105,3 +105,46 @@ pub fn mean_after(rows: &[Vec<f64>], k: usize, t0: f64) -> f64 {
     assert!(v.len() > 20, "too few samples after {t0} s");
     v.iter().sum::<f64>() / v.len() as f64
 }
+
+/// Whether the GPU backend starts here (a GPU adapter, or lavapipe); without one the GPU tests print
+/// `SKIPPED` and return, except under `SPILLWAY_REQUIRE_GPU=1` (CI), where this panics.
+pub fn gpu_ready() -> bool {
+    let o = Command::new(binary("fluid-solver"))
+        .current_dir(root())
+        .args([
+            "bench",
+            "--backend",
+            "gpu",
+            "--sizes-2d",
+            "400",
+            "--sizes-3d",
+            "--steps",
+            "1",
+            "--warmup",
+            "0",
+        ])
+        .output()
+        .unwrap();
+    if o.status.success() {
+        return true;
+    }
+    let err = String::from_utf8_lossy(&o.stderr);
+    if std::env::var("SPILLWAY_REQUIRE_GPU").as_deref() == Ok("1") {
+        panic!("SPILLWAY_REQUIRE_GPU=1 but the GPU backend does not start:\n{err}");
+    }
+    eprintln!("SKIPPED: no GPU adapter ({})", err.trim());
+    false
+}
+
+/// Runs `bin args`, asserting a refusal: exit code 2, no panic, every `want` in its message; returns
+/// the message.
+pub fn assert_refused(bin: &str, args: &[&str], want: &[&str]) -> String {
+    let o = Command::new(binary(bin)).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for w in want {
+        assert!(err.contains(w), "missing `{w}` in:\n{err}");
+    }
+    err
+}
