@@ -86,13 +86,37 @@ pub struct ParticipantArgs {
 /// thread is free. A small body pays for the wake-ups: the coupled gate's 425-particle SPH solid (five
 /// loops a step, five steps a window) spent half its time in them (`docs/benchmarks.md`). The pool's
 /// threads get the main thread's usual 8 MiB stack. If the pool cannot be made, `f` runs here.
+///
+/// The pool's threads are joined before this returns, so none is still ending (running its
+/// thread-local destructors) while the process exits: a GPU run's driver state lives on the thread that
+/// used it, and a worker tearing it down while `exit` tears down the driver's globals corrupted the heap
+/// (lavapipe, "corrupted double-linked list" as a GPU participant ended).
 pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    match rayon::ThreadPoolBuilder::new()
+    let mut threads = Vec::new();
+    let pool = rayon::ThreadPoolBuilder::new()
         .stack_size(8 << 20)
         .thread_name(|i| format!("worker-{i}"))
-        .build()
-    {
-        Ok(pool) => pool.install(f),
+        .spawn_handler(|t| {
+            let mut b = std::thread::Builder::new();
+            if let Some(name) = t.name() {
+                b = b.name(name.to_owned());
+            }
+            if let Some(size) = t.stack_size() {
+                b = b.stack_size(size);
+            }
+            threads.push(b.spawn(|| t.run())?);
+            Ok(())
+        })
+        .build();
+    match pool {
+        Ok(pool) => {
+            let r = pool.install(f);
+            drop(pool);
+            for t in threads {
+                let _ = t.join();
+            }
+            r
+        }
         Err(_) => f(),
     }
 }
