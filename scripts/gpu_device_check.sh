@@ -21,7 +21,7 @@ cargo build --release --bins > "$OUT/build.log" 2>&1 || { echo "build failed"; t
 log "GPU twin tests (stage twins, coupled twins, restarts)"
 SPILLWAY_REQUIRE_GPU=1 timeout 600 cargo test --release -p fluid-solver --lib gpu:: \
   > "$OUT/gpu_unit_tests.log" 2>&1; echo "unit rc $?" | tee -a "$OUT/steps.log"
-SPILLWAY_REQUIRE_GPU=1 timeout 600 cargo test --release -p spillway-tests --test coupled_gpu -- --nocapture \
+SPILLWAY_REQUIRE_GPU=1 timeout 600 cargo test --release -p spillway-tests --test e2e coupled_gpu:: -- --nocapture \
   > "$OUT/coupled_gpu_tests.log" 2>&1; echo "coupled rc $?" | tee -a "$OUT/steps.log"
 
 log "standalone 3D dam break, GPU, ~1M and ~5M fluid particles"

@@ -6,8 +6,7 @@
 //! * the whole run on the GPU at dx = 4 mm meets the Koshizuka & Oka tolerance of the CPU test
 //!   (`tests/dam_break_2d.rs`): surge front max relative error < 25 %, RMS < 15 %.
 
-#[path = "../src/adapter.rs"]
-mod adapter;
+use crate::adapter;
 
 use std::path::{Path, PathBuf};
 

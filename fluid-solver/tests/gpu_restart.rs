@@ -5,8 +5,7 @@
 //! file, all with the same step sequence. The restored GPU run continues the original exactly, and the
 //! CPU restart agrees with the GPU restart within the CPU-GPU tolerance of `gpu_dam_break.rs` (0.01 dx).
 
-#[path = "../src/adapter.rs"]
-mod adapter;
+use crate::adapter;
 
 use std::path::{Path, PathBuf};
 

@@ -2,7 +2,7 @@
 //! the tip deflection within 5% of Euler-Bernoulli (`q L^4 / (8 E' I)`, taken at the probe particle's
 //! reference x).
 
-mod common;
+use crate::common;
 
 use common::run_case;
 

@@ -7,7 +7,7 @@
 //! * With the hourglass control of Ganzenmueller 2015 (`solid.numerics.hourglass = 10`) the same plate
 //!   is +8.7%: bounded at 10%, and still from the soft side.
 
-mod common;
+use crate::common;
 
 use common::run_case;
 

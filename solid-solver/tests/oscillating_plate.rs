@@ -2,7 +2,7 @@
 //! 2), run by the real binary: the first-mode period within 5% of Euler-Bernoulli's 0.254 s and the first
 //! amplitude within 10% of `v0/omega` (`v0` the probe particle's initial speed), and the output contract.
 
-mod common;
+use crate::common;
 
 use common::{read_probes, run_case};
 

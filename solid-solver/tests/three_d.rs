@@ -2,7 +2,7 @@
 //! its outputs and starts to sag (downward, -z), with no motion across the width (y) beyond round-off
 //! (the case is symmetric in y).
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 
