@@ -30,7 +30,7 @@ struct Params {
     no_slip: u32,        // 1: no-slip walls in the viscous term
     inv_rho0: f32,       // 1 / rho0 (the EOS multiplies by it)
     n_structure: u32,    // structure particles (moving walls of a coupled run; 0 standalone)
-    _pad0: u32,
+    corrected: u32,      // 1: kernel-gradient corrected pressure gradient (physics::correction)
     _pad1: u32,
     _pad2: u32,
 }
@@ -102,10 +102,89 @@ fn tait_density(p: f32) -> f32 {
     return prm.rho0 * pow(y, prm.inv_gamma);
 }
 
+// The correction matrices B (physics::correction), symmetric, two vec4 per fluid particle:
+// (xx, yy, zz, xy), (xz, yz, 0, 0). `corr_apply` is B g, each row summed left to right as nalgebra's
+// product on the CPU (in 2D the z terms add exact zeros).
+fn corr_apply(c0: vec4<f32>, c1: vec4<f32>, g: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(
+        c0.x * g.x + c0.w * g.y + c1.x * g.z,
+        c0.w * g.x + c0.y * g.y + c1.y * g.z,
+        c1.x * g.x + c1.y * g.y + c0.z * g.z,
+        0.0
+    );
+}
+
+// M's contribution of a neighbour at r with `W'(r)/r` = gf and volume v: m -= (r r^T) (v gf), as
+// cpu::correction (the products r_a r_b first).
+fn moment_add(m0: ptr<function, vec4<f32>>, m1: ptr<function, vec4<f32>>, r: vec4<f32>, s: f32) {
+    *m0 -= vec4<f32>(r.x * r.x, r.y * r.y, r.z * r.z, r.x * r.y) * s;
+    *m1 -= vec4<f32>(r.x * r.z, r.y * r.z, 0.0, 0.0) * s;
+}
+
+// B from M, as physics::correction::correction: the identity where det(M) <= 0.2^D, M^-1 from
+// det = 0.4^D, (w M + (1 - w) I)^-1 between, w linear in det.
+fn correction_of(m0_in: vec4<f32>, m1_in: vec4<f32>) -> array<vec4<f32>, 2> {
+    let ident = array<vec4<f32>, 2>(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0));
+    let three = prm.dim == 3u;
+    var det = m0_in.x * m0_in.y - m0_in.w * m0_in.w;
+    if (three) {
+        det = m0_in.x * (m0_in.y * m0_in.z - m1_in.y * m1_in.y)
+            - m0_in.w * (m0_in.w * m0_in.z - m1_in.y * m1_in.x)
+            + m1_in.x * (m0_in.w * m1_in.y - m0_in.y * m1_in.x);
+    }
+    // (NaN fails the test too; an infinite det gives c = inf, w = 1, and the inverse test below)
+    if (!(det > 0.0) || det > 3.0e38) {
+        return ident;
+    }
+    // det^(1/D) from 0.2 to 0.4: det from 0.2^D to 0.4^D
+    var lo = 0.04;
+    var hi = 0.16;
+    if (three) {
+        lo = 0.008;
+        hi = 0.064;
+    }
+    let w = clamp((det - lo) / (hi - lo), 0.0, 1.0);
+    if (w <= 0.0) {
+        return ident;
+    }
+    var m0 = m0_in;
+    var m1 = m1_in;
+    if (w < 1.0) {
+        let u = 1.0 - w;
+        m0 = vec4<f32>(m0_in.x * w + u, m0_in.y * w + u, m0_in.z * w + u, m0_in.w * w);
+        m1 = vec4<f32>(m1_in.x * w, m1_in.y * w, 0.0, 0.0);
+    }
+    var d = m0.x * m0.y - m0.w * m0.w;
+    if (three) {
+        d = m0.x * (m0.y * m0.z - m1.y * m1.y)
+            - m0.w * (m0.w * m0.z - m1.y * m1.x)
+            + m1.x * (m0.w * m1.y - m0.y * m1.x);
+    }
+    if (d == 0.0 || !(abs(d) < 3.0e38)) {
+        return ident;
+    }
+    let inv = 1.0 / d;
+    if (!three) {
+        return array<vec4<f32>, 2>(
+            vec4<f32>(m0.y * inv, m0.x * inv, 0.0, -m0.w * inv),
+            vec4<f32>(0.0)
+        );
+    }
+    // cofactors (physics::correction::inverse's order)
+    let xx = (m0.y * m0.z - m1.y * m1.y) * inv;
+    let yy = (m0.z * m0.x - m1.x * m1.x) * inv;
+    let zz = (m0.x * m0.y - m0.w * m0.w) * inv;
+    let xy = (m1.y * m1.x - m0.z * m0.w) * inv;
+    let xz = (m0.w * m1.y - m1.x * m0.y) * inv;
+    let yz = (m1.x * m0.w - m0.x * m1.y) * inv;
+    return array<vec4<f32>, 2>(vec4<f32>(xx, yy, zz, xy), vec4<f32>(xz, yz, 0.0, 0.0));
+}
+
 // The acceleration of fluid particle i due to wall (or structure) particle w, added to `*a` in the
 // order of cpu::forces::wall_pair: pressure and artificial viscosity, then the laminar viscosity with
 // the wall's viscous velocity `vw_visc`; r = x_i - x_w, gf = W'(|r|)/|r|, `sw` the wall particle's mass
-// over the fluid's (1 for fixed walls: every term is linear in it). The wall feels -m times it.
+// over the fluid's (1 for fixed walls: every term is linear in it). The wall feels -m times it. With
+// the corrected gradient (`prm.corrected`) the pressure term is along B_i gradW (`bi0`, `bi1`: B_i).
 fn wall_pair(
     a: ptr<function, vec4<f32>>,
     r: vec4<f32>,
@@ -120,14 +199,21 @@ fn wall_pair(
     rhow: f32,
     pw: f32,
     sw: f32,
+    bi0: vec4<f32>,
+    bi1: vec4<f32>,
 ) {
     let grad = r * gf;
     let vr = dot(vi - vw, r);
     let inv_sum = 1.0 / (rhoi + rhow);
     let inv_r2e = 1.0 / (r2 + prm.eta2);
-    let scal = -prm.mass * (pi + pw) * inv_rhoi / rhow
-        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
-    *a += grad * (scal * sw);
+    let pres = -prm.mass * (pi + pw) * inv_rhoi / rhow;
+    let visc = prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+    if (prm.corrected == 1u) {
+        *a += corr_apply(bi0, bi1, grad) * (pres * sw);
+        *a += grad * (visc * sw);
+    } else {
+        *a += grad * ((pres + visc) * sw);
+    }
     *a += (vi - vw_visc) * (prm.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
 }
 

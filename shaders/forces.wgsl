@@ -1,5 +1,6 @@
 // Accelerations (K-3..K-5) and, with the continuity density, density rates with delta-SPH, as
-// cpu::forces (same pairs, same order, same expression order). In a coupled run the sums go on over
+// cpu::forces (same pairs, same order, same expression order); with the corrected gradient
+// (`prm.corrected`) the pressure term is -m (p_i B_j + p_j B_i) gradW / (rho_i rho_j) (correction.wgsl). In a coupled run the sums go on over
 // the structure particles in `structure.wgsl` (`forces_on_fluid`), which adds gravity last.
 
 @group(0) @binding(0) var<uniform> prm: Params;
@@ -20,6 +21,7 @@
 @group(0) @binding(15) var<storage, read_write> acc: array<vec4<f32>>;
 @group(0) @binding(16) var<storage, read_write> drho: array<f32>;
 @group(0) @binding(17) var<storage, read_write> nbrs: array<u32>;
+@group(0) @binding(18) var<storage, read> corr: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -33,6 +35,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let rhoi = frho[i];
     let pi = fp[i];
     let inv_rhoi = 1.0 / rhoi;
+    let corrected = prm.corrected == 1u;
+    var bi0 = vec4<f32>(0.0);
+    var bi1 = vec4<f32>(0.0);
+    if (corrected) {
+        bi0 = corr[2u * i];
+        bi1 = corr[2u * i + 1u];
+    }
     var a = vec4<f32>(0.0);
     var dr = 0.0;
     var count = 0u;
@@ -55,9 +64,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                     let vr = dot(vij, r);
                     let inv_sum = 1.0 / (rhoi + rhoj);
                     let inv_r2e = 1.0 / (r2 + prm.eta2);
-                    let scal = -prm.mass * (pi + fp[j]) * inv_rhoi * inv_rhoj
-                        + prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
-                    a += grad * scal;
+                    let visc = prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+                    if (corrected) {
+                        // p_i B_j + p_j B_i
+                        let bg = corr_apply(corr[2u * j], corr[2u * j + 1u], grad) * pi
+                            + corr_apply(bi0, bi1, grad) * fp[j];
+                        a += bg * (-prm.mass * inv_rhoi * inv_rhoj);
+                        a += grad * visc;
+                    } else {
+                        let scal = -prm.mass * (pi + fp[j]) * inv_rhoi * inv_rhoj + visc;
+                        a += grad * scal;
+                    }
                     a += vij * (prm.nu4m * gf * r2 * inv_sum * inv_r2e);
                     if (continuity) {
                         dr += prm.mass * dot(vij, grad) + prm.delta_term * (rhoj - rhoi) * (-gf) * inv_rhoj;
@@ -77,7 +94,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 if (r2 < prm.s2) {
                     let gf = kernel_gf(sqrt(r2));
                     let vw = wvel[j];
-                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, wvisc[j], wrho[j], wp[j], 1.0);
+                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, wvisc[j], wrho[j], wp[j], 1.0, bi0, bi1);
                     if (continuity) {
                         dr += prm.mass * dot(vi - vw, r * gf);
                     }

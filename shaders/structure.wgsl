@@ -14,6 +14,8 @@
 //   the sums of forces.wgsl, then gravity, as cpu::forces's wall loop (wall_pair, each term times s_k).
 // `force_on_structure`: the fluid's force on each structure particle, -m times what its terms give
 //   the fluid (cpu::structure::structure_forces).
+// `correction_structure`: the structure's terms of each fluid particle's moment matrix M (continuing
+//   correction.wgsl's sum), then B from it (the corrected pressure gradient).
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<uniform> stp: Step;
@@ -46,6 +48,7 @@
 @group(0) @binding(28) var<storage, read_write> drho: array<f32>;
 @group(0) @binding(29) var<uniform> sgrid: Params;
 @group(0) @binding(30) var<storage, read> snear: array<u32>;
+@group(0) @binding(31) var<storage, read_write> corr: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
 fn move_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -135,6 +138,12 @@ fn forces_on_fluid(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     let inv_rhoi = 1.0 / rhoi;
     var a = acc[i];
     var dr = drho[i];
+    var bi0 = vec4<f32>(0.0);
+    var bi1 = vec4<f32>(0.0);
+    if (prm.corrected == 1u) {
+        bi0 = corr[2u * i];
+        bi1 = corr[2u * i + 1u];
+    }
     let g = sgrid;
     let b = search_box_g(g, xi);
     for (var z = b.lo.z; z <= b.hi.z; z++) {
@@ -149,7 +158,7 @@ fn forces_on_fluid(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
                     let gf = kernel_gf(sqrt(r2));
                     let sw = sscale[j];
                     let vw = svel[j];
-                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, svisc[j], srho[j], sp[j], sw);
+                    wall_pair(&a, r, r2, gf, vi, rhoi, pi, inv_rhoi, vw, svisc[j], srho[j], sp[j], sw, bi0, bi1);
                     if (continuity) {
                         dr += prm.mass * sw * dot(vi - vw, r * gf);
                     }
@@ -186,10 +195,46 @@ fn force_on_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(nu
                 if (r2 < prm.s2) {
                     let gf = kernel_gf(sqrt(r2));
                     let rhoi = frho[i];
-                    wall_pair(&a, r, r2, gf, fvel[i], rhoi, fp[i], 1.0 / rhoi, vw, vw_visc, rhow, pw, sw);
+                    var bi0 = vec4<f32>(0.0);
+                    var bi1 = vec4<f32>(0.0);
+                    if (prm.corrected == 1u) {
+                        bi0 = corr[2u * i];
+                        bi1 = corr[2u * i + 1u];
+                    }
+                    wall_pair(&a, r, r2, gf, fvel[i], rhoi, fp[i], 1.0 / rhoi, vw, vw_visc, rhow, pw, sw, bi0, bi1);
                 }
             }
         }
     }
     sforce[k] = -a * prm.mass;
+}
+
+@compute @workgroup_size(64)
+fn correction_structure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u; // 2D dispatch grid (x <= 65535 workgroups)
+    if (i >= prm.n_fluid) {
+        return;
+    }
+    let xi = fpos[i];
+    var m0 = corr[2u * i];
+    var m1 = corr[2u * i + 1u];
+    let g = sgrid;
+    let b = search_box_g(g, xi);
+    for (var z = b.lo.z; z <= b.hi.z; z++) {
+        for (var y = b.lo.y; y <= b.hi.y; y++) {
+            let s0 = scell[cell_linear_g(g, vec3<u32>(b.lo.x, y, z))];
+            let s1 = scell[cell_linear_g(g, vec3<u32>(b.hi.x, y, z)) + 1u];
+            for (var s = s0; s < s1; s++) {
+                let j = ssorted[s];
+                let r = xi - spos[j];
+                let r2 = dot(r, r);
+                if (r2 < prm.s2) {
+                    moment_add(&m0, &m1, r, (prm.mass * sscale[j] / srho[j]) * kernel_gf(sqrt(r2)));
+                }
+            }
+        }
+    }
+    let bm = correction_of(m0, m1);
+    corr[2u * i] = bm[0];
+    corr[2u * i + 1u] = bm[1];
 }

@@ -30,7 +30,8 @@ const END: f64 = 1.0;
 /// Pressure probe height above the floor, m.
 const Y_P: f64 = 0.01;
 
-fn case(dx_s: f64) -> String {
+/// The case with `numerics` (extra `[fluid.numerics]` lines) for a solid at spacing `dx_s`.
+fn case(dx_s: f64, numerics: &str) -> String {
     format!(
         r#"name = "resting_plate"
 dimension = 2
@@ -45,6 +46,7 @@ solid_executable = "{fake}"
 dx = {DX_F}
 [fluid.numerics]
 gravity_ramp = 0.4
+{numerics}
 [fluid.domain]
 min = [-0.03, -0.03]
 max = [0.13, 0.2]
@@ -82,9 +84,9 @@ motion = "fixed"
 
 /// The same tank as fixed walls (Adami pressure, as the structure's), fluid alone: its mean
 /// `p_bottom` after 0.7 s.
-fn fluid_only_pressure() -> f64 {
+fn fluid_only_pressure(numerics: &str) -> f64 {
     let dir = tempfile::tempdir().unwrap();
-    let text = case(DX_F)
+    let text = case(DX_F, numerics)
         .split("\n[solid]")
         .next()
         .unwrap()
@@ -111,10 +113,12 @@ fn fluid_only_pressure() -> f64 {
     tail.iter().sum::<f64>() / tail.len() as f64
 }
 
-fn run(ratio: u32) {
+/// Runs the tank with the solid `ratio` times finer than the fluid and `numerics`; returns the
+/// pressure under the column relative to `rho g depth`.
+fn run(ratio: u32, numerics: &str) -> f64 {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("case.toml");
-    std::fs::write(&file, case(DX_F / ratio as f64)).unwrap();
+    std::fs::write(&file, case(DX_F / ratio as f64, numerics)).unwrap();
     let out = dir.path().join("out");
     run_ok("coupler", &["run", path(&file), "--out", path(&out)]);
     // The water's weight per metre of depth: N particles of the fluid's lattice-sum mass.
@@ -133,7 +137,7 @@ fn run(ratio: u32) {
     let carried = -mean(fy);
     let p = mean(pb);
     let p_ref = 1000.0 * 9.81 * (H - Y_P);
-    let p_alone = fluid_only_pressure();
+    let p_alone = fluid_only_pressure(numerics);
     let e_w = (carried - weight) / weight;
     let e_p = (p - p_alone) / p_alone;
     eprintln!(
@@ -173,14 +177,43 @@ fn run(ratio: u32) {
         }
     }
     assert_eq!(inside as f64, n);
+    (p - p_ref) / p_ref
 }
 
 #[test]
 fn resting_water_at_the_fluids_spacing() {
-    run(1);
+    run(1, "");
 }
 
 #[test]
 fn resting_water_on_a_solid_twice_as_fine() {
-    run(2);
+    run(2, "");
+}
+
+/// The kernel-gradient corrected pressure gradient across the interface (the structure's terms
+/// along the fluid particle's `B_i` both ways, `docs/physics.md`): the tank still carries the whole
+/// weight to 0.5% and reads the fixed-wall tank's pressure within 2% (both asserted by `run`), and
+/// the pressure under the column against `rho g depth`: at the fluid's spacing within 0.5% (issue
+/// 23's aim for the tank at rest; measured +0.38%), with the solid twice as fine within 1.5%
+/// (measured +0.99%: the finer interface adds +0.95% over the fixed-wall tank, as it adds +0.61%
+/// with the standard gradient).
+#[test]
+fn resting_water_with_the_corrected_gradient() {
+    let e1 = run(1, "pressure_gradient = \"corrected\"");
+    let e2 = run(2, "pressure_gradient = \"corrected\"");
+    eprintln!(
+        "corrected: p_bottom {:+.2}% (ratio 1), {:+.2}% (ratio 2) off rho g depth",
+        100.0 * e1,
+        100.0 * e2
+    );
+    assert!(
+        e1.abs() < 0.005,
+        "ratio 1: p_bottom {:+.2}% off rho g depth",
+        100.0 * e1
+    );
+    assert!(
+        e2.abs() < 0.015,
+        "ratio 2: p_bottom {:+.2}% off rho g depth",
+        100.0 * e2
+    );
 }

@@ -4,7 +4,7 @@
 //! The instance honours `WGPU_BACKEND` (`vulkan`, `gl`, ...); `WGPU_ADAPTER_NAME` picks the first
 //! adapter whose name contains it (case-insensitive); otherwise a discrete GPU is preferred, then
 //! integrated, virtual, CPU (lavapipe / llvmpipe). The device gets the adapter's own limits (the
-//! backend needs 16 storage buffers per stage).
+//! backend needs 17 storage buffers per stage).
 
 #![allow(dead_code)]
 

@@ -70,6 +70,9 @@ pub struct Numerics {
     pub structure_pressure: Option<StructurePressure>,
     /// Wall velocity in the viscous terms (default `"free-slip"`).
     pub wall_velocity: Option<WallVelocity>,
+    /// The pressure gradient (default `"standard"`; `"corrected"`: kernel-gradient corrected, see
+    /// `physics::correction`).
+    pub pressure_gradient: Option<PressureGradient>,
     /// Monaghan artificial viscosity `alpha` (default 0.02).
     pub artificial_viscosity: Option<f64>,
     /// delta-SPH coefficient for `density = "continuity"` (default 0.1).
@@ -117,6 +120,18 @@ pub enum StructurePressure {
     Adami,
     /// Summation density and the EOS, as the fixed walls' `eos` (the SOPHIA-FSI paper).
     Paper,
+}
+
+/// The SPH form of the pressure gradient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureGradient {
+    /// `-sum_j m (p_i + p_j)/(rho_i rho_j) gradW_ij` (default): 0.964 of the exact gradient on the
+    /// lattice at `h = 1.3 dx`.
+    Standard,
+    /// `-sum_j m (p_i B_j + p_j B_i)/(rho_i rho_j) gradW_ij`, `B` the inverse of the kernel's
+    /// first-moment matrix: exact for a linear pressure, momentum still conserved.
+    Corrected,
 }
 
 /// Which wall velocity the viscous terms see.
@@ -305,6 +320,8 @@ impl FluidCase {
         n.density.get_or_insert(DensityMethod::SummationCorrected);
         n.wall_pressure.get_or_insert(WallPressure::Eos);
         n.wall_velocity.get_or_insert(WallVelocity::FreeSlip);
+        n.pressure_gradient
+            .get_or_insert(PressureGradient::Standard);
         n.structure_pressure.get_or_insert(StructurePressure::Adami);
         n.artificial_viscosity.get_or_insert(defaults::ALPHA);
         n.delta.get_or_insert(defaults::DELTA);

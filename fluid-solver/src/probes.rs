@@ -9,9 +9,10 @@ use std::ops::Range;
 
 use spillway_geometry::Motion;
 
-use crate::case::{ProbeKind, ProbeSpec};
+use crate::case::{PressureGradient, ProbeKind, ProbeSpec};
 use crate::cpu::{wall_pair, PairConsts};
 use crate::moving::MovingGroup;
+use crate::physics::correction::{correction, Mat};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
 
@@ -48,6 +49,45 @@ pub enum Probe<const D: usize> {
         /// Component.
         axis: usize,
     },
+}
+
+/// Cell lists for wall-force probes: over the fluid, and over the walls where the pressure gradient
+/// is corrected (each fluid particle's `B` is recomputed from the state).
+struct Grids<const D: usize> {
+    fluid: CellGrid<D>,
+    walls: Option<CellGrid<D>>,
+}
+
+/// Fluid particle `i`'s correction matrix `B_i` from the state (the backend's, to round-off: the
+/// same neighbours summed in another order).
+fn correction_at<const D: usize>(
+    i: usize,
+    state: &FluidState<D>,
+    walls: &WallState<D>,
+    params: &FluidParams<D>,
+    fluid_grid: &CellGrid<D>,
+    wall_grid: &CellGrid<D>,
+) -> Mat<D> {
+    let k = params.kernel;
+    let s2 = k.support() * k.support();
+    let xi = state.pos[i];
+    let mut m = Mat::<D>::zeros();
+    fluid_grid.for_each_candidate(&xi, |j| {
+        let r = xi - state.pos[j];
+        let r2 = r.norm_squared();
+        if r2 < s2 && j != i {
+            m -= (r * r.transpose()) * (params.mass / state.rho[j] * k.grad_factor(r2.sqrt()));
+        }
+    });
+    wall_grid.for_each_candidate(&xi, |j| {
+        let r = xi - walls.pos[j];
+        let r2 = r.norm_squared();
+        if r2 < s2 {
+            let v = params.mass * walls.scale(j) / walls.rho[j];
+            m -= (r * r.transpose()) * (v * k.grad_factor(r2.sqrt()));
+        }
+    });
+    correction(&m)
 }
 
 /// `point` moved by `follow` to time `t`.
@@ -111,29 +151,34 @@ impl<const D: usize> Probe<D> {
         domain: &Aabb<D>,
         t: f64,
     ) -> Vec<f64> {
-        let grid = probes
+        let grid_of = |pos: &[Vect<D>]| {
+            let mut g = CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), 2);
+            g.build(pos);
+            g
+        };
+        let grids = probes
             .iter()
             .any(|p| matches!(p, Probe::WallForce { .. }))
-            .then(|| {
-                let mut g =
-                    CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), 2);
-                g.build(&state.pos);
-                g
+            .then(|| Grids {
+                fluid: grid_of(&state.pos),
+                walls: (params.pressure_gradient == PressureGradient::Corrected)
+                    .then(|| grid_of(&walls.pos)),
             });
         probes
             .iter()
-            .map(|p| p.sample(state, walls, params, grid.as_ref(), t))
+            .map(|p| p.sample(state, walls, params, grids.as_ref(), t))
             .collect()
     }
 
-    /// The probe's value for `state`; NaN where it is undefined (no fluid there). `grid` is a cell
-    /// list over `state`'s fluid positions, needed by wall-force probes only.
+    /// The probe's value for `state`; NaN where it is undefined (no fluid there). `grids` are cell
+    /// lists over `state`'s fluid positions (and the walls', for the corrected gradient), needed by
+    /// wall-force probes only.
     fn sample(
         &self,
         state: &FluidState<D>,
         walls: &WallState<D>,
         params: &FluidParams<D>,
-        grid: Option<&CellGrid<D>>,
+        grids: Option<&Grids<D>>,
         t: f64,
     ) -> f64 {
         match self {
@@ -142,7 +187,8 @@ impl<const D: usize> Probe<D> {
                 range,
                 axis,
             } => {
-                let grid = grid.expect("sample_all builds the grid for wall-force probes");
+                let grids = grids.expect("sample_all builds the grids for wall-force probes");
+                let grid = &grids.fluid;
                 let k = params.kernel;
                 let s2 = k.support() * k.support();
                 let c = PairConsts::new(params);
@@ -170,6 +216,11 @@ impl<const D: usize> Probe<D> {
                                     walls.p[w],
                                     walls.scale(w),
                                 ),
+                                grids
+                                    .walls
+                                    .as_ref()
+                                    .map(|wg| correction_at(i, state, walls, params, grid, wg))
+                                    .as_ref(),
                             );
                         }
                     });

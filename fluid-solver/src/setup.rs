@@ -770,6 +770,7 @@ fn build<const D: usize>(
         wall_pressure: numerics.wall_pressure.unwrap(),
         structure_pressure: numerics.structure_pressure.unwrap(),
         wall_velocity: numerics.wall_velocity.unwrap(),
+        pressure_gradient: numerics.pressure_gradient.unwrap(),
         cfl: numerics.cfl.unwrap() as Real,
         reorder_every: numerics.reorder_every.unwrap(),
         structure_region,

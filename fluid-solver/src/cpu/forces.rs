@@ -5,6 +5,10 @@
 //! `        - sum_j m Pi_ij gradW_ij + g`,
 //! `Pi_ij = -alpha c0 mu_ij / rho_avg`, `mu_ij = h (v_ij . r_ij)/(r_ij^2 + eta^2)` when `v_ij . r_ij < 0`;
 //!
+//! With `pressure_gradient = "corrected"` the pressure term is
+//! `-sum_j m (p_i B_j + p_j B_i)/(rho_i rho_j) gradW_ij` (walls: `(p_i + p_w) B_i`), see
+//! [`crate::physics::correction`]; the viscous terms are unchanged.
+//!
 //! The pairs are those of the neighbour lists of [`super::density`] (true neighbours, with `W'(r)/r`).
 //! Wall neighbours enter the same sums with their own pressure and density; the viscous term sees their
 //! `vel_visc`, the artificial viscosity their real velocity.
@@ -14,6 +18,7 @@ use sph_core::{Real, Vect};
 
 use super::density::CHUNK;
 use super::CpuFluid;
+use crate::physics::correction::Mat;
 use crate::physics::params::FluidParams;
 
 /// Per-pair constants hoisted out of the loops.
@@ -40,8 +45,9 @@ impl PairConsts {
 /// Adds to `a` the acceleration of fluid particle `i` due to wall particle `w` (pressure, artificial
 /// viscosity, laminar viscosity with the wall's `vel_visc`); `r = x_i - x_w`, `gf = W'(|r|)/|r|`,
 /// `sw` the wall particle's mass over the fluid's (1 but for structure particles of another volume:
-/// every term is linear in the neighbour's mass). The wall feels `-m_i` times it (the
-/// fluid-on-structure force of docs/physics.md, so momentum is conserved).
+/// every term is linear in the neighbour's mass), `bi` the fluid particle's correction matrix
+/// (`None`: the standard gradient). The wall feels `-m_i` times it (the fluid-on-structure force of
+/// docs/physics.md, so momentum is conserved).
 #[inline(always)]
 pub(crate) fn wall_pair<const D: usize>(
     a: &mut Vect<D>,
@@ -50,25 +56,43 @@ pub(crate) fn wall_pair<const D: usize>(
     gf: Real,
     (vi, rhoi, pi, inv_rhoi): (Vect<D>, Real, Real, Real),
     (vw, vw_visc, rhow, pw, sw): (Vect<D>, Vect<D>, Real, Real, Real),
+    bi: Option<&Mat<D>>,
 ) {
     let r2 = r.norm_squared();
     let grad = r * gf;
     let vr = (vi - vw).dot(&r);
     let inv_sum = 1.0 / (rhoi + rhow);
     let inv_r2e = 1.0 / (r2 + c.eta2);
-    let scal = -c.m * (pi + pw) * inv_rhoi / rhow + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-    *a += grad * (scal * sw);
+    let pres = -c.m * (pi + pw) * inv_rhoi / rhow;
+    let visc = c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+    match bi {
+        None => *a += grad * ((pres + visc) * sw),
+        Some(b) => {
+            *a += (b * grad) * (pres * sw);
+            *a += grad * (visc * sw);
+        }
+    }
     *a += (vi - vw_visc) * (c.nu4m * gf * r2 * inv_sum * inv_r2e * sw);
 }
 
 impl<const D: usize> CpuFluid<D> {
     pub(crate) fn compute_forces(&mut self) {
+        if self.corrected() {
+            self.forces_with::<true>()
+        } else {
+            self.forces_with::<false>()
+        }
+    }
+
+    /// The force pass; `CORR`: the corrected pressure gradient (`self.corr` filled).
+    fn forces_with<const CORR: bool>(&mut self) {
         let prm = &self.params;
         let c = PairConsts::new(prm);
         let g = prm.gravity;
         let f = &mut self.fluid;
         let (pos, vel, rho, p) = (&f.pos, &f.vel, &f.rho, &f.p);
         let inv_rho = &self.inv_rho;
+        let corr = &self.corr;
         let w = &self.walls;
         f.acc
             .par_chunks_mut(CHUNK)
@@ -83,6 +107,7 @@ impl<const D: usize> CpuFluid<D> {
                     let rhoi = rho[i];
                     let pi = p[i];
                     let inv_rhoi = inv_rho[i];
+                    let bi = if CORR { Some(&corr[i]) } else { None };
                     let mut a = Vect::<D>::zeros();
                     let (f0, f1, w1) = (
                         list.offs[2 * kk] as usize,
@@ -102,9 +127,16 @@ impl<const D: usize> CpuFluid<D> {
                         let inv_r2e = 1.0 / (r2 + c.eta2);
                         // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
                         // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
-                        let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj
-                            + c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
-                        a += grad * scal;
+                        let visc = c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+                        if CORR {
+                            // p_i B_j + p_j B_i
+                            let bg = corr[j] * grad * pi + corr[i] * grad * p[j];
+                            a += bg * (-c.m * inv_rhoi * inv_rhoj);
+                            a += grad * visc;
+                        } else {
+                            let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj + visc;
+                            a += grad * scal;
+                        }
                         a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
                     }
                     for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
@@ -116,6 +148,7 @@ impl<const D: usize> CpuFluid<D> {
                             gf,
                             (vi, rhoi, pi, inv_rhoi),
                             (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j], w.scale(j)),
+                            bi,
                         );
                     }
                     acc_c[kk] = a + g;

@@ -6,6 +6,7 @@
 //! by the EOS, wall density/pressure ([`walls`]), accelerations and density rates ([`forces`]).
 
 mod continuity;
+mod correction;
 mod density;
 mod forces;
 mod integrate;
@@ -61,6 +62,9 @@ pub struct CpuFluid<const D: usize> {
     pub(crate) inv_rho: Vec<Real>,
     /// Neighbour lists of the current evaluation, by chunk of particles.
     pub(crate) lists: Vec<density::ChunkLists>,
+    /// With `pressure_gradient = "corrected"`: each fluid particle's correction matrix `B_i` of the
+    /// current evaluation (empty otherwise).
+    pub(crate) corr: Vec<crate::physics::correction::Mat<D>>,
     steps_since_reorder: u32,
     /// Index of the first structure (moving wall) particle; `walls.len()` when there are none.
     pub(crate) structure_start: usize,
@@ -139,7 +143,17 @@ impl<const D: usize> CpuFluid<D> {
         s.neighbours_and_density();
         s.fluid.rho = rho;
         s.inv_rho = s.fluid.rho.iter().map(|r| 1.0 / r).collect();
+        // the saved densities (fluid and walls) give the saved run's matrices (structure forces may
+        // be asked for before the next evaluation)
+        if s.corrected() {
+            s.compute_correction();
+        }
         s
+    }
+
+    /// Whether the pressure gradient is kernel-gradient corrected.
+    pub(crate) fn corrected(&self) -> bool {
+        self.params.pressure_gradient == crate::case::PressureGradient::Corrected
     }
 
     /// The solver around a state whose last `n_structure` wall particles are the structure: grids
@@ -179,6 +193,7 @@ impl<const D: usize> CpuFluid<D> {
             params,
             inv_rho: Vec::new(),
             lists: Vec::new(),
+            corr: Vec::new(),
             steps_since_reorder,
             structure_start: start,
         };
@@ -220,6 +235,9 @@ impl<const D: usize> CpuFluid<D> {
                 *inv = 1.0 / *rho;
             });
         self.update_walls();
+        if self.corrected() {
+            self.compute_correction();
+        }
         self.compute_forces();
     }
 
@@ -327,6 +345,7 @@ mod tests {
             wall_pressure: WallPressure::Eos,
             structure_pressure: crate::case::StructurePressure::Adami,
             wall_velocity: WallVelocity::FreeSlip,
+            pressure_gradient: crate::case::PressureGradient::Standard,
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,
@@ -355,11 +374,26 @@ mod tests {
 
     /// Pair forces are antisymmetric, so with no walls and no gravity the total momentum rate
     /// `sum_i m a_i` vanishes to round-off, on a disordered cloud with random velocities and densities
-    /// (both density methods).
+    /// (both density methods, and the corrected pressure gradient, whose `p_i B_j + p_j B_i` is
+    /// antisymmetric too).
     #[test]
     fn internal_forces_conserve_momentum() {
-        for method in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
-            let p = params(method);
+        use crate::case::PressureGradient;
+        for (method, gradient) in [
+            (
+                DensityMethod::SummationCorrected,
+                PressureGradient::Standard,
+            ),
+            (DensityMethod::Continuity, PressureGradient::Standard),
+            (
+                DensityMethod::SummationCorrected,
+                PressureGradient::Corrected,
+            ),
+        ] {
+            let p = FluidParams {
+                pressure_gradient: gradient,
+                ..params(method)
+            };
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
             let mut seed = 99u64;
             let mut rnd = move || {
@@ -388,7 +422,7 @@ mod tests {
             let scale: f32 = s.fluid.acc.iter().map(|a| a.norm() * p.mass).sum();
             assert!(
                 total.norm() < 1e-5 * scale,
-                "{method:?}: {total} vs {scale}"
+                "{method:?}, {gradient:?}: {total} vs {scale}"
             );
         }
     }
@@ -424,6 +458,7 @@ mod stability_tests {
                 wall_pressure: WallPressure::Eos,
                 structure_pressure: crate::case::StructurePressure::Adami,
                 wall_velocity: WallVelocity::FreeSlip,
+                pressure_gradient: crate::case::PressureGradient::Standard,
                 cfl: 0.25,
                 reorder_every: 20,
                 structure_region: None,

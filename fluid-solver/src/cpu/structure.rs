@@ -177,6 +177,7 @@ impl<const D: usize> CpuFluid<D> {
         let m = prm.mass;
         let (f, w, fg) = (&self.fluid, &self.walls, &self.fluid_grid);
         let start = self.structure_start;
+        let corr = self.corrected().then_some(&self.corr);
         (start..w.len())
             .into_par_iter()
             .with_min_len(64)
@@ -195,6 +196,7 @@ impl<const D: usize> CpuFluid<D> {
                             k.grad_factor(r2.sqrt()),
                             (f.vel[i], rho, f.p[i], 1.0 / rho),
                             (w.vel[s], w.vel_visc[s], w.rho[s], w.p[s], w.scale(s)),
+                            corr.map(|b| &b[i]),
                         );
                     }
                 });
@@ -269,6 +271,7 @@ mod tests {
             wall_pressure: WallPressure::Eos,
             structure_pressure: sp,
             wall_velocity: WallVelocity::NoSlip,
+            pressure_gradient: crate::case::PressureGradient::Standard,
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,
@@ -281,7 +284,8 @@ mod tests {
     /// force on the structure vanishes (to f32 round-off), for a compressed, moving fluid against a
     /// moving, accelerating structure: with either structure pressure at the fluid's spacing, and with
     /// the Adami pressure for a structure lattice `ratio` = 2 and 3 times finer, each particle with its
-    /// own volume (mass scale `1 / ratio^2`). (The load itself differs between ratios here, by 45% from
+    /// own volume (mass scale `1 / ratio^2`), and the corrected pressure gradient at ratio 2 (the
+    /// structure's terms along the fluid particle's `B_i` both ways). (The load itself differs between ratios here, by 45% from
     /// 1 to 2 and 8% from 2 to 3: this squeezed cloud sits 0.9 dx off the wall, where the wall sums are
     /// a coarse quadrature of the kernel's tail; the load at rest is checked in
     /// `tests/coupled_resting_plate.rs`.)
@@ -290,13 +294,18 @@ mod tests {
         let fluid_box = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
         let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
         let domain = fluid_box.union(&sbox).grown(0.1);
-        for (sp, ratio) in [
-            (StructurePressure::Adami, 1u32),
-            (StructurePressure::Paper, 1),
-            (StructurePressure::Adami, 2),
-            (StructurePressure::Adami, 3),
+        use crate::case::PressureGradient::{Corrected, Standard};
+        for (sp, ratio, gradient) in [
+            (StructurePressure::Adami, 1u32, Standard),
+            (StructurePressure::Paper, 1, Standard),
+            (StructurePressure::Adami, 2, Standard),
+            (StructurePressure::Adami, 3, Standard),
+            (StructurePressure::Adami, 2, Corrected),
         ] {
-            let p = params(sp);
+            let p = FluidParams {
+                pressure_gradient: gradient,
+                ..params(sp)
+            };
             // squeeze the fluid a little so it has pressure
             let fluid: Vec<Vect<2>> = fill_box(&fluid_box, p.dx)
                 .into_iter()
@@ -319,13 +328,13 @@ mod tests {
             let total: Real = forces.iter().map(|f| f.norm()).sum();
             let err = (on_fluid + on_structure).norm() / total;
             eprintln!(
-                "{sp:?}, ratio {ratio}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
+                "{sp:?}, ratio {ratio}, {gradient:?}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
                 on_structure[0], on_structure[1]
             );
             assert!(on_structure.norm() > 1.0, "the structure feels the fluid");
             assert!(
                 err < 1e-4,
-                "{sp:?}, ratio {ratio}: fluid {on_fluid}, structure {on_structure}"
+                "{sp:?}, ratio {ratio}, {gradient:?}: fluid {on_fluid}, structure {on_structure}"
             );
         }
     }

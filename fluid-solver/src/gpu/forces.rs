@@ -29,6 +29,7 @@ pub(crate) fn stage(dev: &wgpu::Device, b: &Buffers) -> Stage {
             (15, &b.acc),
             (16, &b.drho),
             (17, &b.nbrs),
+            (18, &b.corr),
         ],
     )
 }

@@ -10,9 +10,10 @@
 //! Vectors are `vec4<f32>` (z = 0 in 2D) so one shader serves both dimensions. The fixed walls' cell
 //! lists and their wall-wall density sums are built once on the host at construction, as the CPU
 //! backend does. The library never creates a device: the caller passes `&wgpu::Device` and
-//! `&wgpu::Queue`; the device must allow 16 storage buffers per shader stage (request the adapter's
+//! `&wgpu::Queue`; the device must allow 17 storage buffers per shader stage (request the adapter's
 //! limits).
 
+mod correction;
 mod density;
 mod eos;
 mod forces;
@@ -39,7 +40,7 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::backend::{FluidBackend, StepStats};
-use crate::case::{DensityMethod, StructurePressure, WallPressure, WallVelocity};
+use crate::case::{DensityMethod, PressureGradient, StructurePressure, WallPressure, WallVelocity};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
 use stage::{storage, uniform, zeroed, Stage};
@@ -49,7 +50,7 @@ use uniforms::{Params, Step};
 const GRID_REACH: usize = 2;
 
 /// Storage buffers one stage binds at most (the forces pass).
-pub const STORAGE_BUFFERS_NEEDED: u32 = 16;
+pub const STORAGE_BUFFERS_NEEDED: u32 = 17;
 
 /// The device buffers.
 pub(crate) struct Buffers {
@@ -64,6 +65,9 @@ pub(crate) struct Buffers {
     pub p: wgpu::Buffer,
     pub id: wgpu::Buffer,
     pub nbrs: wgpu::Buffer,
+    /// The correction matrices `B` (two vec4 a particle; a 32-byte stub unless the gradient is
+    /// corrected).
+    pub corr: wgpu::Buffer,
     /// Reorder targets of pos, vel, acc, rho, drho, p, id (same order).
     pub scratch: [wgpu::Buffer; 7],
     // fluid cell lists
@@ -130,6 +134,8 @@ pub(crate) struct Stages {
     pub eos: Stage,
     pub walls: Stage,
     pub forces: Stage,
+    /// The correction matrices (corrected gradient only).
+    pub correction: Option<Stage>,
     pub integrate: integrate::Integrate,
     pub reduce: Stage,
     /// The structure's stages (coupled runs only).
@@ -254,6 +260,11 @@ impl<const D: usize> GpuFluid<D> {
         s.steps_since_reorder = steps_since_reorder;
         let mut enc = s.device.create_command_encoder(&Default::default());
         s.encode_cell_lists(&mut enc, false);
+        {
+            // from the saved densities: the saved run's matrices, as CpuFluid::restore
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            s.encode_correction(&mut pass);
+        }
         s.queue.submit([enc.finish()]);
         s.stats = s.read_maxima();
         Ok(s)
@@ -283,6 +294,7 @@ impl<const D: usize> GpuFluid<D> {
         }
         let n = fluid.len();
         let ns = structure_scale.len();
+        let corrected = params.pressure_gradient == PressureGradient::Corrected;
         let nw = walls.len() - ns;
         if fluid.neighbours.len() != n {
             fluid.neighbours.resize(n, 0);
@@ -373,6 +385,7 @@ impl<const D: usize> GpuFluid<D> {
             no_slip: u32::from(params.wall_velocity == WallVelocity::NoSlip),
             inv_rho0: 1.0 / params.rho0,
             n_structure: ns as u32,
+            corrected: u32::from(corrected),
             ..Default::default()
         };
         let sprm = Params {
@@ -449,6 +462,7 @@ impl<const D: usize> GpuFluid<D> {
             p: storage(dev, "p", cast_slice(&fluid.p)),
             id: storage(dev, "id", cast_slice(&fluid.id)),
             nbrs: storage(dev, "neighbours", cast_slice(&fluid.neighbours)),
+            corr: zeroed(dev, "correction", if corrected { 32 * n } else { 32 }),
             scratch: [
                 zeroed(dev, "pos'", 16 * n),
                 zeroed(dev, "vel'", 16 * n),
@@ -529,9 +543,10 @@ impl<const D: usize> GpuFluid<D> {
             eos: eos::stage(dev, &bufs),
             walls: walls::stage(dev, &bufs),
             forces: forces::stage(dev, &bufs),
+            correction: corrected.then(|| correction::stage(dev, &bufs)),
             integrate: integrate::Integrate::new(dev, &bufs),
             reduce: reduce::stage(dev, &bufs),
-            structure: (ns > 0).then(|| structure::StructureStages::new(dev, &bufs)),
+            structure: (ns > 0).then(|| structure::StructureStages::new(dev, &bufs, corrected)),
         };
         let bytes = buffer_bytes(&bufs);
         let info = device.adapter_info();
@@ -632,9 +647,25 @@ impl<const D: usize> GpuFluid<D> {
         if let Some(st) = &s.structure {
             st.walls.dispatch(pass, self.ns);
         }
+        self.encode_correction(pass);
         s.forces.dispatch(pass, self.n);
         if let Some(st) = &s.structure {
             st.forces_on_fluid.dispatch(pass, self.n);
+        }
+    }
+
+    /// The correction matrices (corrected gradient only): the fluid's and fixed walls' terms, then
+    /// the structure's and the inverse.
+    pub(crate) fn encode_correction(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let s = &self.stages;
+        if let Some(c) = &s.correction {
+            c.dispatch(pass, self.n);
+            if let Some(st) = &s.structure {
+                st.correction
+                    .as_ref()
+                    .expect("built with the correction")
+                    .dispatch(pass, self.n);
+            }
         }
     }
 
@@ -823,6 +854,7 @@ fn buffer_bytes(b: &Buffers) -> u64 {
         &b.p,
         &b.id,
         &b.nbrs,
+        &b.corr,
         &b.cell_of,
         &b.cell_start,
         &b.cursor,

@@ -38,6 +38,11 @@ pub const STAGES: &[(&str, &str, bool)] = &[
     ("walls", include_str!("../../../shaders/walls.wgsl"), true),
     ("forces", include_str!("../../../shaders/forces.wgsl"), true),
     (
+        "correction",
+        include_str!("../../../shaders/correction.wgsl"),
+        true,
+    ),
+    (
         "integrate",
         include_str!("../../../shaders/integrate.wgsl"),
         true,

@@ -35,10 +35,12 @@ pub(crate) struct StructureStages {
     pub force_on_structure: Stage,
     /// `integrate.wgsl`'s `advance_wall_density` bound to the structure (`paper` pressure).
     pub advance_density: Stage,
+    /// The structure's terms of the correction matrices, and their inverse (corrected gradient).
+    pub correction: Option<Stage>,
 }
 
 impl StructureStages {
-    pub fn new(dev: &wgpu::Device, b: &Buffers) -> Self {
+    pub fn new(dev: &wgpu::Device, b: &Buffers, corrected: bool) -> Self {
         let m = module(dev, "structure");
         let st = |entry: &str, bind: &[(u32, &wgpu::Buffer)]| Stage::new(dev, &m, entry, WG, bind);
         let moving = st(
@@ -94,9 +96,19 @@ impl StructureStages {
             (18, &b.svisc),
             (27, &b.acc),
             (28, &b.drho),
+            (31, &b.corr),
         ];
         bind.extend(structure_lists);
         let forces_on_fluid = st("forces_on_fluid", &bind);
+        let mut bind = vec![
+            (0, &b.prm),
+            (2, &b.pos),
+            (13, &b.spos),
+            (16, &b.srho),
+            (31, &b.corr),
+        ];
+        bind.extend(structure_lists);
+        let correction = corrected.then(|| st("correction_structure", &bind));
         let bind = vec![
             (0, &b.prm),
             (2, &b.pos),
@@ -112,6 +124,7 @@ impl StructureStages {
             (18, &b.svisc),
             (19, &b.sscale),
             (23, &b.sforce),
+            (31, &b.corr),
         ];
         let force_on_structure = st("force_on_structure", &bind);
         let walls = Stage::new(
@@ -168,6 +181,7 @@ impl StructureStages {
             forces_on_fluid,
             force_on_structure,
             advance_density,
+            correction,
         }
     }
 }
@@ -246,6 +260,10 @@ impl<const D: usize> GpuFluid<D> {
         let mut enc = s.device.create_command_encoder(&Default::default());
         s.encode_structure(&mut enc, false);
         s.encode_cell_lists(&mut enc, false);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            s.encode_correction(&mut pass);
+        }
         s.queue.submit([enc.finish()]);
         s.stats = s.read_maxima();
         Ok(s)
@@ -285,6 +303,7 @@ impl<const D: usize> GpuFluid<D> {
             &b.p,
             &b.id,
             &b.nbrs,
+            &b.corr,
             &b.sorted,
             &b.cell_start,
             &b.wrho,

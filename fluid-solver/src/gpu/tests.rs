@@ -28,12 +28,13 @@ fn setup2(extra: &[&str]) -> Setup<2> {
 }
 
 fn setup3() -> Setup<3> {
-    match prepare(
-        &case_path("dam_break_3d.toml"),
-        &["fluid.dx=0.02".to_string()],
-    )
-    .expect("case")
-    {
+    setup3_with(&[])
+}
+
+fn setup3_with(extra: &[&str]) -> Setup<3> {
+    let mut o = vec!["fluid.dx=0.02".to_string()];
+    o.extend(extra.iter().map(|s| s.to_string()));
+    match prepare(&case_path("dam_break_3d.toml"), &o).expect("case") {
         AnySetup::D3(s) => s,
         AnySetup::D2(_) => unreachable!(),
     }
@@ -82,6 +83,34 @@ fn max_rel_v<const D: usize>(gpu: &[Vect<D>], cpu: &[Vect<D>]) -> f64 {
 }
 
 /// `max` that keeps NaN (a stage that left a poisoned output must fail).
+/// The GPU's correction matrices (two vec4 a particle, `(xx, yy, zz, xy), (xz, yz, ., .)`) against
+/// the CPU's, relative to the largest entry.
+fn max_rel_m<const D: usize>(gpu: &[[f32; 4]], cpu: &[crate::physics::correction::Mat<D>]) -> f64 {
+    assert_eq!(gpu.len(), 2 * cpu.len());
+    let at = |k: usize, r: usize, c: usize| -> f32 {
+        let (a, b) = (gpu[2 * k], gpu[2 * k + 1]);
+        match (r.min(c), r.max(c)) {
+            (0, 0) => a[0],
+            (1, 1) => a[1],
+            (2, 2) => a[2],
+            (0, 1) => a[3],
+            (0, 2) => b[0],
+            (1, 2) => b[1],
+            _ => unreachable!(),
+        }
+    };
+    let scale = cpu.iter().map(|m| m.abs().max() as f64).fold(0.0, f64::max);
+    let mut err = 0.0f64;
+    for (k, m) in cpu.iter().enumerate() {
+        for r in 0..D {
+            for c in 0..D {
+                err = nan_max(err, (at(k, r, c) as f64 - m[(r, c)] as f64).abs());
+            }
+        }
+    }
+    err / scale
+}
+
 fn nan_max(a: f64, b: f64) -> f64 {
     if a.is_nan() || b.is_nan() {
         f64::NAN
@@ -343,9 +372,20 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
         max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[3])), &w.vel_visc),
     );
 
+    let corrected = s.params.pressure_gradient == crate::case::PressureGradient::Corrected;
+    if corrected {
+        gf.write_state(&f, &w);
+        gf.poison(&[&b.corr]);
+        gf.run_pass(|g, p| g.encode_correction(p));
+        let got: Vec<[f32; 4]> = vec_of(&gf.download_many(&[(&b.corr, 32 * n)])[0]);
+        check("correction matrices", max_rel_m::<D>(&got, &c.corr));
+    }
     gf.write_state(&f, &w);
     gf.poison(&[&b.acc, &b.drho, &b.nbrs]);
-    gf.run_pass(|g, p| g.stages.forces.dispatch(p, g.n));
+    gf.run_pass(|g, p| {
+        g.encode_correction(p);
+        g.stages.forces.dispatch(p, g.n)
+    });
     let got = gf.download_many(&[(&b.acc, 16 * n), (&b.drho, 4 * n), (&b.nbrs, 4 * n)]);
     check(
         "acceleration",
@@ -452,6 +492,11 @@ fn stages_equal_cpu_2d_options() {
     );
     stages_case(
         &g,
+        "2D corrected pressure gradient",
+        &setup2(&["fluid.numerics.pressure_gradient=\"corrected\""]),
+    );
+    stages_case(
+        &g,
         "2D continuity, Adami walls, no-slip",
         &setup2(&[
             "fluid.numerics.density=\"continuity\"",
@@ -465,6 +510,11 @@ fn stages_equal_cpu_2d_options() {
 fn stages_equal_cpu_3d() {
     let Some(g) = for_test() else { return };
     stages_case(&g, "3D summation-corrected, EOS walls", &setup3());
+    stages_case(
+        &g,
+        "3D corrected pressure gradient",
+        &setup3_with(&["fluid.numerics.pressure_gradient=\"corrected\""]),
+    );
 }
 
 /// A whole evaluation (sort, reorder, density, EOS, forces) with no walls at all (stub wall
@@ -683,6 +733,12 @@ fn structure_stages_equal_cpu() {
                 "fluid.numerics.density=\"continuity\"",
                 "fluid.numerics.wall_pressure=\"adami\"",
             ][..],
+            0.0025,
+            1,
+        ),
+        (
+            "corrected pressure gradient",
+            &["fluid.numerics.pressure_gradient=\"corrected\""][..],
             0.0025,
             1,
         ),

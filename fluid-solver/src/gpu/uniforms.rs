@@ -62,8 +62,8 @@ pub struct Params {
     pub inv_rho0: f32,
     /// Structure particles (moving walls of a coupled run; 0 standalone).
     pub n_structure: u32,
-    /// Padding to 144 bytes.
-    pub _pad0: u32,
+    /// 1: the kernel-gradient corrected pressure gradient.
+    pub corrected: u32,
     /// Padding to 144 bytes.
     pub _pad1: u32,
     /// Padding to 144 bytes.

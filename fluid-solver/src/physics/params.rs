@@ -4,7 +4,7 @@ use sph_core::kernel::Kernel;
 use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
-use crate::case::{DensityMethod, StructurePressure, WallPressure, WallVelocity};
+use crate::case::{DensityMethod, PressureGradient, StructurePressure, WallPressure, WallVelocity};
 
 /// Everything the per-particle sums need.
 #[derive(Clone, Debug)]
@@ -40,6 +40,8 @@ pub struct FluidParams<const D: usize> {
     pub structure_pressure: StructurePressure,
     /// Wall velocity in viscous terms.
     pub wall_velocity: WallVelocity,
+    /// Pressure gradient form.
+    pub pressure_gradient: PressureGradient,
     /// Time-step coefficient.
     pub cfl: Real,
     /// Steps between reorders.

@@ -1,0 +1,49 @@
+//! The kernel-gradient correction matrices `B_i` (`pressure_gradient = "corrected"`; the formulas in
+//! [`crate::physics::correction`]), from the neighbour lists of the evaluation, after the walls'
+//! densities are known (their volumes `m s_w / rho_w` enter `M_i`).
+
+use rayon::prelude::*;
+use sph_core::Real;
+
+use super::density::CHUNK;
+use super::CpuFluid;
+use crate::physics::correction::{correction, Mat};
+
+impl<const D: usize> CpuFluid<D> {
+    /// `corr[i] = B_i` for every fluid particle.
+    pub(crate) fn compute_correction(&mut self) {
+        let m = self.params.mass;
+        let f = &self.fluid;
+        let (pos, inv_rho) = (&f.pos, &self.inv_rho);
+        let w = &self.walls;
+        self.corr.resize(f.len(), Mat::<D>::identity());
+        self.corr
+            .par_chunks_mut(CHUNK)
+            .zip(self.lists.par_iter())
+            .enumerate()
+            .for_each(|(ci, (out, list))| {
+                for (kk, b) in out.iter_mut().enumerate() {
+                    let i = ci * CHUNK + kk;
+                    let xi = pos[i];
+                    let (f0, f1, w1) = (
+                        list.offs[2 * kk] as usize,
+                        list.offs[2 * kk + 1] as usize,
+                        list.offs[2 * kk + 2] as usize,
+                    );
+                    let mut mm = Mat::<D>::zeros();
+                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                        let j = j as usize;
+                        let r = xi - pos[j];
+                        mm -= (r * r.transpose()) * (m * inv_rho[j] * gf);
+                    }
+                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                        let j = j as usize;
+                        let r = xi - w.pos[j];
+                        let v: Real = m * w.scale(j) / w.rho[j];
+                        mm -= (r * r.transpose()) * (v * gf);
+                    }
+                    *b = correction(&mm);
+                }
+            });
+    }
+}
