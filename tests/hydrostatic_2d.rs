@@ -141,3 +141,60 @@ fn corrected_gradient_tank_at_rest() {
     );
     assert_eq!(summary["status"], "completed");
 }
+
+/// Particle shifting (`numerics.shifting = "delta-plus"`) keeps the tank at rest: with the corrected
+/// gradient the pressure 10 mm above the floor stays within 1% of `rho g depth` (measured -0.65% at
+/// 4 mm; the corrected gradient alone +0.05%), and no particle leaves the tank. (With the standard
+/// gradient the shifted tank reads +3.5%, against +2.3% unshifted: the shift rearranges the lattice,
+/// and the standard gradient's shortfall depends on the arrangement; the corrected one does not.) The
+/// GPU backend refuses the option (exit 2, the key named) before anything is written.
+#[test]
+fn shifting_keeps_the_tank_at_rest() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("hs");
+    let tank = case("hydrostatic_2d.toml");
+    run_ok(
+        "fluid-solver",
+        &[
+            "run",
+            tank.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "fluid.dx=0.004",
+            "--set",
+            "fluid.numerics.shifting=\"delta-plus\"",
+            "--set",
+            "fluid.numerics.pressure_gradient=\"corrected\"",
+        ],
+    );
+    let (_, rows) = read_probes(&dir);
+    let p = mean_after(&rows, 1, 1.0);
+    let analytic = 1000.0 * 9.81 * (0.1 - 0.01);
+    let err = (p - analytic) / analytic;
+    eprintln!(
+        "shifting, corrected: p_bottom {p:.1} Pa ({:+.2}%)",
+        100.0 * err
+    );
+    assert!(err.abs() < 0.01, "pressure {p} Pa: {:+.2}%", 100.0 * err);
+    let summary = read_summary(&dir);
+    assert_eq!(summary["particles_outside_domain"], 0);
+    assert_eq!(summary["status"], "completed");
+
+    let refused = out.path().join("gpu");
+    assert_refused(
+        "fluid-solver",
+        &[
+            "run",
+            tank.to_str().unwrap(),
+            "--out",
+            refused.to_str().unwrap(),
+            "--backend",
+            "gpu",
+            "--set",
+            "fluid.numerics.shifting=\"delta-plus\"",
+        ],
+        &["fluid.numerics.shifting", "CPU backend only"],
+    );
+    assert!(!refused.exists(), "nothing is written");
+}

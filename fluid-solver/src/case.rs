@@ -73,6 +73,11 @@ pub struct Numerics {
     /// The pressure gradient (default `"standard"`; `"corrected"`: kernel-gradient corrected, see
     /// `physics::correction`).
     pub pressure_gradient: Option<PressureGradient>,
+    /// Particle shifting (default `"none"`; `"delta-plus"`: Sun et al. 2017, CPU backend only).
+    pub shifting: Option<Shifting>,
+    /// The shifting law's coefficient `A` in `dr = -A h u_max dt sum(...)` (default 4: Sun et al.'s
+    /// `CFL Ma (2h)^2` per time step `CFL h / c0`).
+    pub shifting_coefficient: Option<f64>,
     /// Monaghan artificial viscosity `alpha` (default 0.02).
     pub artificial_viscosity: Option<f64>,
     /// delta-SPH coefficient for `density = "continuity"` (default 0.1).
@@ -132,6 +137,16 @@ pub enum PressureGradient {
     /// `-sum_j m (p_i B_j + p_j B_i)/(rho_i rho_j) gradW_ij`, `B` the inverse of the kernel's
     /// first-moment matrix: exact for a linear pressure, momentum still conserved.
     Corrected,
+}
+
+/// Particle shifting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shifting {
+    /// None (default).
+    None,
+    /// The delta-plus SPH shifting law with its free-surface treatment (`cpu::shifting`).
+    DeltaPlus,
 }
 
 /// Which wall velocity the viscous terms see.
@@ -291,6 +306,8 @@ pub mod defaults {
     pub const ALPHA: f64 = 0.02;
     /// delta-SPH.
     pub const DELTA: f64 = 0.1;
+    /// The shifting law's `A` (Sun et al. 2017: `CFL Ma (2h)^2` per step `CFL h / c0` = `4 h u dt`).
+    pub const SHIFTING: f64 = 4.0;
     /// Time-step coefficient.
     pub const CFL: f64 = 0.25;
     /// Steps between reorders.
@@ -323,6 +340,8 @@ impl FluidCase {
         n.pressure_gradient
             .get_or_insert(PressureGradient::Standard);
         n.structure_pressure.get_or_insert(StructurePressure::Adami);
+        n.shifting.get_or_insert(Shifting::None);
+        n.shifting_coefficient.get_or_insert(defaults::SHIFTING);
         n.artificial_viscosity.get_or_insert(defaults::ALPHA);
         n.delta.get_or_insert(defaults::DELTA);
         n.cfl.get_or_insert(defaults::CFL);

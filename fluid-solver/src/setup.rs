@@ -110,6 +110,17 @@ fn check_scalars(c: &FluidCase, ck: &mut Checker) {
         if let Some(v) = n.delta {
             ck.in_range("fluid.numerics.delta", v, 0.0, 1.0, false);
         }
+        if n.shifting == Some(crate::case::Shifting::DeltaPlus)
+            && f.backend == Some(crate::case::BackendKind::Gpu)
+        {
+            ck.error(
+                "fluid.numerics.shifting",
+                "\"delta-plus\" runs on the CPU backend only (not yet on the GPU): use the CPU backend or leave shifting out",
+            );
+        }
+        if let Some(v) = n.shifting_coefficient {
+            ck.in_range("fluid.numerics.shifting_coefficient", v, 0.0, 20.0, false);
+        }
         if let Some(v) = n.cfl {
             if !(v > 0.0 && v <= 1.0) {
                 ck.error("fluid.numerics.cfl", format!("must lie in (0, 1], got {v}"));
@@ -771,6 +782,8 @@ fn build<const D: usize>(
         structure_pressure: numerics.structure_pressure.unwrap(),
         wall_velocity: numerics.wall_velocity.unwrap(),
         pressure_gradient: numerics.pressure_gradient.unwrap(),
+        shifting: numerics.shifting.unwrap(),
+        shifting_coefficient: numerics.shifting_coefficient.unwrap() as Real,
         cfl: numerics.cfl.unwrap() as Real,
         reorder_every: numerics.reorder_every.unwrap(),
         structure_region,

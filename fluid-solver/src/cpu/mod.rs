@@ -10,6 +10,7 @@ mod correction;
 mod density;
 mod forces;
 mod integrate;
+mod shifting;
 mod structure;
 mod walls;
 
@@ -65,6 +66,8 @@ pub struct CpuFluid<const D: usize> {
     /// With `pressure_gradient = "corrected"`: each fluid particle's correction matrix `B_i` of the
     /// current evaluation (empty otherwise).
     pub(crate) corr: Vec<crate::physics::correction::Mat<D>>,
+    /// With `shifting = "delta-plus"`: the shift of the coming drift (scratch, see [`shifting`]).
+    pub(crate) shift: Vec<Vect<D>>,
     steps_since_reorder: u32,
     /// Index of the first structure (moving wall) particle; `walls.len()` when there are none.
     pub(crate) structure_start: usize,
@@ -194,6 +197,7 @@ impl<const D: usize> CpuFluid<D> {
             inv_rho: Vec::new(),
             lists: Vec::new(),
             corr: Vec::new(),
+            shift: Vec::new(),
             steps_since_reorder,
             structure_start: start,
         };
@@ -259,10 +263,20 @@ impl<const D: usize> CpuFluid<D> {
         if self.params.density == DensityMethod::Continuity {
             self.advance_density(dt);
         }
+        let shifting = self.params.shifting == crate::case::Shifting::DeltaPlus;
+        if shifting {
+            // from the last evaluation's lists, before the structure moves
+            let u_max = self.max_stats().u_max;
+            self.compute_shift(dt, u_max);
+        }
         if let Some(m) = motion {
             self.set_structure(m);
         }
-        self.drift(dt);
+        if shifting {
+            self.drift_shifted(dt);
+        } else {
+            self.drift(dt);
+        }
         self.evaluate();
         self.kick(0.5 * dt);
         self.max_stats()
@@ -346,6 +360,8 @@ mod tests {
             structure_pressure: crate::case::StructurePressure::Adami,
             wall_velocity: WallVelocity::FreeSlip,
             pressure_gradient: crate::case::PressureGradient::Standard,
+            shifting: crate::case::Shifting::None,
+            shifting_coefficient: 4.0,
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,
@@ -459,6 +475,8 @@ mod stability_tests {
                 structure_pressure: crate::case::StructurePressure::Adami,
                 wall_velocity: WallVelocity::FreeSlip,
                 pressure_gradient: crate::case::PressureGradient::Standard,
+                shifting: crate::case::Shifting::None,
+                shifting_coefficient: 4.0,
                 cfl: 0.25,
                 reorder_every: 20,
                 structure_region: None,
@@ -503,5 +521,114 @@ mod stability_tests {
                 "{density:?}: kinetic energy {e0} -> {e1}"
             );
         }
+    }
+
+    /// Particle shifting (delta-plus) regularises a disordered block: 900 particles displaced by up to
+    /// 0.1 dx at random, random velocities up to 0.05 m/s, no gravity, no walls, 300 steps. The
+    /// zero-order consistency error `h |sum_j V_j gradW_ij|` (0 on a perfect lattice) of the particles
+    /// away from the block's edges must fall to less than a fifth of what the same run reaches
+    /// without shifting (measured: 1.9e-2 against 0.32, a seventeenth; without shifting the block
+    /// also breaks up, its kinetic energy 26 times the initial against 4.9 times with it).
+    #[test]
+    fn shifting_regularises_a_disordered_block() {
+        let dx = 0.01;
+        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
+        let mut disorder = Vec::new();
+        for shifting in [
+            crate::case::Shifting::None,
+            crate::case::Shifting::DeltaPlus,
+        ] {
+            let p = FluidParams::<2> {
+                dx,
+                kernel,
+                rho0: 1000.0,
+                c0: 10.0,
+                gamma: 7.0,
+                nu: 1e-6,
+                alpha: 0.02,
+                delta: 0.1,
+                eta2: (0.1 * kernel.h()).powi(2),
+                mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
+                gravity: Vect::<2>::zeros(),
+                density: DensityMethod::SummationCorrected,
+                wall_pressure: WallPressure::Eos,
+                structure_pressure: crate::case::StructurePressure::Adami,
+                wall_velocity: WallVelocity::FreeSlip,
+                pressure_gradient: crate::case::PressureGradient::Standard,
+                shifting,
+                shifting_coefficient: 4.0,
+                cfl: 0.25,
+                reorder_every: 20,
+                structure_region: None,
+                moving_reach: None,
+            };
+            let mut seed = 17u64;
+            let mut rnd = move || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+            };
+            let pts: Vec<Vect<2>> = fill_box(&bx, dx)
+                .into_iter()
+                .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.2 * dx))
+                .collect();
+            let mut state = FluidState::at_rest(pts, 1000.0);
+            for v in state.vel.iter_mut() {
+                *v = Vect::<2>::new(rnd(), rnd()) * 0.1;
+            }
+            let e0: f32 = state.vel.iter().map(|v| v.norm_squared()).sum();
+            let mut s = CpuFluid::from_state(
+                p.clone(),
+                state,
+                WallState::fixed(Vec::new(), 1000.0),
+                bx.grown(0.2),
+            );
+            let mut st = s.stats();
+            for _ in 0..300 {
+                let dt = crate::physics::timestep::stable_dt(
+                    p.h(),
+                    p.c0,
+                    p.nu,
+                    p.cfl,
+                    st.u_max,
+                    st.a_max,
+                );
+                st = s.step(dt);
+            }
+            let e1: f32 = s.fluid.vel.iter().map(|v| v.norm_squared()).sum();
+            assert!(e1.is_finite(), "{shifting:?}: kinetic energy {e0} -> {e1}");
+            // the zero-order error from the last evaluation's lists, inside the block's core
+            let core = bx.grown(-3.0 * kernel.support());
+            let (mut sum, mut n) = (0.0f64, 0usize);
+            for (ci, list) in s.lists.iter().enumerate() {
+                for kk in 0..list.offs.len() / 2 {
+                    let i = ci * density::CHUNK + kk;
+                    let xi = s.fluid.pos[i];
+                    if !core.contains(&xi, 0.0) {
+                        continue;
+                    }
+                    let (f0, f1) = (list.offs[2 * kk] as usize, list.offs[2 * kk + 1] as usize);
+                    let mut g = Vect::<2>::zeros();
+                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                        let j = j as usize;
+                        g += (xi - s.fluid.pos[j]) * (gf * p.mass / s.fluid.rho[j]);
+                    }
+                    sum += (g.norm() * p.h()).powi(2) as f64;
+                    n += 1;
+                }
+            }
+            assert!(n > 100, "{n} particles in the core");
+            let rms = (sum / n as f64).sqrt();
+            eprintln!("{shifting:?}: zero-order error RMS {rms:.4e} over {n} particles, kinetic energy {e0:.3e} -> {e1:.3e}");
+            disorder.push(rms);
+        }
+        assert!(
+            disorder[1] < 0.2 * disorder[0],
+            "shifting: {:.3e}, none: {:.3e}",
+            disorder[1],
+            disorder[0]
+        );
     }
 }

@@ -272,6 +272,8 @@ mod tests {
             structure_pressure: sp,
             wall_velocity: WallVelocity::NoSlip,
             pressure_gradient: crate::case::PressureGradient::Standard,
+            shifting: crate::case::Shifting::None,
+            shifting_coefficient: 4.0,
             cfl: 0.25,
             reorder_every: 20,
             structure_region: None,

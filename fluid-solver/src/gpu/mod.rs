@@ -284,6 +284,11 @@ impl<const D: usize> GpuFluid<D> {
         if !(D == 2 || D == 3) {
             bail!("the GPU backend supports 2D and 3D only");
         }
+        if params.shifting != crate::case::Shifting::None {
+            bail!(
+                "fluid.numerics.shifting = \"delta-plus\" runs on the CPU backend only (not yet on the GPU): use --backend cpu, or leave shifting out"
+            );
+        }
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
             bail!(

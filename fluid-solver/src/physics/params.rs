@@ -4,7 +4,9 @@ use sph_core::kernel::Kernel;
 use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
-use crate::case::{DensityMethod, PressureGradient, StructurePressure, WallPressure, WallVelocity};
+use crate::case::{
+    DensityMethod, PressureGradient, Shifting, StructurePressure, WallPressure, WallVelocity,
+};
 
 /// Everything the per-particle sums need.
 #[derive(Clone, Debug)]
@@ -42,6 +44,10 @@ pub struct FluidParams<const D: usize> {
     pub wall_velocity: WallVelocity,
     /// Pressure gradient form.
     pub pressure_gradient: PressureGradient,
+    /// Particle shifting.
+    pub shifting: Shifting,
+    /// The shifting law's `A`.
+    pub shifting_coefficient: Real,
     /// Time-step coefficient.
     pub cfl: Real,
     /// Steps between reorders.
