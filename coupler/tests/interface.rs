@@ -139,8 +139,14 @@ fn exchange(p: &mut Participant, plan: &Plan, role: Role, nan: bool) -> Result<(
 }
 
 fn spawn(mode: &str, role: Role, run_id: &str) -> Child {
+    // the test `child` of this module, by its name in the integration binary (`tests/main.rs`)
     Proc::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "interface::child",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env("IFACE_MODE", mode)
         .env("IFACE_ROLE", role.as_str())
         .env("IFACE_RUN", run_id)
