@@ -80,7 +80,8 @@ impl<const D: usize> CpuFluid<D> {
                     }
                     let lambda = min_eigenvalue(&mm);
                     let mut d = s * scale;
-                    if !(lambda >= SURFACE) {
+                    // (a NaN indicator: no shift)
+                    if lambda.is_nan() || lambda < SURFACE {
                         d = Vect::<D>::zeros();
                     } else if lambda < NEAR_SURFACE {
                         let gn = g.norm();
