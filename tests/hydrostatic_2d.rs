@@ -6,22 +6,34 @@
 use spillway_infra::io::vtu::read_f32_array;
 use spillway_tests::*;
 
+/// Runs the tank at dx = 4 mm into `dir` with the extra `--set` overrides `sets`; returns the probes'
+/// header and rows and the summary.
+fn run_tank(
+    dir: &std::path::Path,
+    sets: &[&str],
+) -> (Vec<String>, Vec<Vec<f64>>, serde_json::Value) {
+    let tank = case("hydrostatic_2d.toml");
+    let mut args = vec![
+        "run",
+        tank.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "fluid.dx=0.004",
+    ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    run_ok("fluid-solver", &args);
+    let (header, rows) = read_probes(dir);
+    (header, rows, read_summary(dir))
+}
+
 #[test]
 fn hydrostatic_pressure_and_containment() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("hs");
-    run_ok(
-        "fluid-solver",
-        &[
-            "run",
-            case("hydrostatic_2d.toml").to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "fluid.dx=0.004",
-        ],
-    );
-    let (header, rows) = read_probes(&dir);
+    let (header, rows, summary) = run_tank(&dir, &[]);
     assert_eq!(
         header,
         ["t", "p_bottom", "eta_mid", "f_walls_y", "f_bottom_y"]
@@ -47,7 +59,6 @@ fn hydrostatic_pressure_and_containment() {
     // fluid on all walls is the exact opposite of the wall terms of its momentum equation, so its time
     // mean equals -sum(m) g up to the mean residual sum(m a) of the settled tank (instantaneous spread
     // about 0.3%); the floor alone carries all of it but what the side walls' corners take.
-    let summary = read_summary(&dir);
     let weight = summary["fluid_particles"].as_f64().unwrap()
         * summary["particle_mass"].as_f64().unwrap()
         * 9.81;
@@ -107,20 +118,7 @@ fn hydrostatic_pressure_and_containment() {
 fn corrected_gradient_tank_at_rest() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("hs");
-    run_ok(
-        "fluid-solver",
-        &[
-            "run",
-            case("hydrostatic_2d.toml").to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "fluid.dx=0.004",
-            "--set",
-            "fluid.numerics.pressure_gradient=\"corrected\"",
-        ],
-    );
-    let (_, rows) = read_probes(&dir);
+    let (_, rows, summary) = run_tank(&dir, &["fluid.numerics.pressure_gradient=\"corrected\""]);
     let p = mean_after(&rows, 1, 1.0);
     let analytic = 1000.0 * 9.81 * (0.1 - 0.01);
     let err = (p - analytic) / analytic;
@@ -129,7 +127,6 @@ fn corrected_gradient_tank_at_rest() {
         100.0 * err
     );
     assert!(err.abs() < 0.005, "pressure {p} Pa: {:+.2}%", 100.0 * err);
-    let summary = read_summary(&dir);
     let weight = summary["fluid_particles"].as_f64().unwrap()
         * summary["particle_mass"].as_f64().unwrap()
         * 9.81;
@@ -153,22 +150,13 @@ fn shifting_keeps_the_tank_at_rest() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("hs");
     let tank = case("hydrostatic_2d.toml");
-    run_ok(
-        "fluid-solver",
+    let (_, rows, summary) = run_tank(
+        &dir,
         &[
-            "run",
-            tank.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "fluid.dx=0.004",
-            "--set",
             "fluid.numerics.shifting=\"delta-plus\"",
-            "--set",
             "fluid.numerics.pressure_gradient=\"corrected\"",
         ],
     );
-    let (_, rows) = read_probes(&dir);
     let p = mean_after(&rows, 1, 1.0);
     let analytic = 1000.0 * 9.81 * (0.1 - 0.01);
     let err = (p - analytic) / analytic;
@@ -177,7 +165,6 @@ fn shifting_keeps_the_tank_at_rest() {
         100.0 * err
     );
     assert!(err.abs() < 0.01, "pressure {p} Pa: {:+.2}%", 100.0 * err);
-    let summary = read_summary(&dir);
     assert_eq!(summary["particles_outside_domain"], 0);
     assert_eq!(summary["status"], "completed");
 

@@ -336,36 +336,13 @@ impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::{DensityMethod, WallPressure, WallVelocity};
-    use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+    use crate::case::DensityMethod;
     use sph_core::lattice::fill_box;
 
     fn params(density: DensityMethod) -> FluidParams<2> {
-        let dx = 0.01;
-        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
         FluidParams {
-            dx,
-            kernel,
-            rho0: 1000.0,
-            c0: 10.0,
-            gamma: 7.0,
-            nu: 1e-3,
-            alpha: 0.1,
-            delta: 0.1,
-            eta2: (0.1 * kernel.h()).powi(2),
-            mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
-            gravity: Vect::<2>::zeros(),
             density,
-            wall_pressure: WallPressure::Eos,
-            structure_pressure: crate::case::StructurePressure::Adami,
-            wall_velocity: WallVelocity::FreeSlip,
-            pressure_gradient: crate::case::PressureGradient::Standard,
-            shifting: crate::case::Shifting::None,
-            shifting_coefficient: 4.0,
-            cfl: 0.25,
-            reorder_every: 20,
-            structure_region: None,
-            moving_reach: None,
+            ..crate::physics::params::testing::params_2d()
         }
     }
 
@@ -411,13 +388,7 @@ mod tests {
                 ..params(method)
             };
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
-            let mut seed = 99u64;
-            let mut rnd = move || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
-            };
+            let mut rnd = crate::physics::params::testing::uniform(99);
             let pts: Vec<Vect<2>> = fill_box(&bx, p.dx)
                 .into_iter()
                 .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.3 * p.dx))
@@ -447,8 +418,7 @@ mod tests {
 #[cfg(test)]
 mod stability_tests {
     use super::*;
-    use crate::case::{DensityMethod, WallPressure, WallVelocity};
-    use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+    use crate::case::DensityMethod;
     use sph_core::lattice::fill_box;
 
     /// A free block of fluid, no gravity, no walls, small random velocities: nothing drives the flow,
@@ -456,44 +426,19 @@ mod stability_tests {
     #[test]
     fn disturbed_free_block_does_not_gain_energy() {
         for density in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
-            let dx = 0.01;
-            let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
-            let p = FluidParams::<2> {
-                dx,
-                kernel,
-                rho0: 1000.0,
-                c0: 10.0,
-                gamma: 7.0,
+            let p = FluidParams {
                 nu: 1e-6,
                 alpha: 0.02,
-                delta: 0.1,
-                eta2: (0.1 * kernel.h()).powi(2),
-                mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
-                gravity: Vect::<2>::zeros(),
                 density,
-                wall_pressure: WallPressure::Eos,
-                structure_pressure: crate::case::StructurePressure::Adami,
-                wall_velocity: WallVelocity::FreeSlip,
-                pressure_gradient: crate::case::PressureGradient::Standard,
-                shifting: crate::case::Shifting::None,
-                shifting_coefficient: 4.0,
-                cfl: 0.25,
-                reorder_every: 20,
-                structure_region: None,
-                moving_reach: None,
+                ..crate::physics::params::testing::params_2d()
             };
+            let dx = p.dx;
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
             let mut state = FluidState::at_rest(fill_box(&bx, dx), 1000.0);
-            let mut seed = 5u64;
+            let mut rnd = crate::physics::params::testing::uniform(5);
             for v in state.vel.iter_mut() {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let a = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let b = (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+                let a = rnd();
+                let b = rnd();
                 *v = Vect::<2>::new(a, b) * 0.1;
             }
             let e0: f32 = state.vel.iter().map(|v| v.norm_squared()).sum();
@@ -531,45 +476,21 @@ mod stability_tests {
     /// also breaks up, its kinetic energy 26 times the initial against 4.9 times with it).
     #[test]
     fn shifting_regularises_a_disordered_block() {
-        let dx = 0.01;
-        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
+        let base = crate::physics::params::testing::params_2d();
+        let (dx, kernel) = (base.dx, base.kernel);
         let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.3, 0.3));
         let mut disorder = Vec::new();
         for shifting in [
             crate::case::Shifting::None,
             crate::case::Shifting::DeltaPlus,
         ] {
-            let p = FluidParams::<2> {
-                dx,
-                kernel,
-                rho0: 1000.0,
-                c0: 10.0,
-                gamma: 7.0,
+            let p = FluidParams {
                 nu: 1e-6,
                 alpha: 0.02,
-                delta: 0.1,
-                eta2: (0.1 * kernel.h()).powi(2),
-                mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
-                gravity: Vect::<2>::zeros(),
-                density: DensityMethod::SummationCorrected,
-                wall_pressure: WallPressure::Eos,
-                structure_pressure: crate::case::StructurePressure::Adami,
-                wall_velocity: WallVelocity::FreeSlip,
-                pressure_gradient: crate::case::PressureGradient::Standard,
                 shifting,
-                shifting_coefficient: 4.0,
-                cfl: 0.25,
-                reorder_every: 20,
-                structure_region: None,
-                moving_reach: None,
+                ..base.clone()
             };
-            let mut seed = 17u64;
-            let mut rnd = move || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
-            };
+            let mut rnd = crate::physics::params::testing::uniform(17);
             let pts: Vec<Vect<2>> = fill_box(&bx, dx)
                 .into_iter()
                 .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.2 * dx))

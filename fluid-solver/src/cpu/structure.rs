@@ -247,37 +247,16 @@ impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
 mod tests {
     use super::*;
     use crate::backend::FluidBackend;
-    use crate::case::{DensityMethod, StructurePressure, WallPressure, WallVelocity};
-    use sph_core::kernel::{lattice_sum, Kernel, KernelKind};
+    use crate::case::{StructurePressure, WallVelocity};
     use sph_core::lattice::fill_box;
     use sph_core::Real;
 
     fn params(sp: StructurePressure) -> FluidParams<2> {
-        let dx = 0.01;
-        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
         FluidParams {
-            dx,
-            kernel,
-            rho0: 1000.0,
-            c0: 10.0,
-            gamma: 7.0,
-            nu: 1e-3,
-            alpha: 0.1,
-            delta: 0.1,
-            eta2: (0.1 * kernel.h()).powi(2),
-            mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
             gravity: Vect::<2>::new(0.0, -9.81),
-            density: DensityMethod::SummationCorrected,
-            wall_pressure: WallPressure::Eos,
             structure_pressure: sp,
             wall_velocity: WallVelocity::NoSlip,
-            pressure_gradient: crate::case::PressureGradient::Standard,
-            shifting: crate::case::Shifting::None,
-            shifting_coefficient: 4.0,
-            cfl: 0.25,
-            reorder_every: 20,
-            structure_region: None,
-            moving_reach: None,
+            ..crate::physics::params::testing::params_2d()
         }
     }
 

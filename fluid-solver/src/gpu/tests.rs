@@ -528,13 +528,7 @@ fn evaluation_without_walls_equals_cpu() {
         let mut p = s.params.clone();
         p.density = method;
         let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
-        let mut seed = 99u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
-        };
+        let mut rnd = crate::physics::params::testing::uniform(99);
         let pts: Vec<Vect<2>> = sph_core::lattice::fill_box(&bx, p.dx)
             .into_iter()
             .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.3 * p.dx))

@@ -68,3 +68,54 @@ impl<const D: usize> FluidParams<D> {
         self.kernel.h()
     }
 }
+
+#[cfg(test)]
+pub(crate) mod testing {
+    //! Parameters and random numbers for the unit tests.
+
+    use super::*;
+    use crate::case::{DensityMethod, PressureGradient, Shifting, StructurePressure};
+    use sph_core::kernel::{lattice_sum, KernelKind};
+
+    /// 2D water at `dx` = 1 cm, Wendland at `h = 1.3 dx`, `c0` = 10 m/s, no gravity, the case
+    /// defaults for the methods (tests change what they exercise with struct-update syntax).
+    pub(crate) fn params_2d() -> FluidParams<2> {
+        let dx = 0.01;
+        let kernel = Kernel::new(KernelKind::WendlandC2, 1.3 * dx, 2);
+        FluidParams {
+            dx,
+            kernel,
+            rho0: 1000.0,
+            c0: 10.0,
+            gamma: 7.0,
+            nu: 1e-3,
+            alpha: 0.1,
+            delta: 0.1,
+            eta2: (0.1 * kernel.h()).powi(2),
+            mass: (1000.0 / lattice_sum(&kernel, dx, 2)) as Real,
+            gravity: Vect::<2>::zeros(),
+            density: DensityMethod::SummationCorrected,
+            wall_pressure: WallPressure::Eos,
+            structure_pressure: StructurePressure::Adami,
+            wall_velocity: WallVelocity::FreeSlip,
+            pressure_gradient: PressureGradient::Standard,
+            shifting: Shifting::None,
+            shifting_coefficient: 4.0,
+            cfl: 0.25,
+            reorder_every: 20,
+            structure_region: None,
+            moving_reach: None,
+        }
+    }
+
+    /// A linear congruential generator from `seed`: uniform numbers in [-0.5, 0.5).
+    pub(crate) fn uniform(seed: u64) -> impl FnMut() -> f32 {
+        let mut seed = seed;
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+        }
+    }
+}
