@@ -25,18 +25,14 @@ impl<const D: usize> CpuFluid<D> {
                 for (kk, b) in out.iter_mut().enumerate() {
                     let i = ci * CHUNK + kk;
                     let xi = pos[i];
-                    let (f0, f1, w1) = (
-                        list.offs[2 * kk] as usize,
-                        list.offs[2 * kk + 1] as usize,
-                        list.offs[2 * kk + 2] as usize,
-                    );
+                    let (fluid, walls) = list.ranges(kk);
                     let mut mm = Mat::<D>::zeros();
-                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid]) {
                         let j = j as usize;
                         let r = xi - pos[j];
                         mm -= (r * r.transpose()) * (m * inv_rho[j] * gf);
                     }
-                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                    for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
                         let j = j as usize;
                         let r = xi - w.pos[j];
                         let v: Real = m * w.scale(j) / w.rho[j];

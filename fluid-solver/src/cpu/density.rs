@@ -32,6 +32,18 @@ pub(crate) struct ChunkLists {
     pub offs: Vec<u32>,
 }
 
+impl ChunkLists {
+    /// The index ranges of particle `k`'s fluid and wall neighbours in `j` and `gf`.
+    pub fn ranges(&self, k: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let (f0, f1, w1) = (
+            self.offs[2 * k] as usize,
+            self.offs[2 * k + 1] as usize,
+            self.offs[2 * k + 2] as usize,
+        );
+        (f0..f1, f1..w1)
+    }
+}
+
 /// Candidates one particle can take without the slow path.
 const BUF: usize = 512;
 

@@ -421,6 +421,28 @@ mod stability_tests {
     use crate::case::DensityMethod;
     use sph_core::lattice::fill_box;
 
+    /// `state` as a free block (no walls, the grid around `bx`) after `steps` adaptive steps.
+    fn free_block(
+        p: &FluidParams<2>,
+        state: FluidState<2>,
+        bx: Aabb<2>,
+        steps: usize,
+    ) -> CpuFluid<2> {
+        let mut s = CpuFluid::from_state(
+            p.clone(),
+            state,
+            WallState::fixed(Vec::new(), 1000.0),
+            bx.grown(0.2),
+        );
+        let mut st = s.stats();
+        for _ in 0..steps {
+            let dt =
+                crate::physics::timestep::stable_dt(p.h(), p.c0, p.nu, p.cfl, st.u_max, st.a_max);
+            st = s.step(dt);
+        }
+        s
+    }
+
     /// A free block of fluid, no gravity, no walls, small random velocities: nothing drives the flow,
     /// so its kinetic energy must not grow (viscosity dissipates it), for every density method.
     #[test]
@@ -442,24 +464,7 @@ mod stability_tests {
                 *v = Vect::<2>::new(a, b) * 0.1;
             }
             let e0: f32 = state.vel.iter().map(|v| v.norm_squared()).sum();
-            let mut s = CpuFluid::from_state(
-                p.clone(),
-                state,
-                WallState::fixed(Vec::new(), 1000.0),
-                bx.grown(0.2),
-            );
-            let mut st = s.stats();
-            for _ in 0..400 {
-                let dt = crate::physics::timestep::stable_dt(
-                    p.h(),
-                    p.c0,
-                    p.nu,
-                    p.cfl,
-                    st.u_max,
-                    st.a_max,
-                );
-                st = s.step(dt);
-            }
+            let s = free_block(&p, state, bx, 400);
             let e1: f32 = s.fluid.vel.iter().map(|v| v.norm_squared()).sum();
             assert!(
                 e1.is_finite() && e1 <= e0,
@@ -500,24 +505,7 @@ mod stability_tests {
                 *v = Vect::<2>::new(rnd(), rnd()) * 0.1;
             }
             let e0: f32 = state.vel.iter().map(|v| v.norm_squared()).sum();
-            let mut s = CpuFluid::from_state(
-                p.clone(),
-                state,
-                WallState::fixed(Vec::new(), 1000.0),
-                bx.grown(0.2),
-            );
-            let mut st = s.stats();
-            for _ in 0..300 {
-                let dt = crate::physics::timestep::stable_dt(
-                    p.h(),
-                    p.c0,
-                    p.nu,
-                    p.cfl,
-                    st.u_max,
-                    st.a_max,
-                );
-                st = s.step(dt);
-            }
+            let s = free_block(&p, state, bx, 300);
             let e1: f32 = s.fluid.vel.iter().map(|v| v.norm_squared()).sum();
             assert!(e1.is_finite(), "{shifting:?}: kinetic energy {e0} -> {e1}");
             // the zero-order error from the last evaluation's lists, inside the block's core

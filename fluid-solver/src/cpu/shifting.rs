@@ -50,11 +50,7 @@ impl<const D: usize> CpuFluid<D> {
                 for (kk, dr) in out.iter_mut().enumerate() {
                     let i = ci * CHUNK + kk;
                     let xi = pos[i];
-                    let (f0, f1, w1) = (
-                        list.offs[2 * kk] as usize,
-                        list.offs[2 * kk + 1] as usize,
-                        list.offs[2 * kk + 2] as usize,
-                    );
+                    let (fluid, walls) = list.ranges(kk);
                     let mut mm = Mat::<D>::zeros();
                     let mut s = Vect::<D>::zeros();
                     let mut g = Vect::<D>::zeros();
@@ -66,7 +62,7 @@ impl<const D: usize> CpuFluid<D> {
                         g += grad * v;
                         s += grad * (v * (1.0 + R * q2 * q2));
                     };
-                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid]) {
                         let j = j as usize;
                         add(xi - pos[j], gf, m * inv_rho[j]);
                     }
@@ -74,7 +70,7 @@ impl<const D: usize> CpuFluid<D> {
                     // fluid particle's density, as Sun et al.'s mirrored ghosts): the walls' own
                     // densities (the EOS walls' summation at rest density) would read the
                     // compressed fluid beside them as a concentration gradient
-                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                    for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
                         let j = j as usize;
                         add(xi - w.pos[j], gf, m * w.scale(j) * inv_rho[i]);
                     }
