@@ -40,19 +40,15 @@ impl<const D: usize> CpuFluid<D> {
                 for (kk, out) in drho_c.iter_mut().enumerate() {
                     let i = ci * CHUNK + kk;
                     let (xi, vi, rhoi) = (pos[i], vel[i], rho[i]);
-                    let (f0, f1, w1) = (
-                        list.offs[2 * kk] as usize,
-                        list.offs[2 * kk + 1] as usize,
-                        list.offs[2 * kk + 2] as usize,
-                    );
+                    let (fluid, walls) = list.ranges(kk);
                     let mut dr: Real = 0.0;
-                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid]) {
                         let j = j as usize;
                         let grad = (xi - pos[j]) * gf;
                         dr += m * (vi - vel[j]).dot(&grad)
                             + delta_term * (rho[j] - rhoi) * (-gf) * inv_rho[j];
                     }
-                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                    for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
                         let j = j as usize;
                         dr += m * w.scale(j) * (vi - w.vel[j]).dot(&((xi - w.pos[j]) * gf));
                     }

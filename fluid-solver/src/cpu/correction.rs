@@ -3,11 +3,10 @@
 //! densities are known (their volumes `m s_w / rho_w` enter `M_i`).
 
 use rayon::prelude::*;
-use sph_core::Real;
 
 use super::density::CHUNK;
 use super::CpuFluid;
-use crate::physics::correction::{correction, Mat};
+use crate::physics::correction::{add_moment, correction, Mat};
 
 impl<const D: usize> CpuFluid<D> {
     /// `corr[i] = B_i` for every fluid particle.
@@ -29,14 +28,11 @@ impl<const D: usize> CpuFluid<D> {
                     let mut mm = Mat::<D>::zeros();
                     for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid]) {
                         let j = j as usize;
-                        let r = xi - pos[j];
-                        mm -= (r * r.transpose()) * (m * inv_rho[j] * gf);
+                        add_moment(&mut mm, &(xi - pos[j]), m * inv_rho[j], gf);
                     }
                     for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
                         let j = j as usize;
-                        let r = xi - w.pos[j];
-                        let v: Real = m * w.scale(j) / w.rho[j];
-                        mm -= (r * r.transpose()) * (v * gf);
+                        add_moment(&mut mm, &(xi - w.pos[j]), m * w.scale(j) / w.rho[j], gf);
                     }
                     *b = correction(&mm);
                 }

@@ -109,12 +109,8 @@ impl<const D: usize> CpuFluid<D> {
                     let inv_rhoi = inv_rho[i];
                     let bi = if CORR { Some(&corr[i]) } else { None };
                     let mut a = Vect::<D>::zeros();
-                    let (f0, f1, w1) = (
-                        list.offs[2 * kk] as usize,
-                        list.offs[2 * kk + 1] as usize,
-                        list.offs[2 * kk + 2] as usize,
-                    );
-                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                    let (fluid, walls) = list.ranges(kk);
+                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid.clone()]) {
                         let j = j as usize;
                         let r = xi - pos[j];
                         let r2 = r.norm_squared();
@@ -139,7 +135,7 @@ impl<const D: usize> CpuFluid<D> {
                         }
                         a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
                     }
-                    for (&j, &gf) in list.j[f1..w1].iter().zip(&list.gf[f1..w1]) {
+                    for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
                         let j = j as usize;
                         wall_pair(
                             &mut a,
@@ -152,7 +148,7 @@ impl<const D: usize> CpuFluid<D> {
                         );
                     }
                     acc_c[kk] = a + g;
-                    nbrs_c[kk] = (f1 - f0) as u32;
+                    nbrs_c[kk] = fluid.len() as u32;
                 }
             });
     }

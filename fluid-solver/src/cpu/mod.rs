@@ -518,9 +518,9 @@ mod stability_tests {
                     if !core.contains(&xi, 0.0) {
                         continue;
                     }
-                    let (f0, f1) = (list.offs[2 * kk] as usize, list.offs[2 * kk + 1] as usize);
+                    let (fluid, _) = list.ranges(kk);
                     let mut g = Vect::<2>::zeros();
-                    for (&j, &gf) in list.j[f0..f1].iter().zip(&list.gf[f0..f1]) {
+                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid]) {
                         let j = j as usize;
                         g += (xi - s.fluid.pos[j]) * (gf * p.mass / s.fluid.rho[j]);
                     }

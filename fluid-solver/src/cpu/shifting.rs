@@ -9,7 +9,7 @@
 //! (`numerics.shifting_coefficient`) keeps their shift per unit time whatever our step.
 //!
 //! The free surface (Marrone et al. 2010's indicator `lambda`, the smallest eigenvalue of the moment
-//! matrix `M_i` of `physics::correction`): a particle with `lambda < 0.4` (at the surface) is not
+//! matrix `M_i` of `physics::correction`, here with the walls as ghosts, as in the sum above): a particle with `lambda < 0.4` (at the surface) is not
 //! shifted, one with `0.4 <= lambda < 0.75` (within about a support of it) is shifted along the surface
 //! only, `dr - n (n . dr)` with `n` the direction of `sum_j gradW_ij V_j`; inside the fluid the whole
 //! `dr`. The shift moves a particle without changing its velocity or density (the continuity density
@@ -20,7 +20,7 @@ use sph_core::{Real, Vect};
 
 use super::density::CHUNK;
 use super::CpuFluid;
-use crate::physics::correction::{min_eigenvalue, Mat};
+use crate::physics::correction::{add_moment, min_eigenvalue, Mat};
 
 /// Sun et al.'s `R`.
 const R: Real = 0.2;
@@ -58,7 +58,7 @@ impl<const D: usize> CpuFluid<D> {
                         let grad = r * gf;
                         let q = k.w(r.norm()) / w_dx;
                         let q2 = q * q;
-                        mm -= (r * r.transpose()) * (v * gf);
+                        add_moment(&mut mm, &r, v, gf);
                         g += grad * v;
                         s += grad * (v * (1.0 + R * q2 * q2));
                     };

@@ -20,7 +20,7 @@
 //! rather than its root so that both backends compute it without `pow`.
 
 use nalgebra::SMatrix;
-use sph_core::Real;
+use sph_core::{Real, Vect};
 
 /// A `D x D` matrix of the solver's precision.
 pub type Mat<const D: usize> = SMatrix<Real, D, D>;
@@ -29,6 +29,13 @@ pub type Mat<const D: usize> = SMatrix<Real, D, D>;
 pub const BLEND_LOW: Real = 0.2;
 /// `det(M)^(1/D)` above which `B = M^-1`.
 pub const BLEND_HIGH: Real = 0.4;
+
+/// Adds to `m` the moment term of a neighbour at `r = x_i - x_j` with `W'(r)/r` = `gf` and volume
+/// `v`: `m -= r r^T (v gf)` (the products `r_a r_b` first, as the shaders' `moment_add`).
+#[inline(always)]
+pub fn add_moment<const D: usize>(m: &mut Mat<D>, r: &Vect<D>, v: Real, gf: Real) {
+    *m -= (r * r.transpose()) * (v * gf);
+}
 
 /// The blend's range of `det(M)`: `(0.2^D, 0.4^D)`, written as the shaders write them.
 pub fn blend_range(d: usize) -> (Real, Real) {
