@@ -12,7 +12,7 @@ use spillway_geometry::Motion;
 use crate::case::{PressureGradient, ProbeKind, ProbeSpec};
 use crate::cpu::{wall_pair, PairConsts};
 use crate::moving::MovingGroup;
-use crate::physics::correction::{correction, Mat};
+use crate::physics::correction::{add_moment, correction, Mat};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, WallState};
 
@@ -51,11 +51,33 @@ pub enum Probe<const D: usize> {
     },
 }
 
-/// Cell lists for wall-force probes: over the fluid, and over the walls where the pressure gradient
-/// is corrected (each fluid particle's `B` is recomputed from the state).
+/// Cell lists for wall-force probes: over the fluid, and, where the pressure gradient is corrected,
+/// over the walls with the fluid particles' `B` recomputed from the state (each once per sample, when
+/// a probed wall first needs it).
 struct Grids<const D: usize> {
     fluid: CellGrid<D>,
-    walls: Option<CellGrid<D>>,
+    corrected: Option<Corrections<D>>,
+}
+
+/// The walls' cell list and the fluid particles' `B` computed so far in this sample.
+struct Corrections<const D: usize> {
+    walls: CellGrid<D>,
+    b: std::cell::RefCell<Vec<Option<Mat<D>>>>,
+}
+
+impl<const D: usize> Corrections<D> {
+    /// Fluid particle `i`'s `B` (computed on first use).
+    fn of(
+        &self,
+        i: usize,
+        state: &FluidState<D>,
+        walls: &WallState<D>,
+        params: &FluidParams<D>,
+        fluid_grid: &CellGrid<D>,
+    ) -> Mat<D> {
+        *self.b.borrow_mut()[i]
+            .get_or_insert_with(|| correction_at(i, state, walls, params, fluid_grid, &self.walls))
+    }
 }
 
 /// Fluid particle `i`'s correction matrix `B_i` from the state (the backend's, to round-off: the
@@ -76,7 +98,12 @@ fn correction_at<const D: usize>(
         let r = xi - state.pos[j];
         let r2 = r.norm_squared();
         if r2 < s2 && j != i {
-            m -= (r * r.transpose()) * (params.mass / state.rho[j] * k.grad_factor(r2.sqrt()));
+            add_moment(
+                &mut m,
+                &r,
+                params.mass / state.rho[j],
+                k.grad_factor(r2.sqrt()),
+            );
         }
     });
     wall_grid.for_each_candidate(&xi, |j| {
@@ -84,7 +111,7 @@ fn correction_at<const D: usize>(
         let r2 = r.norm_squared();
         if r2 < s2 {
             let v = params.mass * walls.scale(j) / walls.rho[j];
-            m -= (r * r.transpose()) * (v * k.grad_factor(r2.sqrt()));
+            add_moment(&mut m, &r, v, k.grad_factor(r2.sqrt()));
         }
     });
     correction(&m)
@@ -161,8 +188,12 @@ impl<const D: usize> Probe<D> {
             .any(|p| matches!(p, Probe::WallForce { .. }))
             .then(|| Grids {
                 fluid: grid_of(&state.pos),
-                walls: (params.pressure_gradient == PressureGradient::Corrected)
-                    .then(|| grid_of(&walls.pos)),
+                corrected: (params.pressure_gradient == PressureGradient::Corrected).then(|| {
+                    Corrections {
+                        walls: grid_of(&walls.pos),
+                        b: std::cell::RefCell::new(vec![None; state.len()]),
+                    }
+                }),
             });
         probes
             .iter()
@@ -217,9 +248,9 @@ impl<const D: usize> Probe<D> {
                                     walls.scale(w),
                                 ),
                                 grids
-                                    .walls
+                                    .corrected
                                     .as_ref()
-                                    .map(|wg| correction_at(i, state, walls, params, grid, wg))
+                                    .map(|c| c.of(i, state, walls, params, grid))
                                     .as_ref(),
                             );
                         }
