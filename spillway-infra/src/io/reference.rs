@@ -53,6 +53,9 @@ pub struct ErrorStats {
     pub points: usize,
     /// Reference points in the compare range that the simulation did not reach (not compared).
     pub points_not_reached: usize,
+    /// Reference points where the simulated value is NaN (an elevation probe on a dry line): not
+    /// compared.
+    pub points_undefined: usize,
     /// Largest `|sim - ref|`, SI.
     pub max_abs_error: f64,
     /// RMS of `sim - ref`, SI.
@@ -155,6 +158,10 @@ impl ReferenceSeries {
                 st.points_not_reached += 1;
                 continue;
             };
+            if sim.is_nan() {
+                st.points_undefined += 1;
+                continue;
+            }
             let e = sim - self.v[k];
             st.points += 1;
             st.max_abs_error = st.max_abs_error.max(e.abs());
@@ -177,6 +184,7 @@ impl ReferenceSeries {
                 }
             }
             for (t, v) in sim_t.iter().zip(sim_v) {
+                // NaN (a dry elevation probe) never compares greater.
                 if *t >= t0 - 1e-12 && *t <= t1 + 1e-12 && v.abs() > st.peak[0].abs() {
                     st.peak = [*v, *t];
                 }
@@ -259,5 +267,23 @@ mod tests {
         assert_eq!(st.reference_peak, [30.0, 4.0]);
         assert_eq!(st.peak, [33.0, 4.0]);
         assert!((st.peak_error - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn undefined_simulated_values_are_left_out() {
+        // An elevation probe reads NaN while its line is dry: those points are counted, not compared,
+        // and the statistics of the others stay finite.
+        let r = ReferenceSeries {
+            label: "r".into(),
+            source: vec![],
+            t: vec![0.0, 1.0, 2.0, 3.0],
+            v: vec![0.0, 1.0, 2.0, 4.0],
+            compared: vec![true; 4],
+        };
+        let st = r.errors(&[0.0, 1.0, 2.0, 3.0], &[f64::NAN, f64::NAN, 2.2, 4.4]);
+        assert_eq!((st.points, st.points_undefined), (2, 2));
+        assert!((st.max_rel_error - 0.1).abs() < 1e-12);
+        assert!((st.rms_abs_error - ((0.04 + 0.16) / 2.0f64).sqrt()).abs() < 1e-12);
+        assert_eq!(st.peak, [4.4, 3.0]);
     }
 }
