@@ -292,6 +292,70 @@ fn footprint<const D: usize>(
     ]
 }
 
+/// Fluid-wall spacing below which the initial state counts as crowded (in dx): particles on one
+/// lattice are at least dx apart.
+const CROWDED: Real = 0.9;
+
+/// The fluid particles closer than `CROWDED dx` to a wall particle: their number, the closest
+/// distance and where; `None` if there are none.
+fn crowded<const D: usize>(
+    fluid: &[Vect<D>],
+    walls: &[Vect<D>],
+    dx: Real,
+) -> Option<(usize, Real, Vect<D>)> {
+    use rayon::prelude::*;
+    use std::collections::HashMap;
+    let cell = |x: &Vect<D>| -> [i64; D] { std::array::from_fn(|d| (x[d] / dx).floor() as i64) };
+    let mut grid: HashMap<[i64; D], Vec<usize>> = HashMap::new();
+    for (k, w) in walls.iter().enumerate() {
+        grid.entry(cell(w)).or_default().push(k);
+    }
+    let limit = CROWDED * dx;
+    let hits: Vec<(Real, Vect<D>)> = fluid
+        .par_iter()
+        .filter_map(|x| {
+            let c = cell(x);
+            let mut best = Real::INFINITY;
+            for off in 0..3usize.pow(D as u32) {
+                let key: [i64; D] =
+                    std::array::from_fn(|d| c[d] + (off / 3usize.pow(d as u32) % 3) as i64 - 1);
+                for &k in grid.get(&key).map(Vec::as_slice).unwrap_or_default() {
+                    best = best.min((walls[k] - x).norm());
+                }
+            }
+            (best < limit).then_some((best, *x))
+        })
+        .collect();
+    let first = hits.iter().min_by(|a, b| a.0.total_cmp(&b.0))?;
+    Some((hits.len(), first.0, first.1))
+}
+
+/// A box container's wall layers on the lattice anchored at `anchor` (sites `anchor + (i + 1/2) dx`):
+/// the sites inside the box grown by `layers dx` on its closed faces and outside the box itself, the
+/// rule of [`container_walls`] (which anchors the lattice at the grown box's `min`).
+fn anchored_container<const D: usize>(
+    inner: &Aabb<D>,
+    anchor: [f64; 3],
+    dx: f64,
+    layers: usize,
+    open: [(bool, bool); D],
+) -> Vec<Vect<D>> {
+    let thick = layers as f64 * dx;
+    let (mut lo, mut hi) = ([0.0; 3], [0.0; 3]);
+    for d in 0..D {
+        lo[d] = inner.min[d] as f64 - if open[d].0 { 0.0 } else { thick };
+        hi[d] = inner.max[d] as f64 + if open[d].1 { 0.0 } else { thick };
+    }
+    let eps = 1e-3 * dx;
+    spillway_geometry::lattice_sites(lo, hi, anchor, dx, D, |p| {
+        (0..D).all(|d| p[d] > lo[d] + eps && p[d] < hi[d] - eps)
+            && (0..D).any(|d| p[d] < inner.min[d] as f64 - eps || p[d] > inner.max[d] as f64 + eps)
+    })
+    .into_iter()
+    .map(to_vect)
+    .collect()
+}
+
 /// The lattice sites filling `shape`. A box on its own lattice (anchored at its `min`) is filled as
 /// boxes always were, in the fluid's precision (`sph-core`'s `fill_box`), so a box case keeps its
 /// particles bit for bit; any other shape through `spillway-geometry`.
@@ -484,7 +548,14 @@ fn build<const D: usize>(
         let key = format!("fluid.walls[{}]", w.index);
         let pts: Vec<Vect<D>> = match (w.layers, w.box_container()) {
             (None, _) => fill_shape::<D>(&w.shape, f.dx),
-            (Some(l), Some(inner)) => container_walls(&inner, dx, l, w.open),
+            (Some(l), Some(inner)) => match w.shape.as_box() {
+                // A box container on a lattice of its own `anchor` (not its `min`): the same walls
+                // on that lattice, so a fluid block with the same anchor lines up with them.
+                Some((min, _)) if min != w.shape.anchor => {
+                    anchored_container(&inner, w.shape.anchor, f.dx, l, w.open)
+                }
+                _ => container_walls(&inner, dx, l, w.open),
+            },
             (Some(l), None) => spillway_geometry::shell(&w.shape, f.dx, l as f64 * f.dx)
                 .into_iter()
                 .map(to_vect)
@@ -559,6 +630,22 @@ fn build<const D: usize>(
         .collect();
     if fluid.is_empty() && !ck.has_error("fluid.blocks") {
         ck.error("fluid.blocks", "the blocks hold no fluid particle");
+    }
+    let all_walls: Vec<Vect<D>> = walls
+        .iter()
+        .chain(moving.iter().flat_map(|g| g.rest.iter()))
+        .copied()
+        .collect();
+    if let Some((n, closest, at)) = crowded(&fluid, &all_walls, f.dx as Real) {
+        tracing::warn!(
+            "case `{}`: {n} fluid particles lie closer than {CROWDED} dx to a wall particle (the closest \
+             {:.2} dx, near {:?} m): the blocks and the walls are not on one lattice, and the \
+             summation density starts up to tens of percent high there; give them one `anchor` \
+             (cases/README.md, Shapes)",
+            c.name,
+            closest / f.dx as Real,
+            at.as_slice()
+        );
     }
 
     // Domain.
@@ -863,4 +950,70 @@ fn resolve_moving<const D: usize>(
         offset += n;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sorted(mut v: Vec<Vect<2>>) -> Vec<[i64; 2]> {
+        let mut k: Vec<[i64; 2]> = v
+            .drain(..)
+            .map(|x| [(x[0] * 1e5).round() as i64, (x[1] * 1e5).round() as i64])
+            .collect();
+        k.sort();
+        k
+    }
+
+    #[test]
+    fn an_anchored_box_container_is_the_container_on_its_lattice() {
+        let inner = Aabb::<2>::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.1, 0.08));
+        let open = [(false, false), (false, true)];
+        // Anchored at its own min: the particles of the unanchored container.
+        let a = anchored_container(&inner, [0.0, 0.0, 0.0], 0.01, 3, open);
+        assert_eq!(sorted(a), sorted(container_walls(&inner, 0.01, 3, open)));
+        // A width that is no multiple of dx (0.103), anchored on its right face: the right wall's first
+        // layer sits dx/2 outside that face, the left one where that lattice first leaves x = 0
+        // (0.103 - 10.5 dx = -0.002), and the walls are as thick as ever.
+        let inner = Aabb::<2>::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.103, 0.08));
+        let w = anchored_container(&inner, [0.103, 0.0, 0.0], 0.01, 3, open);
+        let right = w
+            .iter()
+            .filter(|x| x[0] > 0.103)
+            .map(|x| x[0])
+            .fold(1.0, f32::min);
+        assert!((right - 0.108).abs() < 1e-6, "first right layer at {right}");
+        let left = w
+            .iter()
+            .filter(|x| x[0] < 0.0)
+            .map(|x| x[0])
+            .fold(-1.0, f32::max);
+        assert!((left + 0.002).abs() < 1e-6, "first left layer at {left}");
+        assert!(w.iter().all(|x| !inner.contains(x, -1e-6)));
+        // 3 layers under the floor across the grown width, 3 on each side up the open top.
+        let floor = w.iter().filter(|x| x[1] < 0.0).count();
+        assert_eq!(floor, 3 * (10 + 6));
+        assert_eq!(w.len() - floor, 2 * 3 * 8);
+    }
+
+    #[test]
+    fn fluid_off_the_walls_lattice_is_crowded() {
+        let dx = 0.01;
+        let inner = Aabb::<2>::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.103, 0.08));
+        let open = [(false, false), (false, true)];
+        let walls = container_walls(&inner, dx, 3, open);
+        // The water on the walls' lattice: never closer than dx.
+        let on = fill_box(&inner, dx);
+        assert!(crowded(&on, &walls, dx).is_none());
+        // The same water moved 0.3 dx (as anchored on the right face, 0.103): its last column 0.7 dx
+        // from the right wall's first layer (at 0.105), 8 particles high.
+        let off: Vec<Vect<2>> = on
+            .iter()
+            .map(|x| Vect::<2>::new(x[0] + 0.003, x[1]))
+            .collect();
+        let (n, closest, at) = crowded(&off, &walls, dx).expect("crowded");
+        assert_eq!(n, 8);
+        assert!((closest - 0.007).abs() < 1e-6, "closest {closest}");
+        assert!((at[0] - 0.098).abs() < 1e-6);
+    }
 }
