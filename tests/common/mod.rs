@@ -48,6 +48,48 @@ pub fn run_ok(bin: &str, args: &[&str]) -> Output {
     out
 }
 
+/// A column of a reference file of `cases/reference/` (`#` source lines, a header, rows of numbers)
+/// with its first column (the times), in the file's units.
+pub fn reference_column(file: &str, name: &str) -> (Vec<f64>, Vec<f64>) {
+    let path = root().join("cases/reference").join(file);
+    let text = std::fs::read_to_string(&path).expect("reference file");
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == name).expect("column");
+    lines
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            (c[0], c[k])
+        })
+        .unzip()
+}
+
+/// Linear interpolation of `(t, v)` (times increasing) at `x`, clamped to the ends.
+pub fn interpolate(t: &[f64], v: &[f64], x: f64) -> f64 {
+    let k = t.partition_point(|&s| s < x).clamp(1, t.len() - 1);
+    let w = ((x - t[k - 1]) / (t[k] - t[k - 1])).clamp(0.0, 1.0);
+    v[k - 1] + w * (v[k] - v[k - 1])
+}
+
+/// RMS of a simulated series `(ts, vs)` against a reference `(te, ve)` at the reference's points with
+/// `lo <= t <= hi`, the simulation interpolated linearly.
+pub fn rms_against(te: &[f64], ve: &[f64], ts: &[f64], vs: &[f64], lo: f64, hi: f64) -> f64 {
+    let d: Vec<f64> = te
+        .iter()
+        .zip(ve)
+        .filter(|(t, _)| (lo..=hi).contains(*t))
+        .map(|(t, v)| interpolate(ts, vs, *t) - v)
+        .collect();
+    assert!(!d.is_empty(), "no reference point in [{lo}, {hi}]");
+    (d.iter().map(|e| e * e).sum::<f64>() / d.len() as f64).sqrt()
+}
+
+/// A column of `probes.csv` by name.
+pub fn probe_column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
+    let k = header.iter().position(|h| h == name).expect("probe column");
+    rows.iter().map(|r| r[k]).collect()
+}
+
 /// `probes.csv` as (header, rows).
 pub fn read_probes(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(dir.join("probes.csv")).expect("probes.csv");

@@ -1,0 +1,63 @@
+//! Buchner 2002's dam break onto a wall (`cases/dam_break_buchner_2d.toml`), 2D, at the committed
+//! baseline's dx = 10 mm (H/60) with today's defaults: the wall pressures P1 and P2 against the
+//! experiment after the impact (the quasi-static phase, t sqrt(g/H) in [4, 6]), and the time of P1's
+//! first rise against the experiment's. The impact's peak itself is left out: at this resolution it
+//! is a spike whose value changes with round-off (docs/validation/dam_break_buchner_2d.md).
+
+use spillway_tests::*;
+
+const H: f64 = 0.6;
+const G: f64 = 9.81;
+
+/// Bounds from the committed H/60 run (docs/validation/dam_break_buchner_2d.md): the quasi-static RMS
+/// against the experiment, measured 0.341 (P1) and 0.220 (P2) rho g H, plus 0.05 rho g H (the
+/// experiment's own point-to-point scatter there, up to 0.1); P1's first rise above 0.1 rho g H at
+/// most 0.6 t* after the experiment's 2.49 and 0.2 before it (measured 2.94: 0.45 late, the
+/// baseline's known delay, a thin jet at zero pressure reaching the sensor first).
+#[test]
+fn buchner_wall_pressures_after_the_impact() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bu");
+    let t_scale = (H / G).sqrt();
+    let p_scale = 1000.0 * G * H;
+    run_ok(
+        "fluid-solver",
+        &[
+            "run",
+            case("dam_break_buchner_2d.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--end-time",
+            &format!("{}", 6.05 * t_scale),
+            "--set",
+            "output_interval=0.5",
+        ],
+    );
+    let (header, rows) = read_probes(&out);
+    let ts: Vec<f64> = probe_column(&header, &rows, "t")
+        .iter()
+        .map(|t| t / t_scale)
+        .collect();
+    for (sensor, bound) in [("P1", 0.391), ("P2", 0.270)] {
+        let (te, ve) = reference_column(&format!("buchner2002_exp_pressure_{sensor}.csv"), sensor);
+        let vs: Vec<f64> = probe_column(&header, &rows, &sensor.to_lowercase())
+            .iter()
+            .map(|p| p / p_scale)
+            .collect();
+        let rms = rms_against(&te, &ve, &ts, &vs, 4.0, 6.0);
+        eprintln!("Buchner H/60, {sensor}: quasi-static RMS {rms:.3} rho g H");
+        assert!(rms < bound, "{sensor}: quasi-static RMS {rms}");
+        if sensor == "P1" {
+            let rise =
+                |t: &[f64], v: &[f64]| t.iter().zip(v).find(|(_, p)| **p > 0.1).map(|(t, _)| *t);
+            let (re, rs) = (rise(&te, &ve).unwrap(), rise(&ts, &vs).unwrap());
+            eprintln!(
+                "Buchner H/60, P1 first above 0.1 rho g H at t* {rs:.3} (experiment {re:.3})"
+            );
+            assert!(
+                rs > re - 0.2 && rs < re + 0.6,
+                "P1 rises at t* {rs}, the experiment at {re}"
+            );
+        }
+    }
+}
