@@ -41,8 +41,9 @@ fn run(out: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 /// heights' RMS against the experiment at its 1 kHz samples, measured 7.9 mm (H4, in the reservoir) and
 /// 15.2 mm (H2, halfway to the box) plus 4 mm (the records' own noise: 2-3 mm between neighbouring
 /// samples); the pressure impulse of the first impact on the box's front face (P1-P4 summed over
-/// t = 0.3-0.8 s) within 10% of the experiment's (measured -0.7%; the single sensors at this resolution
-/// differ by up to 28% each: the kernel support, 0.12 m, spans all four, 0.04 m apart).
+/// t = 0.3-0.8 s) within 10% of the experiment's (measured -0.7%: the single sensors at this resolution
+/// differ by up to 32% each and cancel, the kernel support, 0.12 m, spanning all four, 0.04 m apart; a
+/// regression bound on this resolution's value, not a converged one: 25 mm reads -32%).
 #[test]
 fn spheric2_heights_and_first_impact_against_the_experiment() {
     let tmp = tempfile::tempdir().unwrap();

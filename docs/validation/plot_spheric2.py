@@ -105,6 +105,8 @@ def main():
         for label, r in runs:
             ax.plot(r["time"], [p / 1000.0 for p in r[s.lower()]], lw=1, label=label)
         ax.set_ylabel(f"{s} (kPa)")
+        # The first contact's spikes (printed above) would flatten the rest: clipped.
+        ax.set_ylim(*((-5, 30) if s in ("P1", "P3") else (-2, 8)))
     for ax, s in zip(axes[2:].flat, ["H1", "H2", "H3", "H4"]):
         ax.plot(te, exp[s], color="k", lw=0.6, label="Kleefsman et al. 2005 (experiment)")
         for label, r in runs:
