@@ -296,38 +296,36 @@ fn footprint<const D: usize>(
 /// lattice are at least dx apart.
 const CROWDED: Real = 0.9;
 
-/// The fluid particles closer than `CROWDED dx` to a wall particle: their number, the closest
-/// distance and where; `None` if there are none.
+/// The fluid particles closer than `CROWDED dx` to a particle of any of the wall `groups`: their
+/// number, the closest distance and where; `None` if there are none. One cell list (`sph-core`'s)
+/// per group, of cells 2 dx wide (fewer cells than the fluid's own grid), searched one cell out.
 fn crowded<const D: usize>(
     fluid: &[Vect<D>],
-    walls: &[Vect<D>],
+    groups: &[&[Vect<D>]],
     dx: Real,
 ) -> Option<(usize, Real, Vect<D>)> {
     use rayon::prelude::*;
-    use std::collections::HashMap;
-    let cell = |x: &Vect<D>| -> [i64; D] { std::array::from_fn(|d| (x[d] / dx).floor() as i64) };
-    let mut grid: HashMap<[i64; D], Vec<usize>> = HashMap::new();
-    for (k, w) in walls.iter().enumerate() {
-        grid.entry(cell(w)).or_default().push(k);
-    }
     let limit = CROWDED * dx;
-    let hits: Vec<(Real, Vect<D>)> = fluid
-        .par_iter()
-        .filter_map(|x| {
-            let c = cell(x);
-            let mut best = Real::INFINITY;
-            for off in 0..3usize.pow(D as u32) {
-                let key: [i64; D] =
-                    std::array::from_fn(|d| c[d] + (off / 3usize.pow(d as u32) % 3) as i64 - 1);
-                for &k in grid.get(&key).map(Vec::as_slice).unwrap_or_default() {
-                    best = best.min((walls[k] - x).norm());
-                }
-            }
-            (best < limit).then_some((best, *x))
-        })
-        .collect();
-    let first = hits.iter().min_by(|a, b| a.0.total_cmp(&b.0))?;
-    Some((hits.len(), first.0, first.1))
+    let mut best = vec![Real::INFINITY; fluid.len()];
+    for walls in groups.iter().filter(|w| !w.is_empty()) {
+        let (mut lo, mut hi) = (walls[0], walls[0]);
+        for x in walls.iter().chain(fluid) {
+            lo = lo.inf(x);
+            hi = hi.sup(x);
+        }
+        let mut grid = sph_core::grid::CellGrid::new(lo, hi, 2.0 * dx);
+        grid.build(walls);
+        best.par_iter_mut().zip(fluid).for_each(|(b, x)| {
+            grid.for_each_candidate(x, |k| *b = b.min((walls[k] - x).norm()));
+        });
+    }
+    let hits = best.iter().filter(|b| **b < limit).count();
+    let (k, d) = best
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .filter(|(_, d)| **d < limit)?;
+    Some((hits, *d, fluid[k]))
 }
 
 /// A box container's wall layers on the lattice anchored at `anchor` (sites `anchor + (i + 1/2) dx`):
@@ -631,12 +629,10 @@ fn build<const D: usize>(
     if fluid.is_empty() && !ck.has_error("fluid.blocks") {
         ck.error("fluid.blocks", "the blocks hold no fluid particle");
     }
-    let all_walls: Vec<Vect<D>> = walls
-        .iter()
-        .chain(moving.iter().flat_map(|g| g.rest.iter()))
-        .copied()
+    let groups: Vec<&[Vect<D>]> = std::iter::once(&walls[..])
+        .chain(moving.iter().map(|g| &g.rest[..]))
         .collect();
-    if let Some((n, closest, at)) = crowded(&fluid, &all_walls, f.dx as Real) {
+    if let Some((n, closest, at)) = crowded(&fluid, &groups, f.dx as Real) {
         tracing::warn!(
             "case `{}`: {n} fluid particles lie closer than {CROWDED} dx to a wall particle (the closest \
              {:.2} dx, near {:?} m): the blocks and the walls are not on one lattice, and the \
@@ -1004,14 +1000,14 @@ mod tests {
         let walls = container_walls(&inner, dx, 3, open);
         // The water on the walls' lattice: never closer than dx.
         let on = fill_box(&inner, dx);
-        assert!(crowded(&on, &walls, dx).is_none());
+        assert!(crowded(&on, &[&walls], dx).is_none());
         // The same water moved 0.3 dx (as anchored on the right face, 0.103): its last column 0.7 dx
         // from the right wall's first layer (at 0.105), 8 particles high.
         let off: Vec<Vect<2>> = on
             .iter()
             .map(|x| Vect::<2>::new(x[0] + 0.003, x[1]))
             .collect();
-        let (n, closest, at) = crowded(&off, &walls, dx).expect("crowded");
+        let (n, closest, at) = crowded(&off, &[&walls], dx).expect("crowded");
         assert_eq!(n, 8);
         assert!((closest - 0.007).abs() < 1e-6, "closest {closest}");
         assert!((at[0] - 0.098).abs() < 1e-6);
