@@ -1,11 +1,11 @@
 //! The coupled rubber gate (Antoci et al. 2007) with the real solvers as separate processes, at a
 //! coarse resolution: the gate's free end against the experiment, and a participant killed mid-run.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use spillway_tests::{binary, case, pvd_files, read_summary, rms_vs_experiment};
+use spillway_tests::{binary, case, pvd_files, read_summary, rms_vs_experiment, shared_run};
 
 /// The coarse resolution of CI: 1.25 mm, the gate 4 particles thick (the validation runs 1 mm).
 const COARSE: [&str; 4] = ["--set", "fluid.dx=0.00125", "--set", "solid.dx=0.00125"];
@@ -21,19 +21,25 @@ fn coupler(out: &Path, extra: &[&str]) -> Command {
     c
 }
 
+/// The coarse gate, serial-explicit at the fluid's step, to 0.2 s: one run per test process, shared by
+/// the tests that assert on it (here and `coupled_implicit.rs`, which reads its first 0.044 s).
+pub(crate) fn coarse_explicit_gate() -> PathBuf {
+    shared_run("coarse-explicit-gate", |out| {
+        let o = coupler(out, &["--end-time", "0.2"]).output().unwrap();
+        assert!(
+            o.status.success(),
+            "coupler failed ({}):\n{}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr)
+        );
+    })
+}
+
 /// Source: Antoci, Gallati & Sibilla 2007, the experiment's gate-tip displacement (digitised, in
 /// cases/reference/). Issue 4's bound for the coarse CI run to 0.2 s: RMS error of dx below 8 mm.
 #[test]
 fn coarse_gate_follows_the_experiment() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("gate");
-    let o = coupler(&out, &["--end-time", "0.2"]).output().unwrap();
-    assert!(
-        o.status.success(),
-        "coupler failed ({}):\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let out = coarse_explicit_gate();
     let s = read_summary(&out);
     assert_eq!(s["status"], "completed", "{s}");
     let left = coupler::leftover_services(s["run_id"].as_str().unwrap());

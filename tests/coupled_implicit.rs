@@ -5,7 +5,9 @@
 use std::path::Path;
 use std::process::Command;
 
-use spillway_tests::{binary, case, read_probes, read_summary, rms_vs_experiment};
+use spillway_tests::{
+    binary, case, probe_column, read_probes, read_summary, reference_column, rms_against,
+};
 
 /// The coarse resolution of CI (as `coupled_gate.rs`).
 const COARSE: [&str; 4] = ["--set", "fluid.dx=0.00125", "--set", "solid.dx=0.00125"];
@@ -57,15 +59,19 @@ fn converged_everywhere(s: &serde_json::Value) {
 /// experiment stays within 1% of the serial-explicit run's at the fluid's own step (1.5625e-5 s): the
 /// converged iterations recover what the explicit scheme needs four times as many windows for (the
 /// explicit scheme at the long window is the iteration 0 of each window, which the implicit one
-/// corrects).
+/// corrects). Both RMS errors are taken here from the runs' probes at the experiment's points up to
+/// 0.044 s (two), the simulation interpolated linearly.
 #[test]
 fn implicit_gate_at_four_fluid_steps_per_window_matches_explicit() {
-    let dir = tempfile::tempdir().unwrap();
-    let ex = gate(&dir.path().join("explicit"), &["--end-time", "0.044"]);
+    // The explicit run is the coarse gate of `coupled_gate.rs` (to 0.2 s, shared), read to 0.044 s.
+    let ex_out = crate::coupled_gate::coarse_explicit_gate();
+    let ex = read_summary(&ex_out);
     let dt = ex["time_window"].as_f64().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let im_out = dir.path().join("implicit");
     let window = format!("coupling.time_window={:e}", 4.0 * dt);
     let im = gate(
-        &dir.path().join("implicit"),
+        &im_out,
         &[
             "--end-time",
             "0.044",
@@ -81,10 +87,16 @@ fn implicit_gate_at_four_fluid_steps_per_window_matches_explicit() {
         im["time_window"]
     );
     converged_everywhere(&im);
-    let (e, i) = (
-        rms_vs_experiment(&ex["solid"], "gate_tip_dx"),
-        rms_vs_experiment(&im["solid"], "gate_tip_dx"),
-    );
+    let (te, ve) = reference_column("antoci2007_gate_experiment_dx.csv", "dx");
+    let rms_to = |out: &Path| {
+        let (header, rows) = read_probes(&out.join("solid"));
+        let (t, v) = (
+            probe_column(&header, &rows, "t"),
+            probe_column(&header, &rows, "gate_tip_dx"),
+        );
+        rms_against(&te, &ve, &t, &v, 0.0, 0.044)
+    };
+    let (e, i) = (rms_to(&ex_out), rms_to(&im_out));
     let it = &im["iterations"];
     eprintln!(
         "gate to 0.044 s: explicit (dt_w {dt:e} s) RMS dx {e:.4e} m; serial-implicit (dt_w {:e} s) RMS dx {i:.4e} m, iterations/window mean {} max {}",

@@ -190,3 +190,55 @@ pub fn assert_refused(bin: &str, args: &[&str], want: &[&str]) -> String {
     }
     err
 }
+
+/// The output folder of a run several tests assert on, made once per test process: the first test to
+/// ask runs `run` into the folder (the others asking meanwhile wait for it), later ones get the folder
+/// as it is. The folders live in `target/tmp/shared-runs-<pid>/<name>`; those of test processes no
+/// longer alive are removed when the first is made.
+pub fn shared_run(name: &str, run: impl FnOnce(&Path)) -> PathBuf {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    static RUNS: OnceLock<Mutex<HashMap<String, Arc<OnceLock<PathBuf>>>>> = OnceLock::new();
+    let cell = RUNS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(name.to_string())
+        .or_default()
+        .clone();
+    cell.get_or_init(|| {
+        let out = shared_runs_dir().join(name);
+        let _ = std::fs::remove_dir_all(&out);
+        run(&out);
+        out
+    })
+    .clone()
+}
+
+/// This test process's folder of shared runs (see [`shared_run`]), made on first use.
+fn shared_runs_dir() -> PathBuf {
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        let tmp = exe
+            .ancestors()
+            .nth(3)
+            .expect("target/<profile>/deps/<test>")
+            .join("tmp");
+        let prefix = "shared-runs-";
+        for e in std::fs::read_dir(&tmp).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let dead = name
+                .strip_prefix(prefix)
+                .and_then(|p| p.parse::<u32>().ok())
+                .is_some_and(|p| !Path::new("/proc").join(p.to_string()).exists());
+            if dead && Path::new("/proc/self").exists() {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+        let dir = tmp.join(format!("{prefix}{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("target/tmp");
+        dir
+    })
+    .clone()
+}
