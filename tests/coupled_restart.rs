@@ -11,7 +11,10 @@ fn coupler(out: &Path, extra: &[&str]) {
     coupler_every(out, "0.01", extra)
 }
 
-/// As [`coupler`], with checkpoints every `every` s.
+/// As [`coupler`], with checkpoints every `every` s. At 2.5 mm (the gate two particles thick, as the
+/// GPU twins of `coupled_gpu.rs`): what a restart must reproduce, every participant's and the coupler's
+/// state byte for byte, does not depend on the resolution, and at 2.5 mm the five runs of three
+/// simulations each cost an eighth of what they cost at the gate tests' 1.25 mm.
 fn coupler_every(out: &Path, every: &str, extra: &[&str]) {
     let o = Command::new(binary("coupler"))
         .arg("run")
@@ -20,9 +23,9 @@ fn coupler_every(out: &Path, every: &str, extra: &[&str]) {
         .arg(out)
         .args([
             "--set",
-            "fluid.dx=0.00125",
+            "fluid.dx=0.0025",
             "--set",
-            "solid.dx=0.00125",
+            "solid.dx=0.0025",
             "--checkpoint-every",
             every,
         ])
