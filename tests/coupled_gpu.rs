@@ -115,7 +115,10 @@ fn gate_with_the_gpu_fluid_equals_the_cpu_fluid() {
 
 /// The 3D gate (`cases/rubber_gate_3d.toml`, the SOPHIA-FSI paper's case) at 5 mm, 225 windows to
 /// 0.0125 s: the gate tip's motion with the GPU fluid equals the CPU fluid's to 1e-4 of its peak
-/// (measured 2.3e-6) and the load's impulse to 1e-3 (measured 2.7e-5).
+/// (measured 3.1e-6; 2.3e-6 in the whole tank) and the load's impulse to 1e-3 (measured 4.2e-5;
+/// 2.7e-5). Both backends run the tank cut
+/// at x = 0.2 m instead of 0.605 m (at 0.0125 s the water is still behind the gate, x < 0.099 m): 16,048 wall
+/// particles instead of 39,376, so lavapipe's run costs half.
 #[test]
 fn gate_3d_with_the_gpu_fluid_equals_the_cpu_fluid() {
     if !gpu_ready() {
@@ -131,6 +134,8 @@ fn gate_3d_with_the_gpu_fluid_equals_the_cpu_fluid() {
         "0.0125",
         "--set",
         "probe_interval=0.0005",
+        "--set",
+        "fluid.walls[0].max=[0.2, 0.05, 0.2]",
     ];
     let (c, g) = (tmp.path().join("cpu"), tmp.path().join("gpu"));
     coupled(&case("rubber_gate_3d.toml"), &c, "cpu", &common);
