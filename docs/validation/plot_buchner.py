@@ -8,12 +8,16 @@ Usage: plot_buchner.py OUT.png LABEL=RUN_DIR...   (RUN_DIR: a `fluid-solver run 
 """
 import csv
 import math
+import os
 import sys
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from series import columns, peak, rms  # noqa: E402
 
 H, G = 0.6, 9.81
 T = math.sqrt(H / G)
@@ -22,31 +26,8 @@ REF = "cases/reference"
 
 
 def read_csv(path, tcol, vcol):
-    with open(path) as f:
-        rows = [r for r in csv.reader(l for l in f if not l.startswith("#"))]
-    head = rows[0]
-    i, j = head.index(tcol), head.index(vcol)
-    return [float(r[i]) for r in rows[1:]], [float(r[j]) for r in rows[1:]]
-
-
-def interp(t, v, x):
-    if x <= t[0]:
-        return v[0]
-    for k in range(1, len(t)):
-        if t[k] >= x:
-            a = (x - t[k - 1]) / (t[k] - t[k - 1])
-            return v[k - 1] + a * (v[k] - v[k - 1])
-    return v[-1]
-
-
-def rms(te, ve, ts, vs, lo, hi):
-    d = [(interp(ts, vs, t) - v) ** 2 for t, v in zip(te, ve) if lo <= t <= hi]
-    return math.sqrt(sum(d) / len(d)) if d else float("nan")
-
-
-def peak(t, v, lo, hi):
-    k = max((i for i in range(len(t)) if lo <= t[i] <= hi), key=lambda i: v[i])
-    return v[k], t[k]
+    c = columns(path)
+    return c[tcol], c[vcol]
 
 
 def main():

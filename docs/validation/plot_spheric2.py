@@ -10,8 +10,8 @@ The experiment is compared at its own samples (about 1 kHz), the run interpolate
 
 Usage: plot_spheric2.py OUT.png LABEL=RUN_DIR...   (RUN_DIR: a `fluid-solver run cases/spheric2_3d.toml` folder)
 """
-import csv
 import math
+import os
 import sys
 
 import matplotlib
@@ -19,50 +19,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from series import columns as read, peak, rms  # noqa: E402
+
 REF = "cases/reference/spheric2_kleefsman2005_exp.csv"
 IMPACT, QUASI, HEIGHTS = (0.38, 0.6), (0.6, 6.0), (0.0, 6.0)
 # Where each sensor's impact peak is sought: the front face's first impact; the top's first wetting.
 PEAK = {**{f"P{k}": (0.3, 0.8) for k in range(1, 5)}, **{f"P{k}": (0.8, 2.5) for k in range(5, 9)}}
 WET = 0.02  # m: a gauge's arrival
-
-
-def read(path):
-    with open(path) as f:
-        rows = list(csv.reader(l for l in f if not l.startswith("#")))
-    head = rows[0]
-    cols = list(zip(*[[float(x) for x in r] for r in rows[1:]]))
-    return {h: list(c) for h, c in zip(head, cols)}
-
-
-def interp(t, v, x):
-    """Linear interpolation of (t, v) at x (t ascending); NaN stays NaN (a dry elevation probe)."""
-    lo, hi = 0, len(t) - 1
-    if x <= t[0]:
-        return v[0]
-    if x >= t[hi]:
-        return v[hi]
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if t[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    a = (x - t[lo]) / (t[hi] - t[lo])
-    return v[lo] + a * (v[hi] - v[lo])
-
-
-def rms(te, ve, ts, vs, lo, hi, dry=0.0):
-    d = []
-    for t, v in zip(te, ve):
-        if lo <= t <= hi:
-            s = interp(ts, vs, t)
-            d.append(((dry if math.isnan(s) else s) - v) ** 2)
-    return math.sqrt(sum(d) / len(d)) if d else float("nan")
-
-
-def peak(t, v, lo, hi):
-    k = max((i for i in range(len(t)) if lo <= t[i] <= hi and not math.isnan(v[i])), key=lambda i: v[i])
-    return v[k], t[k]
 
 
 def arrival(t, v):
