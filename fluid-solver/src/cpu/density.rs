@@ -117,8 +117,9 @@ fn gather<const D: usize>(
 }
 
 impl<const D: usize> CpuFluid<D> {
-    /// Builds the neighbour lists; with a summation method, also the densities.
-    pub(crate) fn neighbours_and_density(&mut self) {
+    /// Builds the neighbour lists; with a summation method, also the densities; with `pressure`, each
+    /// particle's EOS pressure and `1 / rho` from its density (new or kept) in the same pass.
+    pub(crate) fn neighbours_and_density(&mut self, pressure: bool) {
         let k = self.params.kernel;
         let s2 = k.support() * k.support();
         let m = self.params.mass;
@@ -133,14 +134,18 @@ impl<const D: usize> CpuFluid<D> {
         );
         let sscale = self.walls.mass_scale.as_deref().map(|s| &s[start..]);
         let (fg, wg, sg) = (&self.fluid_grid, &self.wall_grid, &self.structure_grid);
+        let eos = self.eos;
         self.lists
             .resize_with(n.div_ceil(CHUNK), ChunkLists::default);
+        self.inv_rho.resize(n, 0.0);
         self.fluid
             .rho
             .par_chunks_mut(CHUNK)
+            .zip(self.fluid.p.par_chunks_mut(CHUNK))
+            .zip(self.inv_rho.par_chunks_mut(CHUNK))
             .zip(self.lists.par_iter_mut())
             .enumerate()
-            .for_each(|(c, (rho_c, list))| {
+            .for_each(|(c, (((rho_c, p_c), inv_c), list))| {
                 list.j.clear();
                 list.gf.clear();
                 list.offs.clear();
@@ -182,6 +187,10 @@ impl<const D: usize> CpuFluid<D> {
                         DensityMethod::SummationCorrected => *rho = r.max(rho0),
                         DensityMethod::Summation => *rho = r,
                         DensityMethod::Continuity => {}
+                    }
+                    if pressure {
+                        p_c[kk] = eos.pressure(*rho);
+                        inv_c[kk] = 1.0 / *rho;
                     }
                 }
             });

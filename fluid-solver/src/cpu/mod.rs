@@ -143,7 +143,7 @@ impl<const D: usize> CpuFluid<D> {
         s.fluid_grid.build(&s.fluid.pos);
         // Summation recomputes the same densities from the same positions; keep the saved ones anyway.
         let rho = s.fluid.rho.clone();
-        s.neighbours_and_density();
+        s.neighbours_and_density(false);
         s.fluid.rho = rho;
         s.inv_rho = s.fluid.rho.iter().map(|r| 1.0 / r).collect();
         // the saved densities (fluid and walls) give the saved run's matrices (structure forces may
@@ -225,19 +225,8 @@ impl<const D: usize> CpuFluid<D> {
             self.steps_since_reorder = 0;
         }
         self.steps_since_reorder = self.steps_since_reorder.saturating_add(1);
-        self.neighbours_and_density();
-        let eos = self.eos;
-        self.inv_rho.resize(self.fluid.len(), 0.0);
-        self.fluid
-            .p
-            .par_iter_mut()
-            .zip(self.inv_rho.par_iter_mut())
-            .zip(self.fluid.rho.par_iter())
-            .with_min_len(1024)
-            .for_each(|((p, inv), rho)| {
-                *p = eos.pressure(*rho);
-                *inv = 1.0 / *rho;
-            });
+        // densities, then each particle's pressure and 1 / rho, in the same pass
+        self.neighbours_and_density(true);
         self.update_walls();
         if self.corrected() {
             self.compute_correction();
@@ -259,11 +248,20 @@ impl<const D: usize> CpuFluid<D> {
         dt: Real,
         motion: Option<&StructureMotion<D>>,
     ) -> StepStats {
+        let shifting = self.params.shifting == crate::case::Shifting::DeltaPlus;
+        if self.params.density != DensityMethod::Continuity && !shifting {
+            // Nothing between the kick and the drift reads the fluid's velocities or positions but
+            // the structure's move, which touches the walls only: the two in one pass.
+            if let Some(m) = motion {
+                self.set_structure(m);
+            }
+            self.kick_drift(0.5 * dt, dt);
+            return self.finish_step(dt);
+        }
         self.kick(0.5 * dt);
         if self.params.density == DensityMethod::Continuity {
             self.advance_density(dt);
         }
-        let shifting = self.params.shifting == crate::case::Shifting::DeltaPlus;
         if shifting {
             // from the last evaluation's lists, before the structure moves
             let u_max = self.max_stats().u_max;
@@ -277,9 +275,17 @@ impl<const D: usize> CpuFluid<D> {
         } else {
             self.drift(dt);
         }
+        self.finish_step(dt)
+    }
+
+    /// The step after the drift: the evaluation and the last kick, with the step's statistics.
+    fn finish_step(&mut self, dt: Real) -> StepStats {
         self.evaluate();
-        self.kick(0.5 * dt);
-        self.max_stats()
+        let (u2, a2) = self.kick_stats(0.5 * dt);
+        StepStats {
+            u_max: u2.sqrt(),
+            a_max: a2.sqrt(),
+        }
     }
 
     fn max_stats(&self) -> StepStats {
