@@ -1,7 +1,8 @@
 //! Rotation extraction (K-8): Mueller, Bender, Chentanez & Macklin 2016, "A robust method to extract the
 //! rotational part of deformations". A unit quaternion per particle is warm-started from its previous
-//! value and updated by `omega = (sum_c R_c x F_c) / (|sum_c R_c . F_c| + 1e-9)` over the columns `c` until
-//! `|omega| < 1e-10` or `max_iter` updates were made.
+//! value and updated by `omega = (sum_c R_c x F_c) / (|sum_c R_c . F_c| + 1e-9)` over the columns `c`
+//! (Mueller's update; near the answer Newton's step on the same objective, which converges
+//! quadratically: [`extract_rotation`]) until `|omega| < 1e-10` or `max_iter` updates were made.
 //!
 //! In 2D the rotation turns about z only and the same problem (the rotation maximising `tr(R^T F)`, the
 //! polar decomposition's for `det F > 0`, which Mueller's iteration converges to) has a closed form,
@@ -12,21 +13,41 @@ use nalgebra::{Matrix3, Quaternion, Unit, UnitQuaternion, Vector3};
 /// Convergence threshold on `|omega|`, rad.
 pub const TOLERANCE: f64 = 1e-10;
 
+/// Below this size of Mueller's update (rad) the iteration takes Newton's step instead (see
+/// [`extract_rotation`]).
+const NEWTON_BELOW: f64 = 0.1;
+
 /// Updates `q` towards the rotational part of `f`; returns the number of updates made (0: `q` was
 /// already converged).
+///
+/// Each update turns `R` by `omega` (left, world frame). Mueller's `omega = g / |tr G|` with
+/// `G = F R^T` and `g = sum_c r_c x f_c` (the axial vector of `G`'s skew part) is the steepest ascent of
+/// `tr(R^T F)` scaled by `tr G`; the quadratic model of `tr(R(omega)^T F)` about `R` is
+/// `tr G + omega . g - omega^T (tr G I - sym G) omega / 2`, whose maximiser, Newton's step, solves
+/// `(tr G I - sym G) omega = g`. Mueller's scaling drops `sym G` (at the answer `G = R S R^T`, the
+/// model's curvature has eigenvalues `s_j + s_k` where Mueller assumes `s_1 + s_2 + s_3`), so it
+/// converges linearly (two thirds of the error per update near the identity stretch: about 9 updates
+/// a step from a warm start to `|omega| < 1e-10`); Newton's converges quadratically. Both have the
+/// same fixed points (`g = 0`). Mueller's update is taken far from the answer (`|omega| >=
+/// NEWTON_BELOW`, a cold start) or where the curvature is not positive definite (no Cholesky factor),
+/// Newton's otherwise.
 pub fn extract_rotation(f: &Matrix3<f64>, q: &mut UnitQuaternion<f64>, max_iter: u32) -> u32 {
     for iter in 0..max_iter {
         let r = q.to_rotation_matrix();
-        let r = r.matrix();
-        let mut num = Vector3::zeros();
-        let mut den = 0.0;
-        for c in 0..3 {
-            let rc = r.column(c);
-            let fc = f.column(c);
-            num += rc.cross(&fc);
-            den += rc.dot(&fc);
+        let g_mat = f * r.matrix().transpose();
+        let g = Vector3::new(
+            g_mat[(2, 1)] - g_mat[(1, 2)],
+            g_mat[(0, 2)] - g_mat[(2, 0)],
+            g_mat[(1, 0)] - g_mat[(0, 1)],
+        );
+        let tr = g_mat.trace();
+        let mut omega = g / (tr.abs() + 1e-9);
+        if omega.norm() < NEWTON_BELOW {
+            let h = Matrix3::identity() * tr - 0.5 * (g_mat + g_mat.transpose());
+            if let Some(c) = h.cholesky() {
+                omega = c.solve(&g);
+            }
         }
-        let omega = num / (den.abs() + 1e-9);
         let w = omega.norm();
         if w < TOLERANCE {
             return iter;
@@ -208,16 +229,14 @@ mod tests {
         );
     }
 
-    /// Warm start. The update converges linearly: near the answer, with `F` close to a rotation, one
-    /// update removes 2/3 of the angle error (`omega ~ 2 theta / tr(R^T F) = 2 theta / 3`), so reaching
-    /// `|omega| < 1e-10` from an error `e0` takes about `log3(e0 / 1e-10)` updates (more under strong
-    /// anisotropic stretch, which slows the rate; here the stretches are those of linear elasticity,
-    /// principal stretches within 3% of 1). After one step's
-    /// worth of change (rotation by 1e-4 rad, a stretch change of 1e-4: the oscillating plate's tip turns
-    /// at about 5 rad/s with steps of 2e-5 s) the previous quaternion therefore converges in at most 14
-    /// updates (`log3(1e6) = 12.6`, plus one for the stretch), within the default `max_iter` of 20,
-    /// where a cold start from the identity for rotations of 0.5 rad or more needs `log3(0.5 / 1e-4)
-    /// = 7.8` more (asserted: at least 5 more on average); and a converged quaternion needs 0.
+    /// Warm start. Near the answer the update is Newton's, which converges quadratically: after one
+    /// step's worth of change (rotation by 1e-4 rad, a stretch change of 1e-4: the oscillating plate's
+    /// tip turns at about 5 rad/s with steps of 2e-5 s; principal stretches within 3% of 1, those of
+    /// linear elasticity) the previous quaternion is back under `|omega| < 1e-10` in at most 2 updates
+    /// (measured: 1 in all 500 trials; Mueller's update alone took up to 14, about `log3(1e-4 / 1e-10)`),
+    /// where a cold start from the identity for rotations of 0.5 rad or more, Mueller's updates until
+    /// `|omega| < 0.1` and Newton's after, needs at least 2 more on average (measured 4.8 against 1.0);
+    /// and a converged quaternion needs 0.
     #[test]
     fn warm_start_converges_in_a_few_iterations() {
         let mut rng = Rng(7);
@@ -252,7 +271,7 @@ mod tests {
             cold_total as f64 / trials as f64,
         );
         eprintln!("warm start: most {most}, mean {mean:.2}; cold start mean {cold_mean:.2}");
-        assert!(most <= 14, "warm start took {most} iterations");
-        assert!(cold_mean > mean + 5.0, "cold {cold_mean} vs warm {mean}");
+        assert!(most <= 2, "warm start took {most} iterations");
+        assert!(cold_mean > mean + 2.0, "cold {cold_mean} vs warm {mean}");
     }
 }

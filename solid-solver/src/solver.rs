@@ -431,7 +431,7 @@ impl<const D: usize> Solid<D> {
             method: if D == 2 {
                 "closed form (2D)"
             } else {
-                "Mueller et al. 2016, warm-started"
+                "Mueller et al. 2016, Newton's step near the answer, warm-started"
             },
         }
     }
