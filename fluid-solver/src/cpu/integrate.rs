@@ -54,9 +54,6 @@ impl<const D: usize> CpuFluid<D> {
                 *v += a * dt;
                 (v.norm_squared(), a.norm_squared())
             })
-            .reduce(
-                || (0.0, 0.0),
-                |x, y| (super::nan_max(x.0, y.0), super::nan_max(x.1, y.1)),
-            )
+            .reduce(|| (0.0, 0.0), super::max_pair)
     }
 }

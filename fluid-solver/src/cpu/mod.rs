@@ -281,11 +281,7 @@ impl<const D: usize> CpuFluid<D> {
     /// The step after the drift: the evaluation and the last kick, with the step's statistics.
     fn finish_step(&mut self, dt: Real) -> StepStats {
         self.evaluate();
-        let (u2, a2) = self.kick_stats(0.5 * dt);
-        StepStats {
-            u_max: u2.sqrt(),
-            a_max: a2.sqrt(),
-        }
+        stats_of(self.kick_stats(0.5 * dt))
     }
 
     fn max_stats(&self) -> StepStats {
@@ -296,12 +292,22 @@ impl<const D: usize> CpuFluid<D> {
             .zip(self.fluid.acc.par_iter())
             .with_min_len(4096)
             .map(|(v, a)| (v.norm_squared(), a.norm_squared()))
-            .reduce(|| (0.0, 0.0), |x, y| (nan_max(x.0, y.0), nan_max(x.1, y.1)));
-        StepStats {
-            u_max: u2.sqrt(),
-            a_max: a2.sqrt(),
-        }
+            .reduce(|| (0.0, 0.0), max_pair);
+        stats_of((u2, a2))
     }
+}
+
+/// The step's statistics from the largest `|v|^2` and `|a|^2`.
+fn stats_of((u2, a2): (Real, Real)) -> StepStats {
+    StepStats {
+        u_max: u2.sqrt(),
+        a_max: a2.sqrt(),
+    }
+}
+
+/// Component-wise [`nan_max`] of two `(|v|^2, |a|^2)` pairs (the reduction of the step's maxima).
+fn max_pair(x: (Real, Real), y: (Real, Real)) -> (Real, Real) {
+    (nan_max(x.0, y.0), nan_max(x.1, y.1))
 }
 
 /// `max` that propagates NaN (so a blow-up is seen by the loop, not hidden).
