@@ -307,12 +307,14 @@ fn crowded<const D: usize>(
     use rayon::prelude::*;
     let limit = CROWDED * dx;
     let mut best = vec![Real::INFINITY; fluid.len()];
+    let bounds = |pts: &[Vect<D>], (lo, hi): (Vect<D>, Vect<D>)| {
+        pts.iter()
+            .fold((lo, hi), |(lo, hi), x| (lo.inf(x), hi.sup(x)))
+    };
+    let far = Vect::<D>::repeat(Real::INFINITY);
+    let fluid_box = bounds(fluid, (far, -far));
     for walls in groups.iter().filter(|w| !w.is_empty()) {
-        let (mut lo, mut hi) = (walls[0], walls[0]);
-        for x in walls.iter().chain(fluid) {
-            lo = lo.inf(x);
-            hi = hi.sup(x);
-        }
+        let (lo, hi) = bounds(walls, fluid_box);
         let mut grid = sph_core::grid::CellGrid::new(lo, hi, 2.0 * dx);
         grid.build(walls);
         best.par_iter_mut().zip(fluid).for_each(|(b, x)| {
