@@ -19,18 +19,22 @@ pub fn case(name: &str) -> PathBuf {
 /// A binary of the workspace, from the target folder this test was built into (cargo builds the
 /// binaries of every package with integration tests before running any test).
 pub fn binary(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>");
-    let bin = dir.join(name);
+    let bin = profile_dir().join(name);
     assert!(
         bin.exists(),
         "{} not built: run the tests with `cargo test --release --workspace`",
         bin.display()
     );
     bin
+}
+
+/// `target/<profile>`, the folder of this test's executable's `deps/`.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .to_path_buf()
 }
 
 /// Runs `bin args...`, asserting success, returning the output.
@@ -219,20 +223,16 @@ pub fn shared_run(name: &str, run: impl FnOnce(&Path)) -> PathBuf {
 fn shared_runs_dir() -> PathBuf {
     static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     DIR.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        let tmp = exe
-            .ancestors()
-            .nth(3)
-            .expect("target/<profile>/deps/<test>")
-            .join("tmp");
+        let tmp = profile_dir().parent().expect("target").join("tmp");
         let prefix = "shared-runs-";
+        let procfs = Path::new("/proc/self").exists();
         for e in std::fs::read_dir(&tmp).into_iter().flatten().flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
             let dead = name
                 .strip_prefix(prefix)
                 .and_then(|p| p.parse::<u32>().ok())
                 .is_some_and(|p| !Path::new("/proc").join(p.to_string()).exists());
-            if dead && Path::new("/proc/self").exists() {
+            if dead && procfs {
                 let _ = std::fs::remove_dir_all(e.path());
             }
         }
