@@ -31,7 +31,7 @@ struct Params {
     inv_rho0: f32,       // 1 / rho0 (the EOS multiplies by it)
     n_structure: u32,    // structure particles (moving walls of a coupled run; 0 standalone)
     corrected: u32,      // 1: kernel-gradient corrected pressure gradient (physics::correction)
-    _pad1: u32,
+    riemann: u32,        // 1: the low-dissipation Riemann solver's term (physics::riemann)
     _pad2: u32,
 }
 
@@ -180,11 +180,22 @@ fn correction_of(m0_in: vec4<f32>, m1_in: vec4<f32>) -> array<vec4<f32>, 2> {
     return array<vec4<f32>, 2>(vec4<f32>(xx, yy, zz, xy), vec4<f32>(xz, yz, 0.0, 0.0));
 }
 
+// The low-dissipation Riemann solver's D_ij = rho0 du min(3 du, c0), du = max(-vr, 0)/|r|, as
+// physics::riemann::dissipation (same operation order); vr = v_ij . r_ij.
+fn riemann_dissipation(vr: f32, r2: f32) -> f32 {
+    if (vr < 0.0) {
+        let du = -vr / sqrt(r2);
+        return prm.rho0 * du * min(3.0 * du, prm.c0);
+    }
+    return 0.0;
+}
+
 // The acceleration of fluid particle i due to wall (or structure) particle w, added to `*a` in the
 // order of cpu::forces::wall_pair: pressure and artificial viscosity, then the laminar viscosity with
 // the wall's viscous velocity `vw_visc`; r = x_i - x_w, gf = W'(|r|)/|r|, `sw` the wall particle's mass
 // over the fluid's (1 for fixed walls: every term is linear in it). The wall feels -m times it. With
-// the corrected gradient (`prm.corrected`) the pressure term is along B_i gradW (`bi0`, `bi1`: B_i).
+// the corrected gradient (`prm.corrected`) the pressure term is along B_i gradW (`bi0`, `bi1`: B_i). The
+// artificial viscosity acts here with the Riemann solver too (no wall term: physics::riemann).
 fn wall_pair(
     a: ptr<function, vec4<f32>>,
     r: vec4<f32>,

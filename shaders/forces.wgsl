@@ -1,7 +1,9 @@
 // Accelerations (K-3..K-5) and, with the continuity density, density rates with delta-SPH, as
 // cpu::forces (same pairs, same order, same expression order); with the corrected gradient
-// (`prm.corrected`) the pressure term is -m (p_i B_j + p_j B_i) gradW / (rho_i rho_j) (correction.wgsl). In a coupled run the sums go on over
-// the structure particles in `structure.wgsl` (`forces_on_fluid`), which adds gravity last.
+// (`prm.corrected`) the pressure term is -m (p_i B_j + p_j B_i) gradW / (rho_i rho_j) (correction.wgsl);
+// with the Riemann solver (`prm.riemann`) a fluid pair's artificial viscosity gives way to D_ij
+// (common.wgsl, riemann_dissipation). In a coupled run the sums go on over the structure particles in
+// `structure.wgsl` (`forces_on_fluid`), which adds gravity last.
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<uniform> stp: Step;
@@ -64,7 +66,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                     let vr = dot(vij, r);
                     let inv_sum = 1.0 / (rhoi + rhoj);
                     let inv_r2e = 1.0 / (r2 + prm.eta2);
-                    let visc = prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+                    var visc = 0.0;
+                    if (prm.riemann == 1u) {
+                        // the Riemann solver's D_ij (along the plain gradient) in place of the
+                        // artificial viscosity
+                        visc = -prm.mass * riemann_dissipation(vr, r2) * inv_rhoi * inv_rhoj;
+                    } else {
+                        visc = prm.av2mh * min(vr, 0.0) * inv_r2e * inv_sum;
+                    }
                     if (corrected) {
                         // p_i B_j + p_j B_i
                         let bg = corr_apply(corr[2u * j], corr[2u * j + 1u], grad) * pi

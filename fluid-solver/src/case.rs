@@ -78,7 +78,12 @@ pub struct Numerics {
     /// The shifting law's coefficient `A` in `dr = -A h u_max dt sum(...)` (default 4: Sun et al.'s
     /// `CFL Ma (2h)^2` per time step `CFL h / c0`).
     pub shifting_coefficient: Option<f64>,
-    /// Monaghan artificial viscosity `alpha` (default 0.02).
+    /// The pairs' acoustic dissipation (default `"none"`: Monaghan's artificial viscosity alone;
+    /// `"low-dissipation"`: Zhang, Hu & Adams 2017's Riemann solver with its limiter, see
+    /// `physics::riemann`).
+    pub riemann: Option<Riemann>,
+    /// Monaghan artificial viscosity `alpha` (default 0.02; with `riemann = "low-dissipation"` it acts
+    /// on wall and structure pairs only).
     pub artificial_viscosity: Option<f64>,
     /// delta-SPH coefficient for `density = "continuity"` (default 0.1).
     pub delta: Option<f64>,
@@ -147,6 +152,18 @@ pub enum Shifting {
     None,
     /// The delta-plus SPH shifting law with its free-surface treatment (`cpu::shifting`).
     DeltaPlus,
+}
+
+/// The Riemann solver of the pressure term.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Riemann {
+    /// None (default): the central pressure `p_i + p_j`, dissipation by the artificial viscosity.
+    None,
+    /// Between fluid particles, the linearised (acoustic) Riemann solver's interface pressure with the
+    /// low-dissipation limiter of Zhang, Hu & Adams 2017, `p_i + p_j + rho0 du min(3 du, c0)` (`du`
+    /// the pair's approach speed), in place of the artificial viscosity; wall pairs keep the latter.
+    LowDissipation,
 }
 
 /// Which wall velocity the viscous terms see.
@@ -342,6 +359,7 @@ impl FluidCase {
         n.structure_pressure.get_or_insert(StructurePressure::Adami);
         n.shifting.get_or_insert(Shifting::None);
         n.shifting_coefficient.get_or_insert(defaults::SHIFTING);
+        n.riemann.get_or_insert(Riemann::None);
         n.artificial_viscosity.get_or_insert(defaults::ALPHA);
         n.delta.get_or_insert(defaults::DELTA);
         n.cfl.get_or_insert(defaults::CFL);

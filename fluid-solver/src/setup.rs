@@ -868,6 +868,7 @@ fn build<const D: usize>(
         wall_velocity: numerics.wall_velocity.unwrap(),
         pressure_gradient: numerics.pressure_gradient.unwrap(),
         shifting: numerics.shifting.unwrap(),
+        riemann: numerics.riemann.unwrap(),
         shifting_coefficient: numerics.shifting_coefficient.unwrap() as Real,
         cfl: numerics.cfl.unwrap() as Real,
         reorder_every: numerics.reorder_every.unwrap(),

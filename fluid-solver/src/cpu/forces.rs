@@ -7,7 +7,10 @@
 //!
 //! With `pressure_gradient = "corrected"` the pressure term is
 //! `-sum_j m (p_i B_j + p_j B_i)/(rho_i rho_j) gradW_ij` (walls: `(p_i + p_w) B_i`), see
-//! [`crate::physics::correction`]; the viscous terms are unchanged.
+//! [`crate::physics::correction`]; the viscous terms are unchanged. With `riemann =
+//! "low-dissipation"` a fluid pair's artificial viscosity gives way to the Riemann solver's `D_ij` in
+//! its pressure sum ([`crate::physics::riemann`]; along the plain `gradW_ij` with the corrected
+//! gradient); wall and structure pairs keep the artificial viscosity.
 //!
 //! The pairs are those of the neighbour lists of [`super::density`] (true neighbours, with `W'(r)/r`).
 //! Wall neighbours enter the same sums with their own pressure and density; the viscous term sees their
@@ -20,6 +23,7 @@ use super::density::CHUNK;
 use super::CpuFluid;
 use crate::physics::correction::Mat;
 use crate::physics::params::FluidParams;
+use crate::physics::riemann::dissipation;
 
 /// Per-pair constants hoisted out of the loops.
 #[derive(Clone, Copy)]
@@ -29,6 +33,8 @@ pub(crate) struct PairConsts {
     eta2: Real,
     /// `2 m alpha c0 h`
     av2mh: Real,
+    rho0: Real,
+    c0: Real,
 }
 
 impl PairConsts {
@@ -38,6 +44,8 @@ impl PairConsts {
             nu4m: 4.0 * prm.mass * prm.nu,
             eta2: prm.eta2,
             av2mh: 2.0 * prm.mass * prm.alpha * prm.c0 * prm.h(),
+            rho0: prm.rho0,
+            c0: prm.c0,
         }
     }
 }
@@ -46,8 +54,9 @@ impl PairConsts {
 /// viscosity, laminar viscosity with the wall's `vel_visc`); `r = x_i - x_w`, `gf = W'(|r|)/|r|`,
 /// `sw` the wall particle's mass over the fluid's (1 but for structure particles of another volume:
 /// every term is linear in the neighbour's mass), `bi` the fluid particle's correction matrix
-/// (`None`: the standard gradient). The wall feels `-m_i` times it (the fluid-on-structure force of
-/// docs/physics.md, so momentum is conserved).
+/// (`None`: the standard gradient); the artificial viscosity acts here with the Riemann solver too
+/// (it has no wall term, see [`crate::physics::riemann`]). The wall feels `-m_i` times it (the
+/// fluid-on-structure force of docs/physics.md, so momentum is conserved).
 #[inline(always)]
 pub(crate) fn wall_pair<const D: usize>(
     a: &mut Vect<D>,
@@ -77,15 +86,18 @@ pub(crate) fn wall_pair<const D: usize>(
 
 impl<const D: usize> CpuFluid<D> {
     pub(crate) fn compute_forces(&mut self) {
-        if self.corrected() {
-            self.forces_with::<true>()
-        } else {
-            self.forces_with::<false>()
+        let riemann = self.params.riemann == crate::case::Riemann::LowDissipation;
+        match (self.corrected(), riemann) {
+            (false, false) => self.forces_with::<false, false>(),
+            (true, false) => self.forces_with::<true, false>(),
+            (false, true) => self.forces_with::<false, true>(),
+            (true, true) => self.forces_with::<true, true>(),
         }
     }
 
-    /// The force pass; `CORR`: the corrected pressure gradient (`self.corr` filled).
-    fn forces_with<const CORR: bool>(&mut self) {
+    /// The force pass; `CORR`: the corrected pressure gradient (`self.corr` filled); `RIEM`: the
+    /// low-dissipation Riemann solver's term.
+    fn forces_with<const CORR: bool, const RIEM: bool>(&mut self) {
         let prm = &self.params;
         let c = PairConsts::new(prm);
         let g = prm.gravity;
@@ -123,7 +135,13 @@ impl<const D: usize> CpuFluid<D> {
                         let inv_r2e = 1.0 / (r2 + c.eta2);
                         // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
                         // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
-                        let visc = c.av2mh * vr.min(0.0) * inv_r2e * inv_sum;
+                        let visc = if RIEM {
+                            // the Riemann solver's D_ij (along the plain gradient) in place of the
+                            // artificial viscosity
+                            -c.m * dissipation(c.rho0, c.c0, vr, r2) * inv_rhoi * inv_rhoj
+                        } else {
+                            c.av2mh * vr.min(0.0) * inv_r2e * inv_sum
+                        };
                         if CORR {
                             // p_i B_j + p_j B_i
                             let bg = corr[j] * grad * pi + corr[i] * grad * p[j];

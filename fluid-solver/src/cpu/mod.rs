@@ -379,24 +379,41 @@ mod tests {
 
     /// Pair forces are antisymmetric, so with no walls and no gravity the total momentum rate
     /// `sum_i m a_i` vanishes to round-off, on a disordered cloud with random velocities and densities
-    /// (both density methods, and the corrected pressure gradient, whose `p_i B_j + p_j B_i` is
-    /// antisymmetric too).
+    /// (both density methods, the corrected pressure gradient, whose `p_i B_j + p_j B_i` is
+    /// antisymmetric too, and the Riemann solver, whose `D_ij` is symmetric, alone and with it).
     #[test]
     fn internal_forces_conserve_momentum() {
-        use crate::case::PressureGradient;
-        for (method, gradient) in [
+        use crate::case::{PressureGradient, Riemann};
+        for (method, gradient, riemann) in [
             (
                 DensityMethod::SummationCorrected,
                 PressureGradient::Standard,
+                Riemann::None,
             ),
-            (DensityMethod::Continuity, PressureGradient::Standard),
+            (
+                DensityMethod::Continuity,
+                PressureGradient::Standard,
+                Riemann::None,
+            ),
             (
                 DensityMethod::SummationCorrected,
                 PressureGradient::Corrected,
+                Riemann::None,
+            ),
+            (
+                DensityMethod::SummationCorrected,
+                PressureGradient::Standard,
+                Riemann::LowDissipation,
+            ),
+            (
+                DensityMethod::Continuity,
+                PressureGradient::Corrected,
+                Riemann::LowDissipation,
             ),
         ] {
             let p = FluidParams {
                 pressure_gradient: gradient,
+                riemann,
                 ..params(method)
             };
             let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
@@ -421,7 +438,7 @@ mod tests {
             let scale: f32 = s.fluid.acc.iter().map(|a| a.norm() * p.mass).sum();
             assert!(
                 total.norm() < 1e-5 * scale,
-                "{method:?}, {gradient:?}: {total} vs {scale}"
+                "{method:?}, {gradient:?}, {riemann:?}: {total} vs {scale}"
             );
         }
     }
@@ -456,14 +473,22 @@ mod stability_tests {
     }
 
     /// A free block of fluid, no gravity, no walls, small random velocities: nothing drives the flow,
-    /// so its kinetic energy must not grow (viscosity dissipates it), for every density method.
+    /// so its kinetic energy must not grow (viscosity dissipates it), for every density method, and
+    /// with the low-dissipation Riemann solver in place of the artificial viscosity.
     #[test]
     fn disturbed_free_block_does_not_gain_energy() {
-        for density in [DensityMethod::SummationCorrected, DensityMethod::Continuity] {
+        use crate::case::Riemann;
+        for (density, riemann) in [
+            (DensityMethod::SummationCorrected, Riemann::None),
+            (DensityMethod::Continuity, Riemann::None),
+            (DensityMethod::SummationCorrected, Riemann::LowDissipation),
+            (DensityMethod::Continuity, Riemann::LowDissipation),
+        ] {
             let p = FluidParams {
                 nu: 1e-6,
                 alpha: 0.02,
                 density,
+                riemann,
                 ..crate::physics::params::testing::params_2d()
             };
             let dx = p.dx;
@@ -480,7 +505,7 @@ mod stability_tests {
             let e1: f32 = s.fluid.vel.iter().map(|v| v.norm_squared()).sum();
             assert!(
                 e1.is_finite() && e1 <= e0,
-                "{density:?}: kinetic energy {e0} -> {e1}"
+                "{density:?}, {riemann:?}: kinetic energy {e0} -> {e1}"
             );
         }
     }

@@ -266,7 +266,8 @@ mod tests {
     /// moving, accelerating structure: with either structure pressure at the fluid's spacing, and with
     /// the Adami pressure for a structure lattice `ratio` = 2 and 3 times finer, each particle with its
     /// own volume (mass scale `1 / ratio^2`), and the corrected pressure gradient at ratio 2 (the
-    /// structure's terms along the fluid particle's `B_i` both ways). (The load itself differs between ratios here, by 45% from
+    /// structure's terms along the fluid particle's `B_i` both ways), and the Riemann solver at ratio 2
+    /// (`D_ij` within the fluid, the artificial viscosity against the structure). (The load itself differs between ratios here, by 45% from
     /// 1 to 2 and 8% from 2 to 3: this squeezed cloud sits 0.9 dx off the wall, where the wall sums are
     /// a coarse quadrature of the kernel's tail; the load at rest is checked in
     /// `tests/coupled_resting_plate.rs`.)
@@ -276,15 +277,18 @@ mod tests {
         let sbox = Aabb::new(Vect::<2>::new(0.2, -0.05), Vect::<2>::new(0.25, 0.25));
         let domain = fluid_box.union(&sbox).grown(0.1);
         use crate::case::PressureGradient::{Corrected, Standard};
-        for (sp, ratio, gradient) in [
-            (StructurePressure::Adami, 1u32, Standard),
-            (StructurePressure::Paper, 1, Standard),
-            (StructurePressure::Adami, 2, Standard),
-            (StructurePressure::Adami, 3, Standard),
-            (StructurePressure::Adami, 2, Corrected),
+        use crate::case::Riemann::{LowDissipation, None as Central};
+        for (sp, ratio, gradient, riemann) in [
+            (StructurePressure::Adami, 1u32, Standard, Central),
+            (StructurePressure::Paper, 1, Standard, Central),
+            (StructurePressure::Adami, 2, Standard, Central),
+            (StructurePressure::Adami, 3, Standard, Central),
+            (StructurePressure::Adami, 2, Corrected, Central),
+            (StructurePressure::Adami, 2, Standard, LowDissipation),
         ] {
             let p = FluidParams {
                 pressure_gradient: gradient,
+                riemann,
                 ..params(sp)
             };
             // squeeze the fluid a little so it has pressure
@@ -309,13 +313,13 @@ mod tests {
             let total: Real = forces.iter().map(|f| f.norm()).sum();
             let err = (on_fluid + on_structure).norm() / total;
             eprintln!(
-                "{sp:?}, ratio {ratio}, {gradient:?}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
+                "{sp:?}, ratio {ratio}, {gradient:?}, {riemann:?}: {n} structure particles, load ({:.3}, {:.3}), conservation error {err:.2e}",
                 on_structure[0], on_structure[1]
             );
             assert!(on_structure.norm() > 1.0, "the structure feels the fluid");
             assert!(
                 err < 1e-4,
-                "{sp:?}, ratio {ratio}, {gradient:?}: fluid {on_fluid}, structure {on_structure}"
+                "{sp:?}, ratio {ratio}, {gradient:?}, {riemann:?}: fluid {on_fluid}, structure {on_structure}"
             );
         }
     }

@@ -391,6 +391,7 @@ impl<const D: usize> GpuFluid<D> {
             inv_rho0: 1.0 / params.rho0,
             n_structure: ns as u32,
             corrected: u32::from(corrected),
+            riemann: u32::from(params.riemann == crate::case::Riemann::LowDissipation),
             ..Default::default()
         };
         let sprm = Params {

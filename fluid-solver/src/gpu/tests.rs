@@ -497,6 +497,11 @@ fn stages_equal_cpu_2d_options() {
     );
     stages_case(
         &g,
+        "2D low-dissipation Riemann solver",
+        &setup2(&["fluid.numerics.riemann=\"low-dissipation\""]),
+    );
+    stages_case(
+        &g,
         "2D continuity, Adami walls, no-slip",
         &setup2(&[
             "fluid.numerics.density=\"continuity\"",
@@ -514,6 +519,14 @@ fn stages_equal_cpu_3d() {
         &g,
         "3D corrected pressure gradient",
         &setup3_with(&["fluid.numerics.pressure_gradient=\"corrected\""]),
+    );
+    stages_case(
+        &g,
+        "3D low-dissipation Riemann solver, corrected gradient",
+        &setup3_with(&[
+            "fluid.numerics.riemann=\"low-dissipation\"",
+            "fluid.numerics.pressure_gradient=\"corrected\"",
+        ]),
     );
 }
 
@@ -733,6 +746,12 @@ fn structure_stages_equal_cpu() {
         (
             "corrected pressure gradient",
             &["fluid.numerics.pressure_gradient=\"corrected\""][..],
+            0.0025,
+            1,
+        ),
+        (
+            "low-dissipation Riemann solver",
+            &["fluid.numerics.riemann=\"low-dissipation\""][..],
             0.0025,
             1,
         ),

@@ -64,8 +64,8 @@ pub struct Params {
     pub n_structure: u32,
     /// 1: the kernel-gradient corrected pressure gradient.
     pub corrected: u32,
-    /// Padding to 144 bytes.
-    pub _pad1: u32,
+    /// 1: the low-dissipation Riemann solver's term.
+    pub riemann: u32,
     /// Padding to 144 bytes.
     pub _pad2: u32,
 }

@@ -4,4 +4,5 @@
 pub mod correction;
 pub mod eos;
 pub mod params;
+pub mod riemann;
 pub mod timestep;

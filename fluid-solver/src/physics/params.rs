@@ -5,7 +5,8 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use crate::case::{
-    DensityMethod, PressureGradient, Shifting, StructurePressure, WallPressure, WallVelocity,
+    DensityMethod, PressureGradient, Riemann, Shifting, StructurePressure, WallPressure,
+    WallVelocity,
 };
 
 /// Everything the per-particle sums need.
@@ -46,6 +47,8 @@ pub struct FluidParams<const D: usize> {
     pub pressure_gradient: PressureGradient,
     /// Particle shifting.
     pub shifting: Shifting,
+    /// The pressure term's Riemann solver.
+    pub riemann: Riemann,
     /// The shifting law's `A`.
     pub shifting_coefficient: Real,
     /// Time-step coefficient.
@@ -74,7 +77,7 @@ pub(crate) mod testing {
     //! Parameters and random numbers for the unit tests.
 
     use super::*;
-    use crate::case::{DensityMethod, PressureGradient, Shifting, StructurePressure};
+    use crate::case::{DensityMethod, PressureGradient, Riemann, Shifting, StructurePressure};
     use sph_core::kernel::{lattice_sum, KernelKind};
 
     /// 2D water at `dx` = 1 cm, Wendland at `h = 1.3 dx`, `c0` = 10 m/s, no gravity, the case
@@ -100,6 +103,7 @@ pub(crate) mod testing {
             wall_velocity: WallVelocity::FreeSlip,
             pressure_gradient: PressureGradient::Standard,
             shifting: Shifting::None,
+            riemann: Riemann::None,
             shifting_coefficient: 4.0,
             cfl: 0.25,
             reorder_every: 20,
