@@ -32,7 +32,11 @@ struct Params {
     n_structure: u32,    // structure particles (moving walls of a coupled run; 0 standalone)
     corrected: u32,      // 1: kernel-gradient corrected pressure gradient (physics::correction)
     riemann: u32,        // 1: the low-dissipation Riemann solver's term (physics::riemann)
-    _pad2: u32,
+    shift_ah: f32,       // -A h, the shifting law's factor (shifting.wgsl)
+    w_dx: f32,           // W(dx), the shifting law's reference kernel value
+    _pad3: u32,
+    _pad4: u32,
+    _pad5: u32,
 }
 
 struct Step {

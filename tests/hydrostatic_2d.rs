@@ -144,12 +144,12 @@ fn corrected_gradient_tank_at_rest() {
 /// 4 mm; the corrected gradient alone +0.05%), and no particle leaves the tank. (With the standard
 /// gradient the shifted tank reads +3.5%, against +2.3% unshifted: the shift rearranges the lattice,
 /// and the standard gradient's shortfall depends on the arrangement; the corrected one does not.) The
-/// GPU backend refuses the option (exit 2, the key named) before anything is written.
+/// GPU backend refuses the option with moving walls (exit 2, the key named) before anything is
+/// written (the sloshing tank).
 #[test]
 fn shifting_keeps_the_tank_at_rest() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("hs");
-    let tank = case("hydrostatic_2d.toml");
     let (_, rows, summary) = run_tank(
         &dir,
         &[
@@ -173,7 +173,7 @@ fn shifting_keeps_the_tank_at_rest() {
         "fluid-solver",
         &[
             "run",
-            tank.to_str().unwrap(),
+            case("sloshing_tank_2d.toml").to_str().unwrap(),
             "--out",
             refused.to_str().unwrap(),
             "--backend",
@@ -181,7 +181,7 @@ fn shifting_keeps_the_tank_at_rest() {
             "--set",
             "fluid.numerics.shifting=\"delta-plus\"",
         ],
-        &["fluid.numerics.shifting", "CPU backend only"],
+        &["fluid.numerics.shifting", "fixed walls only"],
     );
     assert!(!refused.exists(), "nothing is written");
 }

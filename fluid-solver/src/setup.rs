@@ -112,10 +112,11 @@ fn check_scalars(c: &FluidCase, ck: &mut Checker) {
         }
         if n.shifting == Some(crate::case::Shifting::DeltaPlus)
             && f.backend == Some(crate::case::BackendKind::Gpu)
+            && f.motion.as_ref().is_some_and(|m| !m.is_empty())
         {
             ck.error(
                 "fluid.numerics.shifting",
-                "\"delta-plus\" runs on the CPU backend only (not yet on the GPU): use the CPU backend or leave shifting out",
+                "\"delta-plus\" on the GPU backend runs with fixed walls only (not yet with `[[fluid.motion]]`): use the CPU backend or leave shifting out",
             );
         }
         if let Some(v) = n.shifting_coefficient {

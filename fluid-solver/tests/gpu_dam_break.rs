@@ -2,7 +2,7 @@
 //! unless `SPILLWAY_REQUIRE_GPU=1`):
 //! * a CPU and a GPU run from the same state stay within 0.01 dx of each other (max particle position
 //!   difference, matched by id) over the first 200 steps at dx = 4 mm, with the default and the
-//!   continuity density;
+//!   continuity density, and with shifting and the Riemann solver;
 //! * the whole run on the GPU at dx = 4 mm meets the Koshizuka & Oka tolerance of the CPU test
 //!   (`tests/dam_break_2d.rs`): surge front max relative error < 25 %, RMS < 15 %.
 
@@ -32,6 +32,18 @@ fn cpu_and_gpu_agree_over_200_steps() {
 #[test]
 fn cpu_and_gpu_agree_over_200_steps_continuity() {
     agree_over_200_steps(&["fluid.numerics.density=continuity"]);
+}
+
+/// The same with delta-plus shifting and the low-dissipation Riemann solver over the continuity
+/// density (docs/validation/riemann.md's best Buchner configuration): the shift's two extra stages
+/// (the largest speed after the half kick, the shift with its free-surface tests) on the GPU.
+#[test]
+fn cpu_and_gpu_agree_over_200_steps_shifting_riemann() {
+    agree_over_200_steps(&[
+        "fluid.numerics.density=continuity",
+        "fluid.numerics.shifting=\"delta-plus\"",
+        "fluid.numerics.riemann=\"low-dissipation\"",
+    ]);
 }
 
 fn agree_over_200_steps(extra: &[&str]) {

@@ -284,7 +284,7 @@ impl<const D: usize> CpuFluid<D> {
         stats_of(self.kick_stats(0.5 * dt))
     }
 
-    fn max_stats(&self) -> StepStats {
+    pub(crate) fn max_stats(&self) -> StepStats {
         let (u2, a2) = self
             .fluid
             .vel

@@ -13,14 +13,16 @@
 //! shifted, one with `0.4 <= lambda < 0.75` (within about a support of it) is shifted along the surface
 //! only, `dr - n (n . dr)` with `n` the direction of `sum_j gradW_ij V_j`; inside the fluid the whole
 //! `dr`. The shift moves a particle without changing its velocity or density (the continuity density
-//! is not corrected for it). The GPU backend refuses the option.
+//! is not corrected for it). The two tests use `physics::correction::min_eigenvalue_below`
+//! (Sylvester's criterion), which the GPU's `shifting.wgsl` computes alike; the GPU backend shifts
+//! with fixed walls only.
 
 use rayon::prelude::*;
 use sph_core::{Real, Vect};
 
 use super::density::CHUNK;
 use super::CpuFluid;
-use crate::physics::correction::{add_moment, min_eigenvalue, Mat};
+use crate::physics::correction::{add_moment, min_eigenvalue_below, Mat};
 
 /// Sun et al.'s `R`.
 const R: Real = 0.2;
@@ -74,12 +76,11 @@ impl<const D: usize> CpuFluid<D> {
                         let j = j as usize;
                         add(xi - w.pos[j], gf, m * w.scale(j) * inv_rho[i]);
                     }
-                    let lambda = min_eigenvalue(&mm);
                     let mut d = s * scale;
-                    // (a NaN indicator: no shift)
-                    if lambda.is_nan() || lambda < SURFACE {
+                    // (a NaN matrix: no shift)
+                    if min_eigenvalue_below(&mm, SURFACE) {
                         d = Vect::<D>::zeros();
-                    } else if lambda < NEAR_SURFACE {
+                    } else if min_eigenvalue_below(&mm, NEAR_SURFACE) {
                         let gn = g.norm();
                         if gn > 0.0 {
                             let n = g / gn;

@@ -20,6 +20,7 @@ mod forces;
 mod integrate;
 mod reduce;
 pub mod shaders;
+mod shifting;
 mod sort;
 pub mod stage;
 mod structure;
@@ -68,6 +69,8 @@ pub(crate) struct Buffers {
     /// The correction matrices `B` (two vec4 a particle; a 32-byte stub unless the gradient is
     /// corrected).
     pub corr: wgpu::Buffer,
+    /// Each fluid particle's shift of the coming drift (a 16-byte stub unless shifting).
+    pub shift: wgpu::Buffer,
     /// Reorder targets of pos, vel, acc, rho, drho, p, id (same order).
     pub scratch: [wgpu::Buffer; 7],
     // fluid cell lists
@@ -140,6 +143,8 @@ pub(crate) struct Stages {
     pub reduce: Stage,
     /// The structure's stages (coupled runs only).
     pub structure: Option<structure::StructureStages>,
+    /// Particle shifting (delta-plus only).
+    pub shifting: Option<shifting::Shifting>,
 }
 
 /// The GPU fluid solver.
@@ -284,9 +289,10 @@ impl<const D: usize> GpuFluid<D> {
         if !(D == 2 || D == 3) {
             bail!("the GPU backend supports 2D and 3D only");
         }
-        if params.shifting != crate::case::Shifting::None {
+        let shifting = params.shifting == crate::case::Shifting::DeltaPlus;
+        if shifting && !structure_scale.is_empty() {
             bail!(
-                "fluid.numerics.shifting = \"delta-plus\" runs on the CPU backend only (not yet on the GPU): use --backend cpu, or leave shifting out"
+                "fluid.numerics.shifting = \"delta-plus\" on the GPU backend runs with fixed walls only (not yet with moving walls or a coupled structure): use --backend cpu, or leave shifting out"
             );
         }
         let limits = device.limits();
@@ -392,6 +398,8 @@ impl<const D: usize> GpuFluid<D> {
             n_structure: ns as u32,
             corrected: u32::from(corrected),
             riemann: u32::from(params.riemann == crate::case::Riemann::LowDissipation),
+            shift_ah: -params.shifting_coefficient * h,
+            w_dx: k.w(params.dx),
             ..Default::default()
         };
         let sprm = Params {
@@ -469,6 +477,7 @@ impl<const D: usize> GpuFluid<D> {
             id: storage(dev, "id", cast_slice(&fluid.id)),
             nbrs: storage(dev, "neighbours", cast_slice(&fluid.neighbours)),
             corr: zeroed(dev, "correction", if corrected { 32 * n } else { 32 }),
+            shift: zeroed(dev, "shift", if shifting { 16 * n } else { 16 }),
             scratch: [
                 zeroed(dev, "pos'", 16 * n),
                 zeroed(dev, "vel'", 16 * n),
@@ -553,6 +562,7 @@ impl<const D: usize> GpuFluid<D> {
             integrate: integrate::Integrate::new(dev, &bufs),
             reduce: reduce::stage(dev, &bufs),
             structure: (ns > 0).then(|| structure::StructureStages::new(dev, &bufs, corrected)),
+            shifting: shifting.then(|| shifting::Shifting::new(dev, &bufs)),
         };
         let bytes = buffer_bytes(&bufs);
         let info = device.adapter_info();
@@ -861,6 +871,7 @@ fn buffer_bytes(b: &Buffers) -> u64 {
         &b.id,
         &b.nbrs,
         &b.corr,
+        &b.shift,
         &b.cell_of,
         &b.cell_start,
         &b.cursor,
@@ -949,7 +960,20 @@ impl<const D: usize> GpuFluid<D> {
         self.write_step(dt, tau.unwrap_or(0.0));
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.bufs.maxima, 0, None);
-        {
+        if let Some(sh) = &self.stages.shifting {
+            // the shift from the last evaluation's state (before the continuity density's advance,
+            // as the CPU's inverse densities) and the largest speed after the half kick
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                self.encode_kick(&mut pass);
+                self.stages.reduce.dispatch(&mut pass, self.n);
+                sh.shift.dispatch(&mut pass, self.n);
+            }
+            enc.clear_buffer(&self.bufs.maxima, 0, None);
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.encode_advance_density(&mut pass);
+            sh.drift.dispatch(&mut pass, self.n);
+        } else {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.encode_kick(&mut pass);
             self.encode_advance_density(&mut pass);

@@ -49,6 +49,11 @@ pub const STAGES: &[(&str, &str, bool)] = &[
     ),
     ("reduce", include_str!("../../../shaders/reduce.wgsl"), true),
     (
+        "shifting",
+        include_str!("../../../shaders/shifting.wgsl"),
+        true,
+    ),
+    (
         "structure",
         include_str!("../../../shaders/structure.wgsl"),
         true,

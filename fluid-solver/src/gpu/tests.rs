@@ -460,6 +460,43 @@ fn stages_case<const D: usize>(g: &Gpu, label: &str, s: &Setup<D>) {
             max_rel(&vec_of::<f32>(&got[3]), &c.walls.rho),
         );
     }
+
+    if let Some(sh) = &gf.stages.shifting {
+        // The shifted drift from the same state: the half kick, the largest speed, the shift (its
+        // free-surface tests included), the drift with it.
+        let mut c = advanced(s, 40);
+        c.evaluate();
+        if continuity {
+            c.advance_density(0.0);
+        }
+        c.kick(0.5 * dt);
+        let u_max = c.max_stats().u_max;
+        c.compute_shift(dt, u_max);
+        c.drift_shifted(dt);
+        gf.write_state(&f, &w);
+        gf.write_step(dt, 0.0);
+        gf.poison(&[&b.shift]);
+        let mut enc = gf.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&b.maxima, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            gf.encode_kick(&mut pass);
+            gf.stages.reduce.dispatch(&mut pass, n);
+            sh.shift.dispatch(&mut pass, n);
+            sh.drift.dispatch(&mut pass, n);
+        }
+        gf.queue.submit([enc.finish()]);
+        let got = gf.download_many(&[(&b.shift, 16 * n), (&b.pos, 16 * n)]);
+        let shift: Vec<Vect<D>> = from_vec4(&vec_of::<[f32; 4]>(&got[0]));
+        let moved = c.shift.iter().filter(|d| d.norm() > 0.0).count();
+        eprintln!("  shifted particles: {moved} of {n}");
+        assert!(moved > 0, "the case shifts some particles");
+        check("shift", max_rel_v::<D>(&shift, &c.shift));
+        check(
+            "shifted drift: position",
+            max_rel_v::<D>(&from_vec4(&vec_of::<[f32; 4]>(&got[1])), &c.fluid.pos),
+        );
+    }
 }
 
 #[test]
@@ -502,6 +539,20 @@ fn stages_equal_cpu_2d_options() {
     );
     stages_case(
         &g,
+        "2D delta-plus shifting",
+        &setup2(&["fluid.numerics.shifting=\"delta-plus\""]),
+    );
+    stages_case(
+        &g,
+        "2D continuity, shifting, Riemann solver",
+        &setup2(&[
+            "fluid.numerics.density=\"continuity\"",
+            "fluid.numerics.shifting=\"delta-plus\"",
+            "fluid.numerics.riemann=\"low-dissipation\"",
+        ]),
+    );
+    stages_case(
+        &g,
         "2D continuity, Adami walls, no-slip",
         &setup2(&[
             "fluid.numerics.density=\"continuity\"",
@@ -527,6 +578,11 @@ fn stages_equal_cpu_3d() {
             "fluid.numerics.riemann=\"low-dissipation\"",
             "fluid.numerics.pressure_gradient=\"corrected\"",
         ]),
+    );
+    stages_case(
+        &g,
+        "3D delta-plus shifting",
+        &setup3_with(&["fluid.numerics.shifting=\"delta-plus\""]),
     );
 }
 

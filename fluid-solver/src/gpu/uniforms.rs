@@ -66,8 +66,16 @@ pub struct Params {
     pub corrected: u32,
     /// 1: the low-dissipation Riemann solver's term.
     pub riemann: u32,
-    /// Padding to 144 bytes.
-    pub _pad2: u32,
+    /// `-A h`, the shifting law's factor.
+    pub shift_ah: f32,
+    /// `W(dx)`, the shifting law's reference kernel value.
+    pub w_dx: f32,
+    /// Padding to 160 bytes.
+    pub _pad3: u32,
+    /// Padding to 160 bytes.
+    pub _pad4: u32,
+    /// Padding to 160 bytes.
+    pub _pad5: u32,
 }
 
 /// What changes from step to step (`struct Step`).
@@ -107,7 +115,7 @@ mod tests {
     /// The sizes the WGSL structs have (naga's layout of `common.wgsl`, checked in `shaders`).
     #[test]
     fn sizes() {
-        assert_eq!(std::mem::size_of::<Params>(), 144);
+        assert_eq!(std::mem::size_of::<Params>(), 160);
         assert_eq!(std::mem::size_of::<Step>(), 32);
         assert_eq!(std::mem::size_of::<ScanParams>(), 16);
     }

@@ -147,6 +147,30 @@ pub fn min_eigenvalue<const D: usize>(m: &Mat<D>) -> Real {
     }
 }
 
+/// Whether the smallest eigenvalue of the symmetric `m` is below `t` (not above it): `m - t I` is not
+/// positive definite, by Sylvester's criterion on its leading principal minors. Polynomial, so both
+/// backends decide alike (the shaders' `eigen_below`, same operations); a matrix with a NaN is below
+/// any `t` (every comparison fails). The free-surface tests of particle shifting use it instead of
+/// [`min_eigenvalue`], whose 3D form needs `acos`.
+// (`!(x > 0)` on purpose: true for NaN, which `x <= 0` is not)
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+pub fn min_eigenvalue_below<const D: usize>(m: &Mat<D>, t: Real) -> bool {
+    let a = m[(0, 0)] - t;
+    if D == 1 {
+        return !(a > 0.0);
+    }
+    let b = m[(1, 1)] - t;
+    let xy = m[(0, 1)];
+    let minor2 = a * b - xy * xy;
+    if D == 2 {
+        return !(a > 0.0 && minor2 > 0.0);
+    }
+    let c = m[(2, 2)] - t;
+    let (xz, yz) = (m[(0, 2)], m[(1, 2)]);
+    let det = a * (b * c - yz * yz) - xy * (xy * c - yz * xz) + xz * (xy * yz - b * xz);
+    !(a > 0.0 && minor2 > 0.0 && det > 0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -178,6 +202,38 @@ mod tests {
             let got = min_eigenvalue(&a3);
             assert!((got - want3).abs() < 1e-5, "{got} vs {want3}");
         }
+    }
+
+    /// Sylvester's test agrees with the smallest eigenvalue on random symmetric matrices (thresholds
+    /// away from the eigenvalue by more than round-off), and a NaN matrix is below.
+    #[test]
+    fn eigenvalue_below_threshold() {
+        let mut rnd = crate::physics::params::testing::uniform(3);
+        let mut checked = 0;
+        for _ in 0..2000 {
+            let (a, b, c) = (0.5 + rnd(), 0.5 + rnd(), 0.5 + rnd());
+            let (d, e, f) = (0.4 * rnd(), 0.4 * rnd(), 0.4 * rnd());
+            let m3 = Mat::<3>::new(a, d, f, d, b, e, f, e, c);
+            let m2 = Mat::<2>::new(a, d, d, b);
+            for t in [0.4, 0.75] {
+                let l3 = m3.symmetric_eigenvalues().min();
+                if (l3 - t).abs() > 1e-4 {
+                    assert_eq!(min_eigenvalue_below(&m3, t), l3 < t, "{m3} at {t}");
+                    checked += 1;
+                }
+                let l2 = m2.symmetric_eigenvalues().min();
+                if (l2 - t).abs() > 1e-4 {
+                    assert_eq!(min_eigenvalue_below(&m2, t), l2 < t, "{m2} at {t}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 7000);
+        assert!(min_eigenvalue_below(
+            &(Mat::<3>::identity() * Real::NAN),
+            0.4
+        ));
+        assert!(!min_eigenvalue_below(&(Mat::<2>::identity() * 0.96), 0.75));
     }
 
     /// Full support: `B = M^-1`; isolated particle: the identity; in between continuous.
