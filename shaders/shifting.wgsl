@@ -1,12 +1,13 @@
 // Particle shifting (`numerics.shifting = "delta-plus"`), as cpu::shifting (same neighbours, same
 // order, same operations): `main` computes each fluid particle's shift
 // dr_i = -A h u_max dt sum_j [1 + 0.2 (W_ij / W(dx))^4] gradW_ij V_j over fluid and fixed-wall
-// neighbours (a wall's volume at the fluid particle's density), none at the free surface (the moment
+// neighbours, then the structure's (moving walls, a coupled run's solid; each with its mass scale)
+// (a wall's volume at the fluid particle's density), none at the free surface (the moment
 // matrix's smallest eigenvalue below 0.4, by eigen_below), along it only near it (below 0.75);
 // `drift_shifted` is the drift x += v dt + dr. u_max comes from the reduction run after the first
 // half kick (`maxima`, the f32 bits of max |v|^2), the state is the last evaluation's (positions,
-// densities; the continuity density is advanced after this). Standalone runs with fixed walls only:
-// the host refuses shifting with moving walls or a coupled structure.
+// densities, the structure where the last evaluation saw it; the continuity density is advanced and
+// the structure moved after this).
 
 @group(0) @binding(0) var<uniform> prm: Params;
 @group(0) @binding(1) var<uniform> stp: Step;
@@ -22,6 +23,11 @@
 @group(0) @binding(22) var<storage, read_write> pos: array<vec4<f32>>;
 @group(0) @binding(23) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(24) var<storage, read> dr: array<vec4<f32>>;
+@group(0) @binding(25) var<storage, read> spos: array<vec4<f32>>;
+@group(0) @binding(26) var<storage, read> ssorted: array<u32>;
+@group(0) @binding(27) var<storage, read> scell: array<u32>;
+@group(0) @binding(28) var<storage, read> sscale: array<f32>;
+@group(0) @binding(29) var<uniform> sgrid: Params;
 
 // Whether the smallest eigenvalue of the symmetric M (m0 = xx, yy, zz, xy; m1 = xz, yz) is below t:
 // M - t I not positive definite (Sylvester), as physics::correction::min_eigenvalue_below.
@@ -100,6 +106,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 if (r2 < prm.s2) {
                     // a wall neighbour as a ghost of the fluid particle (its density)
                     add(&m0, &m1, &g, &sh, r, r2, prm.mass * inv_rhoi);
+                }
+            }
+        }
+    }
+    if (prm.n_structure > 0u) {
+        let gs = sgrid;
+        let bs = search_box_g(gs, xi);
+        for (var z = bs.lo.z; z <= bs.hi.z; z++) {
+            for (var y = bs.lo.y; y <= bs.hi.y; y++) {
+                let s0 = scell[cell_linear_g(gs, vec3<u32>(bs.lo.x, y, z))];
+                let s1 = scell[cell_linear_g(gs, vec3<u32>(bs.hi.x, y, z)) + 1u];
+                for (var s = s0; s < s1; s++) {
+                    let j = ssorted[s];
+                    let r = xi - spos[j];
+                    let r2 = dot(r, r);
+                    if (r2 < prm.s2) {
+                        add(&m0, &m1, &g, &sh, r, r2, prm.mass * sscale[j] * inv_rhoi);
+                    }
                 }
             }
         }

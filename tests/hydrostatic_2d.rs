@@ -143,9 +143,7 @@ fn corrected_gradient_tank_at_rest() {
 /// gradient the pressure 10 mm above the floor stays within 1% of `rho g depth` (measured -0.65% at
 /// 4 mm; the corrected gradient alone +0.05%), and no particle leaves the tank. (With the standard
 /// gradient the shifted tank reads +3.5%, against +2.3% unshifted: the shift rearranges the lattice,
-/// and the standard gradient's shortfall depends on the arrangement; the corrected one does not.) The
-/// GPU backend refuses the option with moving walls (exit 2, the key named) before anything is
-/// written (the sloshing tank).
+/// and the standard gradient's shortfall depends on the arrangement; the corrected one does not.)
 #[test]
 fn shifting_keeps_the_tank_at_rest() {
     let out = tempfile::tempdir().unwrap();
@@ -167,21 +165,4 @@ fn shifting_keeps_the_tank_at_rest() {
     assert!(err.abs() < 0.01, "pressure {p} Pa: {:+.2}%", 100.0 * err);
     assert_eq!(summary["particles_outside_domain"], 0);
     assert_eq!(summary["status"], "completed");
-
-    let refused = out.path().join("gpu");
-    assert_refused(
-        "fluid-solver",
-        &[
-            "run",
-            case("sloshing_tank_2d.toml").to_str().unwrap(),
-            "--out",
-            refused.to_str().unwrap(),
-            "--backend",
-            "gpu",
-            "--set",
-            "fluid.numerics.shifting=\"delta-plus\"",
-        ],
-        &["fluid.numerics.shifting", "fixed walls only"],
-    );
-    assert!(!refused.exists(), "nothing is written");
 }

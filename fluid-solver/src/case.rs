@@ -73,8 +73,7 @@ pub struct Numerics {
     /// The pressure gradient (default `"standard"`; `"corrected"`: kernel-gradient corrected, see
     /// `physics::correction`).
     pub pressure_gradient: Option<PressureGradient>,
-    /// Particle shifting (default `"none"`; `"delta-plus"`: Sun et al. 2017; on the GPU backend with
-    /// fixed walls only).
+    /// Particle shifting (default `"none"`; `"delta-plus"`: Sun et al. 2017, both backends).
     pub shifting: Option<Shifting>,
     /// The shifting law's coefficient `A` in `dr = -A h u_max dt sum(...)` (default 4: Sun et al.'s
     /// `CFL Ma (2h)^2` per time step `CFL h / c0`).

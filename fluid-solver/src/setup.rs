@@ -110,15 +110,6 @@ fn check_scalars(c: &FluidCase, ck: &mut Checker) {
         if let Some(v) = n.delta {
             ck.in_range("fluid.numerics.delta", v, 0.0, 1.0, false);
         }
-        if n.shifting == Some(crate::case::Shifting::DeltaPlus)
-            && f.backend == Some(crate::case::BackendKind::Gpu)
-            && f.motion.as_ref().is_some_and(|m| !m.is_empty())
-        {
-            ck.error(
-                "fluid.numerics.shifting",
-                "\"delta-plus\" on the GPU backend runs with fixed walls only (not yet with `[[fluid.motion]]`): use the CPU backend or leave shifting out",
-            );
-        }
         if let Some(v) = n.shifting_coefficient {
             ck.in_range("fluid.numerics.shifting_coefficient", v, 0.0, 20.0, false);
         }

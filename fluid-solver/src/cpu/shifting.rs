@@ -14,8 +14,7 @@
 //! only, `dr - n (n . dr)` with `n` the direction of `sum_j gradW_ij V_j`; inside the fluid the whole
 //! `dr`. The shift moves a particle without changing its velocity or density (the continuity density
 //! is not corrected for it). The two tests use `physics::correction::min_eigenvalue_below`
-//! (Sylvester's criterion), which the GPU's `shifting.wgsl` computes alike; the GPU backend shifts
-//! with fixed walls only.
+//! (Sylvester's criterion), which the GPU's `shifting.wgsl` computes alike.
 
 use rayon::prelude::*;
 use sph_core::{Real, Vect};

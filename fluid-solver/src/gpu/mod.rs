@@ -290,11 +290,6 @@ impl<const D: usize> GpuFluid<D> {
             bail!("the GPU backend supports 2D and 3D only");
         }
         let shifting = params.shifting == crate::case::Shifting::DeltaPlus;
-        if shifting && !structure_scale.is_empty() {
-            bail!(
-                "fluid.numerics.shifting = \"delta-plus\" on the GPU backend runs with fixed walls only (not yet with moving walls or a coupled structure): use --backend cpu, or leave shifting out"
-            );
-        }
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
             bail!(

@@ -1,6 +1,6 @@
 //! Particle shifting (`shifting.wgsl`), the twin of `cpu::shifting`: the shift of each fluid
-//! particle from the last evaluation's state and the largest speed after the first half kick, then the
-//! drift with it.
+//! particle from the last evaluation's state (fluid, fixed walls, structure) and the largest speed
+//! after the first half kick, then the drift with it.
 
 use super::shaders::module;
 use super::stage::{Stage, WG};
@@ -33,6 +33,11 @@ impl Shifting {
                     (14, &b.wcell),
                     (20, &b.maxima),
                     (21, &b.shift),
+                    (25, &b.spos),
+                    (26, &b.ssorted),
+                    (27, &b.s_cell_start),
+                    (28, &b.sscale),
+                    (29, &b.sgrid),
                 ],
             ),
             drift: Stage::new(

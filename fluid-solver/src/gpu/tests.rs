@@ -812,6 +812,16 @@ fn structure_stages_equal_cpu() {
             1,
         ),
         (
+            "continuity, delta-plus shifting, Riemann solver, 2 steps a window",
+            &[
+                "fluid.numerics.density=\"continuity\"",
+                "fluid.numerics.shifting=\"delta-plus\"",
+                "fluid.numerics.riemann=\"low-dissipation\"",
+            ][..],
+            0.0025,
+            2,
+        ),
+        (
             "Adami walls, no-slip, 3 steps a window",
             &[
                 "fluid.numerics.wall_pressure=\"adami\"",
