@@ -10,6 +10,39 @@ use spillway_tests::*;
 const H: f64 = 0.6;
 const G: f64 = 9.81;
 
+/// Runs the case into `out` to t* = 6.05 with the `--set` values `sets`: the probe times in t*
+/// (`t sqrt(g/H)`) and a sensor's pressure (`"P1"`, `"P2"`) in `rho g H` at them.
+fn run_to_6(out: &std::path::Path, sets: &[&str]) -> (Vec<f64>, impl Fn(&str) -> Vec<f64>) {
+    let t_scale = (H / G).sqrt();
+    let end = format!("{}", 6.05 * t_scale);
+    let case = case("dam_break_buchner_2d.toml");
+    let mut args = vec![
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--end-time",
+        &end,
+    ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    run_ok("fluid-solver", &args);
+    let (header, rows) = read_probes(out);
+    let ts = probe_column(&header, &rows, "t")
+        .iter()
+        .map(|t| t / t_scale)
+        .collect();
+    let p_scale = 1000.0 * G * H;
+    let pressure = move |sensor: &str| {
+        probe_column(&header, &rows, &sensor.to_lowercase())
+            .iter()
+            .map(|p| p / p_scale)
+            .collect()
+    };
+    (ts, pressure)
+}
+
 /// Bounds from the committed H/60 run (docs/validation/dam_break_buchner_2d.md): the quasi-static RMS
 /// against the experiment, measured 0.341 (P1) and 0.220 (P2) rho g H, plus 0.05 rho g H (the
 /// experiment's own point-to-point scatter there, up to 0.1); P1's first rise above 0.1 rho g H at
@@ -18,33 +51,10 @@ const G: f64 = 9.81;
 #[test]
 fn buchner_wall_pressures_after_the_impact() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("bu");
-    let t_scale = (H / G).sqrt();
-    let p_scale = 1000.0 * G * H;
-    run_ok(
-        "fluid-solver",
-        &[
-            "run",
-            case("dam_break_buchner_2d.toml").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--end-time",
-            &format!("{}", 6.05 * t_scale),
-            "--set",
-            "output_interval=0.5",
-        ],
-    );
-    let (header, rows) = read_probes(&out);
-    let ts: Vec<f64> = probe_column(&header, &rows, "t")
-        .iter()
-        .map(|t| t / t_scale)
-        .collect();
+    let (ts, pressure) = run_to_6(&tmp.path().join("bu"), &["output_interval=0.5"]);
     for (sensor, bound) in [("P1", 0.391), ("P2", 0.270)] {
         let (te, ve) = reference_column(&format!("buchner2002_exp_pressure_{sensor}.csv"), sensor);
-        let vs: Vec<f64> = probe_column(&header, &rows, &sensor.to_lowercase())
-            .iter()
-            .map(|p| p / p_scale)
-            .collect();
+        let vs = pressure(sensor);
         let rms = rms_against(&te, &ve, &ts, &vs, 4.0, 6.0);
         eprintln!("Buchner H/60, {sensor}: quasi-static RMS {rms:.3} rho g H");
         assert!(rms < bound, "{sensor}: quasi-static RMS {rms}");
@@ -73,39 +83,17 @@ fn buchner_wall_pressures_after_the_impact() {
 #[test]
 fn buchner_impact_with_shifting_and_riemann_solver() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("bu30");
-    let t_scale = (H / G).sqrt();
-    let p_scale = 1000.0 * G * H;
-    run_ok(
-        "fluid-solver",
+    let (ts, pressure) = run_to_6(
+        &tmp.path().join("bu30"),
         &[
-            "run",
-            case("dam_break_buchner_2d.toml").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--end-time",
-            &format!("{}", 6.05 * t_scale),
-            "--set",
             "output_interval=1.0",
-            "--set",
             "fluid.dx=0.02",
-            "--set",
             "fluid.numerics.density=\"continuity\"",
-            "--set",
             "fluid.numerics.shifting=\"delta-plus\"",
-            "--set",
             "fluid.numerics.riemann=\"low-dissipation\"",
         ],
     );
-    let (header, rows) = read_probes(&out);
-    let ts: Vec<f64> = probe_column(&header, &rows, "t")
-        .iter()
-        .map(|t| t / t_scale)
-        .collect();
-    let vs: Vec<f64> = probe_column(&header, &rows, "p1")
-        .iter()
-        .map(|p| p / p_scale)
-        .collect();
+    let vs = pressure("P1");
     let (te, ve) = reference_column("buchner2002_exp_pressure_P1.csv", "P1");
     let first_contact = ts
         .iter()
