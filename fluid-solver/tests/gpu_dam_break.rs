@@ -3,8 +3,9 @@
 //! * a CPU and a GPU run from the same state stay within 0.01 dx of each other (max particle position
 //!   difference, matched by id) over the first 200 steps at dx = 4 mm, with the default and the
 //!   continuity density, and with shifting and the Riemann solver;
-//! * the whole run on the GPU at dx = 4 mm meets the Koshizuka & Oka tolerance of the CPU test
-//!   (`tests/dam_break_2d.rs`): surge front max relative error < 25 %, RMS < 15 %.
+//! * the run on the GPU at dx = 4 mm (to 0.24 s, past the experiment's last point) meets the
+//!   Koshizuka & Oka tolerance of the CPU test (`tests/dam_break_2d.rs`): surge front max relative
+//!   error < 25 %, RMS < 15 %.
 
 use crate::adapter;
 
@@ -117,6 +118,13 @@ fn gpu_dam_break_matches_koshizuka_oka() {
             "fluid.dx=0.004",
             "--backend",
             "gpu",
+            // the experiment's last front point is at t = 0.2345 s: stopping at 0.24 s, with two
+            // outputs, gives the full run's errors to every digit (measured on lavapipe, 84.7 ->
+            // 66.5 s)
+            "--end-time",
+            "0.24",
+            "--set",
+            "output_interval=0.12",
         ])
         .output()
         .expect("spawn");
