@@ -955,24 +955,25 @@ impl<const D: usize> GpuFluid<D> {
         self.write_step(dt, tau.unwrap_or(0.0));
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.bufs.maxima, 0, None);
-        if let Some(sh) = &self.stages.shifting {
-            // the shift from the last evaluation's state (before the continuity density's advance,
-            // as the CPU's inverse densities) and the largest speed after the half kick
-            {
-                let mut pass = enc.begin_compute_pass(&Default::default());
-                self.encode_kick(&mut pass);
-                self.stages.reduce.dispatch(&mut pass, self.n);
-                sh.shift.dispatch(&mut pass, self.n);
-            }
-            enc.clear_buffer(&self.bufs.maxima, 0, None);
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.encode_advance_density(&mut pass);
-            sh.drift.dispatch(&mut pass, self.n);
-        } else {
+        {
+            let shifting = self.stages.shifting.as_ref();
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.encode_kick(&mut pass);
+            if let Some(sh) = shifting {
+                // the shift from the last evaluation's state (before the continuity density's
+                // advance, as the CPU's inverse densities) and the largest speed after the half
+                // kick; the maxima are cleared again for the step's own
+                self.stages.reduce.dispatch(&mut pass, self.n);
+                sh.shift.dispatch(&mut pass, self.n);
+                drop(pass);
+                enc.clear_buffer(&self.bufs.maxima, 0, None);
+                pass = enc.begin_compute_pass(&Default::default());
+            }
             self.encode_advance_density(&mut pass);
-            self.stages.integrate.drift.dispatch(&mut pass, self.n);
+            match shifting {
+                Some(sh) => sh.drift.dispatch(&mut pass, self.n),
+                None => self.stages.integrate.drift.dispatch(&mut pass, self.n),
+            }
         }
         // the structure moves after the continuity density's advance (rates of the step's start
         // state, as the CPU backend) and before the evaluation
