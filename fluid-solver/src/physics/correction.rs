@@ -111,47 +111,12 @@ pub fn inverse<const D: usize>(m: &Mat<D>) -> Option<Mat<D>> {
     Some(out)
 }
 
-/// The smallest eigenvalue of a symmetric 2x2 or 3x3 matrix (closed forms; 3x3 by the trigonometric
-/// solution of the characteristic cubic). The free-surface indicator `lambda` of Marrone et al. 2010
-/// is that of `M`: about 0.96 inside the fluid, 0.5 at a flat free surface.
-pub fn min_eigenvalue<const D: usize>(m: &Mat<D>) -> Real {
-    match D {
-        1 => m[(0, 0)],
-        2 => {
-            let (a, b, c) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
-            let mean = 0.5 * (a + c);
-            let half = 0.5 * (a - c);
-            mean - (half * half + b * b).sqrt()
-        }
-        3 => {
-            let (a, b, c) = (m[(0, 0)] as f64, m[(1, 1)] as f64, m[(2, 2)] as f64);
-            let (d, e, f) = (m[(0, 1)] as f64, m[(1, 2)] as f64, m[(0, 2)] as f64);
-            let p1 = d * d + e * e + f * f;
-            let q = (a + b + c) / 3.0;
-            let p2 = (a - q).powi(2) + (b - q).powi(2) + (c - q).powi(2) + 2.0 * p1;
-            let p = (p2 / 6.0).sqrt();
-            if p < 1e-30 {
-                return q as Real;
-            }
-            // B = (A - q I) / p, r = det(B) / 2
-            let (ba, bb, bc) = ((a - q) / p, (b - q) / p, (c - q) / p);
-            let (bd, be, bf) = (d / p, e / p, f / p);
-            let det =
-                ba * (bb * bc - be * be) - bd * (bd * bc - be * bf) + bf * (bd * be - bb * bf);
-            let r = (0.5 * det).clamp(-1.0, 1.0);
-            let phi = r.acos() / 3.0;
-            // the eigenvalues are q + 2 p cos(phi + 2 pi k / 3); the smallest is k = 1
-            (q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()) as Real
-        }
-        _ => unreachable!("fluid dimension is 2 or 3"),
-    }
-}
-
 /// Whether the smallest eigenvalue of the symmetric `m` is below `t` (not above it): `m - t I` is not
 /// positive definite, by Sylvester's criterion on its leading principal minors. Polynomial, so both
 /// backends decide alike (the shaders' `eigen_below`, same operations); a matrix with a NaN is below
-/// any `t` (every comparison fails). The free-surface tests of particle shifting use it instead of
-/// [`min_eigenvalue`], whose 3D form needs `acos`.
+/// any `t` (every comparison fails). The free-surface tests of particle shifting use it: Marrone et
+/// al. 2010's indicator `lambda` is `M`'s smallest eigenvalue, about 0.96 inside the fluid and 0.5 at a
+/// flat free surface, and its closed form in 3D would need `acos`, which the GPU cannot match.
 // (`!(x > 0)` on purpose: true for NaN, which `x <= 0` is not)
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn min_eigenvalue_below<const D: usize>(m: &Mat<D>, t: Real) -> bool {
@@ -185,23 +150,6 @@ mod tests {
         let e3 = inverse(&a3).unwrap() * a3 - Mat::<3>::identity();
         assert!(e3.abs().max() < 1e-6, "{e3}");
         assert!((determinant(&a3) - a3.determinant()).abs() < 1e-6);
-    }
-
-    /// The closed-form smallest eigenvalue against nalgebra's symmetric eigen-decomposition.
-    #[test]
-    fn smallest_eigenvalue() {
-        let a2 = Mat::<2>::new(0.9, 0.1, 0.1, 0.5);
-        let want2 = a2.symmetric_eigenvalues().min();
-        assert!((min_eigenvalue(&a2) - want2).abs() < 1e-6);
-        for a3 in [
-            Mat::<3>::new(0.9, 0.1, -0.2, 0.1, 0.5, 0.1, -0.2, 0.1, 0.7),
-            Mat::<3>::identity() * 0.96,
-            Mat::<3>::new(0.5, 0.0, 0.0, 0.0, 0.96, 0.0, 0.0, 0.0, 0.96),
-        ] {
-            let want3 = a3.symmetric_eigenvalues().min();
-            let got = min_eigenvalue(&a3);
-            assert!((got - want3).abs() < 1e-5, "{got} vs {want3}");
-        }
     }
 
     /// Sylvester's test agrees with the smallest eigenvalue on random symmetric matrices (thresholds
