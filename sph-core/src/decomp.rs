@@ -36,7 +36,7 @@ pub enum DecompError {
         /// Positions given.
         points: usize,
     },
-    /// A part to be split holds positions that all coincide.
+    /// A part to be split has too many particles at one position for every rank to get one.
     Coincident {
         /// Positions in the part.
         points: usize,
@@ -62,7 +62,7 @@ impl fmt::Display for DecompError {
             }
             Self::Coincident { points, ranks } => write!(
                 f,
-                "{points} particles at one position cannot be split among {ranks} ranks"
+                "{points} particles cannot be split among {ranks} ranks: too many of them share one position"
             ),
         }
     }
@@ -146,50 +146,51 @@ impl<const D: usize> Decomposition<D> {
             self.nodes.push(Node::Leaf(first as u32));
             return Ok(me);
         }
-        // the longest side of what the part holds
+        // the longest side of what the part holds (the next longest where no cut on it leaves each
+        // side a particle per rank: many particles in one plane)
         let (mut lo, mut hi) = (points[idx[0] as usize], points[idx[0] as usize]);
         for &i in idx.iter() {
             lo = lo.inf(&points[i as usize]);
             hi = hi.sup(&points[i as usize]);
         }
-        let axis = (0..D)
-            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])).then(b.cmp(&a)))
-            .unwrap_or(0);
-        if hi[axis] <= lo[axis] {
-            return Err(DecompError::Coincident {
-                points: idx.len(),
-                ranks,
-            });
-        }
-        idx.sort_unstable_by(|&a, &b| {
-            points[a as usize][axis]
-                .total_cmp(&points[b as usize][axis])
-                .then(a.cmp(&b))
-        });
+        let mut axes: Vec<usize> = (0..D).filter(|&a| hi[a] > lo[a]).collect();
+        axes.sort_by(|&a, &b| (hi[b] - lo[b]).total_cmp(&(hi[a] - lo[a])).then(a.cmp(&b)));
         let left = ranks / 2;
+        let (kmin, kmax) = (left, idx.len() - (ranks - left));
         let total: f64 = idx.iter().map(|&i| weight(i as usize)).sum();
         let target = total * left as f64 / ranks as f64;
-        // the first k whose low side reaches the target, each side keeping a point per rank
-        let (kmin, kmax) = (left, idx.len() - (ranks - left));
-        let mut k = kmin;
-        let mut below: f64 = idx[..k].iter().map(|&i| weight(i as usize)).sum();
-        while k < kmax && below < target {
-            below += weight(idx[k] as usize);
-            k += 1;
+        let mut cut = None;
+        for axis in axes {
+            idx.sort_unstable_by(|&a, &b| {
+                points[a as usize][axis]
+                    .total_cmp(&points[b as usize][axis])
+                    .then(a.cmp(&b))
+            });
+            // the first k whose low side reaches the target, each side keeping a particle per rank
+            let mut k = kmin;
+            let mut below: f64 = idx[..k].iter().map(|&i| weight(i as usize)).sum();
+            while k < kmax && below < target {
+                below += weight(idx[k] as usize);
+                k += 1;
+            }
+            // the cut lies between two distinct coordinates: k moves to the nearest place where the
+            // coordinate changes (particles on a cut belong to its high side)
+            let c = |k: usize| points[idx[k] as usize][axis];
+            let best = (kmin.max(1)..=kmax)
+                .filter(|&m| c(m - 1) < c(m))
+                .min_by_key(|&m| m.abs_diff(k));
+            if let Some(k) = best {
+                let at = 0.5 * (c(k - 1) + c(k));
+                // the midpoint of two adjacent floats may round onto the lower one
+                let at = if at > c(k - 1) { at } else { c(k) };
+                cut = Some((axis, k, at));
+                break;
+            }
         }
-        // the cut lies between two distinct coordinates: move k to the nearest place where the
-        // coordinate changes (positions at the cut belong to the high side)
-        let c = |k: usize| points[idx[k] as usize][axis];
-        let k = (0..idx.len())
-            .filter(|&m| m >= kmin && m <= kmax && m > 0 && c(m - 1) < c(m))
-            .min_by_key(|&m| m.abs_diff(k))
-            .ok_or(DecompError::Coincident {
-                points: idx.len(),
-                ranks,
-            })?;
-        let at = 0.5 * (c(k - 1) + c(k));
-        // the midpoint of two adjacent floats may round onto the lower one
-        let at = if at > c(k - 1) { at } else { c(k) };
+        let (axis, k, at) = cut.ok_or(DecompError::Coincident {
+            points: idx.len(),
+            ranks,
+        })?;
         self.nodes.push(Node::Leaf(0)); // replaced below
         let (low_idx, high_idx) = idx.split_at_mut(k);
         let low = self.split(points, weight, low_idx, first, left)?;
@@ -388,6 +389,13 @@ mod tests {
                 points: 10
             }
         );
+        // distinct particles, three in one plane across the longest side: cut along another side
+        let plane =
+            [(0.0, 0.0), (0.0, 1.0), (0.0, 2.0), (3.0, 0.0)].map(|(x, y)| Vect::<2>::new(x, y));
+        let d = Decomposition::new(&plane, None, 4).unwrap();
+        let mut owners: Vec<usize> = plane.iter().map(|x| d.owner(x)).collect();
+        owners.sort();
+        assert_eq!(owners, [0, 1, 2, 3]);
         let same = vec![Vect::<2>::new(0.5, 0.5); 4];
         assert!(matches!(
             Decomposition::new(&same, None, 2).unwrap_err(),
