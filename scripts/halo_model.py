@@ -62,6 +62,8 @@ def output_times(run_dir):
     pvd = os.path.join(run_dir, "fluid.pvd")
     if not os.path.exists(pvd):
         pvd = os.path.join(run_dir, "fluid", "fluid.pvd")
+    if not os.path.exists(pvd):
+        sys.exit(f"{run_dir}: no fluid.pvd here or in fluid/ (give a fluid run's output folder)")
     text = open(pvd).read()
     out = []
     for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', text):
