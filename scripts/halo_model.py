@@ -74,24 +74,24 @@ def output_times(run_dir):
 
 
 def voxel_counts(pts, lo, shape, coarse, fine, surface=False):
-    """Fine-particle counts on the fine voxel grid: a coarse cell holding k coarse particles holds k r^3
-    fine ones, k in each of its r^3 fine voxels (r = coarse / fine), so the totals are kept. With
-    `surface` (walls: as many layers at any spacing, so their count goes as the area) k r^2, k / r in each."""
+    """Fine-particle counts on the fine voxel grid, in units of 1/r particle (r = coarse / fine) so
+    that every count and sum is an exact integer: a coarse cell holding k coarse fluid particles holds
+    k r^3 fine ones, k in each of its r^3 fine voxels (k r units each), so the totals are kept. With
+    `surface` (walls: as many layers at any spacing, so their count goes as the area) k r^2, k / r in
+    each (k units)."""
     r = int(round(coarse / fine))
     cshape = tuple(-(-s // r) for s in shape)
     idx = np.floor((pts - lo) / coarse).astype(np.int64)
     idx = np.clip(idx, 0, np.array(cshape) - 1)
-    c = np.zeros(cshape, dtype=np.float64)
-    np.add.at(c, (idx[:, 0], idx[:, 1], idx[:, 2]), 1.0)
-    if surface:
-        c /= r
+    c = np.zeros(cshape, dtype=np.int64)
+    np.add.at(c, (idx[:, 0], idx[:, 1], idx[:, 2]), 1 if surface else r)
     f = np.repeat(np.repeat(np.repeat(c, r, 0), r, 1), r, 2)
     return f[: shape[0], : shape[1], : shape[2]]
 
 
 def prefix(a):
     """Summed-volume table with a zero first plane on each axis."""
-    s = np.zeros(tuple(n + 1 for n in a.shape), dtype=np.float64)
+    s = np.zeros(tuple(n + 1 for n in a.shape), dtype=np.int64)
     s[1:, 1:, 1:] = a.cumsum(0).cumsum(1).cumsum(2)
     return s
 
@@ -104,34 +104,33 @@ def box_sum(s, b):
     )
 
 
+def lower(s, box, d, m):
+    """The count in planes `lo..m` of `box` along axis `d`."""
+    part = list(box)
+    part[d] = (box[d][0], m)
+    return box_sum(s, tuple(part))
+
+
+def first_plane(s, box, d, a, b, enough):
+    """The smallest `m` in `a..=b` with `enough(lower(s, box, d, m))` (monotone in `m`); `b + 1` if none."""
+    while a <= b:
+        m = (a + b) // 2
+        if enough(lower(s, box, d, m)):
+            b = m - 1
+        else:
+            a = m + 1
+    return a
+
+
 def tight(s, box):
     """The smallest box inside `box` holding all of its count."""
     total = box_sum(s, box)
     out = []
     for d in range(3):
         lo, hi = box[d]
-
-        def below(m):  # count in planes lo..m of axis d
-            part = list(box)
-            part[d] = (lo, m)
-            return box_sum(s, tuple(part))
-
-        a, b = lo, hi  # first plane m with below(m + 1) > 0
-        while a < b:
-            m = (a + b) // 2
-            if below(m + 1) > 0:
-                b = m
-            else:
-                a = m + 1
-        first = a
-        a, b = lo, hi  # smallest m with below(m) == total
-        while a < b:
-            m = (a + b) // 2
-            if below(m) >= total:
-                b = m
-            else:
-                a = m + 1
-        out.append((first, max(a, first + 1)))
+        first = first_plane(s, box, d, lo + 1, hi, lambda c: c > 0) - 1
+        last = first_plane(s, box, d, lo, hi, lambda c: c >= total)
+        out.append((first, max(last, first + 1)))
     return out
 
 
@@ -147,17 +146,9 @@ def rcb(s, box, ranks):
     lo, hi = box[axis]
     target = total * left / ranks
     # the smallest cut whose lower part holds the target share
-    best = lo + 1
-    a, b = lo + 1, hi - 1
-    while a <= b:
-        m = (a + b) // 2
-        part = list(box)
-        part[axis] = (lo, m)
-        if box_sum(s, tuple(part)) >= target:
-            best = m
-            b = m - 1
-        else:
-            a = m + 1
+    best = first_plane(s, box, axis, lo + 1, hi - 1, lambda c: c >= target)
+    if best > hi - 1:
+        best = lo + 1
     low, high = list(box), list(box)
     low[axis] = (lo, best)
     high[axis] = (best, hi)
@@ -178,17 +169,15 @@ def near(fluid, w):
     y1 = np.clip(np.arange(ny) + w + 1, 0, ny)
     z0 = np.clip(np.arange(nz) - w, 0, nz)
     z1 = np.clip(np.arange(nz) + w + 1, 0, nz)
-    X0, X1 = x0[:, None, None], x1[:, None, None]
-    Y0, Y1 = y0[None, :, None], y1[None, :, None]
-    Z0, Z1 = z0[None, None, :], z1[None, None, :]
-    tot = (
-        s[X1, Y1, Z1] - s[X0, Y1, Z1] - s[X1, Y0, Z1] - s[X1, Y1, Z0]
-        + s[X0, Y0, Z1] + s[X0, Y1, Z0] + s[X1, Y0, Z0] - s[X0, Y0, Z0]
-    )
-    return tot > 0
+    # box_sum with arrays of bounds: every voxel's cube at once
+    cubes = ((x0[:, None, None], x1[:, None, None]), (y0[None, :, None], y1[None, :, None]),
+             (z0[None, None, :], z1[None, None, :]))
+    return box_sum(s, cubes) > 0
 
 
-def model(fluid, walls, ranks):
+def model(fluid, walls, ranks, unit):
+    """Per rank: own fluid, own walls, halo fluid, halo walls (particles; the counts are in units of
+    1 / `unit` particle) and the neighbour ranks."""
     shape = fluid.shape
     sf, sw = prefix(fluid), prefix(walls)
     whole = tuple((0, n) for n in shape)
@@ -206,7 +195,7 @@ def model(fluid, walls, ranks):
             if c is not b
             and all(c[d][0] < g[d][1] and g[d][0] < c[d][1] for d in range(3))
         )
-        rows.append((own_f, own_w, halo_f, halo_w, nbrs))
+        rows.append((own_f / unit, own_w / unit, halo_f / unit, halo_w / unit, nbrs))
     return np.array(rows, dtype=np.float64)
 
 
@@ -244,7 +233,7 @@ def main():
             walls = walls * near(fluid, int(np.ceil(SUPPORT)))
             steps = args.end_time / (args.dt_per_dx * dx)
             for n in args.ranks:
-                r = model(fluid, walls, n)
+                r = model(fluid, walls, n, int(round(args.coarse_dx / dx)))
                 own = r[:, 0] + r[:, 1]
                 halo = r[:, 2] + r[:, 3]
                 i = int(np.argmax(halo))

@@ -92,8 +92,8 @@ pub struct Decomposition<const D: usize> {
 impl<const D: usize> Decomposition<D> {
     /// Splits `points` among `ranks` ranks, each point weighing its `weights` entry (1 without). Each
     /// rank's weight is its share to within one point's weight per level of the tree (ceil(log2
-    /// ranks) levels). The result depends on the positions and weights only through their order of
-    /// coordinates (ties broken by index), so every rank computing it from the same data gets the same.
+    /// ranks) levels). The cuts are a function of the positions and weights alone (ties in a
+    /// coordinate broken by index), so every rank computing them from the same data gets the same.
     pub fn new(
         points: &[Vect<D>],
         weights: Option<&[Real]>,

@@ -1,6 +1,7 @@
 //! Shared SPH primitives of Spillway: smoothing kernels ([`kernel`]), the neighbour grid ([`grid`]),
-//! lattice generation for boxes ([`lattice`]) and the domain decomposition for ranks ([`decomp`]). Nothing here knows about GPUs or inter-process
-//! communication; case files, outputs, checkpoints and the command line are `spillway-infra`'s.
+//! lattice generation for boxes ([`lattice`]) and the domain decomposition for ranks ([`decomp`]).
+//! Nothing here knows about GPUs or inter-process communication; case files, outputs, checkpoints and
+//! the command line are `spillway-infra`'s.
 
 pub mod decomp;
 pub mod grid;
