@@ -5,7 +5,7 @@
 //! * [`backend`]: the trait the stepping loop drives; [`cpu`]: the rayon backend; [`gpu`]: the wgpu backend.
 //! * [`probes`], [`output`], [`run`]: sampling, writing and the standalone loop; [`participant`]: the
 //!   same physics as one side of a coupled run.
-//! * [`bench`]: the particle-steps/s benchmark.
+//! * [`bench`]: the particle-steps/s benchmark; [`ranks`]: the CPU fluid on ranks (domain decomposition).
 
 pub mod backend;
 pub mod bench;
@@ -18,6 +18,7 @@ pub mod output;
 pub mod participant;
 pub mod physics;
 pub mod probes;
+pub mod ranks;
 pub mod run;
 pub mod setup;
 pub mod state;

@@ -6,3 +6,4 @@ mod adapter;
 mod bad_cases;
 mod gpu_dam_break;
 mod gpu_restart;
+mod ranks;

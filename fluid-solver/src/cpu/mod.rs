@@ -34,7 +34,7 @@ use crate::state::{FluidState, WallState};
 
 /// Cells per kernel support in the neighbour grid (2: fewer rejected candidates than 1, measured
 /// faster on the 2D dam break; see `docs/benchmarks.md`).
-const GRID_REACH: usize = 2;
+pub(crate) const GRID_REACH: usize = 2;
 
 /// The CPU fluid solver. `Clone` is its exact in-memory snapshot (an implicit coupling scheme repeats
 /// a window from it).
@@ -82,12 +82,7 @@ impl<const D: usize> CpuFluid<D> {
         walls: Vec<Vect<D>>,
         domain: Aabb<D>,
     ) -> Self {
-        // Walls are put in cell order once, so their neighbour loops read memory in order.
-        let mut wall_grid =
-            CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), GRID_REACH);
-        wall_grid.build(&walls);
-        let mut walls = walls;
-        permute(&mut walls, wall_grid.sorted());
+        let walls = in_cell_order(&params, walls, &domain);
         let rho0 = params.rho0;
         Self::from_state(
             params,
@@ -295,6 +290,20 @@ impl<const D: usize> CpuFluid<D> {
             .reduce(|| (0.0, 0.0), max_pair);
         stats_of((u2, a2))
     }
+}
+
+/// Wall positions in cell order (as [`CpuFluid::new`] holds them, so that their neighbour loops read
+/// memory in order).
+pub(crate) fn in_cell_order<const D: usize>(
+    params: &FluidParams<D>,
+    mut walls: Vec<Vect<D>>,
+    domain: &Aabb<D>,
+) -> Vec<Vect<D>> {
+    let mut grid =
+        CellGrid::with_reach(domain.min, domain.max, params.kernel.support(), GRID_REACH);
+    grid.build(&walls);
+    permute(&mut walls, grid.sorted());
+    walls
 }
 
 /// The step's statistics from the largest `|v|^2` and `|a|^2`.

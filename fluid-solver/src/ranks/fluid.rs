@@ -1,0 +1,586 @@
+//! The CPU fluid on one rank of a domain decomposition (`docs/ranks.md`).
+//!
+//! The fluid is split among the ranks by recursive coordinate bisection (`sph_core::decomp`) of the
+//! particles' positions; a particle belongs to the rank whose part holds it. Each rank holds its own
+//! particles and copies of every other rank's particles within [`halo_supports`] kernel supports of
+//! its part (its halo), and steps all of them with [`CpuFluid`]; the walls are on every rank.
+//!
+//! Once per step, before it, each rank sends the full state of its particles to the ranks whose halo
+//! they lie in, and drops its old halo: one exchange per step. The halo is wide enough that one step
+//! of the whole local set gives every particle that is its rank's after the step the values of a run
+//! without ranks (the chain of a step's sums reaches two to four supports, see [`halo_supports`]); the halo's
+//! outer layers go wrong during the step and are replaced at the next exchange. A particle that
+//! crosses into another rank's part is already in that rank's halo, so ownership moves with the
+//! positions and no separate migration is needed. Every so often the cuts are recomputed from all
+//! positions (rebalancing).
+//!
+//! Every rank holds its particles in cell order and, within a cell, by id, so the sums over each
+//! particle's neighbours are taken in the same order whatever the rank count: a run gives the same
+//! bits on 1, 2 or 3 ranks (tested). A run through [`CpuFluid`] alone orders the particles within a
+//! cell by their history instead, and agrees to round-off.
+
+use sph_core::decomp::{DecompError, Decomposition};
+use sph_core::grid::CellGrid;
+use sph_core::lattice::Aabb;
+use sph_core::{Real, Vect};
+
+use super::{Comm, CommError};
+use crate::backend::StepStats;
+use crate::case::{DensityMethod, PressureGradient, Shifting, WallPressure};
+use crate::cpu::CpuFluid;
+use crate::physics::params::FluidParams;
+use crate::state::{FluidState, WallState};
+
+/// The halo's width in kernel supports `s` for `params`: the reach of a step's chain of sums plus
+/// [`MAX_MOVE`]. A particle's acceleration after a step depends on the drifted positions within
+/// `2 s` of it (its neighbours' densities, and the walls' near it, which are sums over positions),
+/// one support more with the Adami wall pressure (the walls' pressures are sums of the nearby fluid's
+/// pressures) and one more with the corrected gradient (its neighbours' correction matrices are
+/// sums of the densities near them). The particles that are a rank's after the step lie within
+/// [`MAX_MOVE`] of its part. (Measured on the dam break: the default options' runs on 2 and 3 ranks
+/// differ from one rank's with a halo of 1 support and agree with 2.5; with the corrected gradient,
+/// Adami walls and the Riemann solver they differ with 2.5 and agree with 3.5 and 4.5.)
+pub fn halo_supports<const D: usize>(params: &FluidParams<D>) -> Real {
+    let adami = params.wall_pressure == WallPressure::Adami;
+    let corrected = params.pressure_gradient == PressureGradient::Corrected;
+    2.0 + Real::from(u8::from(adami)) + Real::from(u8::from(corrected)) + MAX_MOVE
+}
+
+/// The largest displacement of a particle in one step, in kernel supports, that the halo allows
+/// (checked before every step; an explicit step moves a particle a small fraction of `h`).
+pub const MAX_MOVE: Real = 0.5;
+
+/// Steps between rebalancing cuts, by default.
+pub const REBALANCE_EVERY: u32 = 200;
+
+/// Why a run on ranks stops.
+#[derive(Debug, thiserror::Error)]
+pub enum RankError {
+    /// A collective operation failed (a rank stopped).
+    #[error(transparent)]
+    Comm(#[from] CommError),
+    /// The fluid cannot be split among the ranks.
+    #[error("the fluid cannot be split among the ranks: {0}")]
+    Decomp(#[from] DecompError),
+    /// An option the decomposition does not carry yet.
+    #[error("{key} = \"{value}\" is not supported on ranks yet: {why}")]
+    Unsupported {
+        /// The case key.
+        key: &'static str,
+        /// Its value.
+        value: &'static str,
+        /// What is missing.
+        why: &'static str,
+    },
+    /// A step would move a particle further than the halo allows.
+    #[error(
+        "a particle would move {moved:.3e} m in one step, more than the halo allows ({limit:.3e} m): \
+         the flow has blown up or the time step is too large"
+    )]
+    TooFast {
+        /// The largest displacement, m.
+        moved: Real,
+        /// [`MAX_MOVE`] supports, m.
+        limit: Real,
+    },
+    /// A buffer that is not a whole number of records.
+    #[error("rank {rank} sent {len} bytes, not a whole number of {record}-byte records")]
+    Corrupt {
+        /// The sender.
+        rank: usize,
+        /// The buffer's length.
+        len: usize,
+        /// The record's length.
+        record: usize,
+    },
+}
+
+/// The CPU fluid on one rank (see the module's documentation).
+pub struct RankFluid<const D: usize, C: Comm> {
+    comm: C,
+    decomp: Decomposition<D>,
+    inner: CpuFluid<D>,
+    /// Fluid particles over all ranks.
+    total: usize,
+    /// The halo's width, m.
+    halo: Real,
+    rebalance_every: u32,
+    steps_since_balance: u32,
+    /// The global statistics of the current state.
+    last: StepStats,
+}
+
+impl<const D: usize, C: Comm> RankFluid<D, C> {
+    /// Rank `comm.rank()` of a run of the fluid particles at rest at `fluid` and the fixed walls at
+    /// `walls` (every rank is given all of them, as every rank reads the case), the neighbour grid
+    /// covering `domain`; the cuts are recomputed every `rebalance_every` steps (0: never). The first
+    /// evaluation is done here.
+    pub fn new(
+        comm: C,
+        params: FluidParams<D>,
+        fluid: Vec<Vect<D>>,
+        walls: Vec<Vect<D>>,
+        domain: Aabb<D>,
+        rebalance_every: u32,
+    ) -> Result<Self, RankError> {
+        if params.density == DensityMethod::Continuity {
+            return Err(RankError::Unsupported {
+                key: "fluid.numerics.density",
+                value: "continuity",
+                why: "the density is advanced from the neighbour lists of the step before, which the \
+                      exchange replaces",
+            });
+        }
+        if params.shifting == Shifting::DeltaPlus {
+            return Err(RankError::Unsupported {
+                key: "fluid.numerics.shifting",
+                value: "delta-plus",
+                why: "the shift is taken from the neighbour lists of the step before, which the \
+                      exchange replaces",
+            });
+        }
+        let decomp = Decomposition::new(&fluid, None, comm.size())?;
+        let walls = crate::cpu::in_cell_order(&params, walls, &domain);
+        let halo = halo_supports(&params) * params.kernel.support();
+        let total = fluid.len();
+        let all = FluidState::at_rest(fluid, params.rho0);
+        let local = local_part(&all, &decomp, comm.rank(), halo);
+        let grid = CellGrid::with_reach(
+            domain.min,
+            domain.max,
+            params.kernel.support(),
+            crate::cpu::GRID_REACH,
+        );
+        let local = in_rank_order(local, &grid);
+        let rho0 = params.rho0;
+        let inner = CpuFluid::from_state(params, local, WallState::fixed(walls, rho0), domain);
+        let mut me = Self {
+            comm,
+            decomp,
+            inner,
+            total,
+            halo,
+            rebalance_every,
+            steps_since_balance: 0,
+            last: StepStats::default(),
+        };
+        me.last = me.reduce_stats()?;
+        Ok(me)
+    }
+
+    /// This rank.
+    pub fn rank(&self) -> usize {
+        self.comm.rank()
+    }
+
+    /// The number of ranks.
+    pub fn ranks(&self) -> usize {
+        self.comm.size()
+    }
+
+    /// Fluid particles over all ranks.
+    pub fn total(&self) -> usize {
+        self.total
+    }
+
+    /// The particles this rank holds: its own and its halo.
+    pub fn local_count(&self) -> usize {
+        self.inner.fluid.len()
+    }
+
+    /// The particles this rank owns now.
+    pub fn own_count(&self) -> usize {
+        let me = self.rank();
+        let d = &self.decomp;
+        self.inner
+            .fluid
+            .pos
+            .iter()
+            .filter(|x| d.owner(x) == me)
+            .count()
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FluidParams<D> {
+        self.inner.params()
+    }
+
+    /// The largest speed and acceleration over all ranks, of the current state.
+    pub fn stats(&self) -> StepStats {
+        self.last
+    }
+
+    /// Sets the gravity from the next step on (every rank must set the same).
+    pub fn set_gravity(&mut self, g: Vect<D>) {
+        use crate::backend::FluidBackend as _;
+        self.inner.set_gravity(g);
+    }
+
+    /// One step of `dt` seconds (every rank the same `dt`); the returned statistics are global.
+    pub fn step(&mut self, dt: Real) -> Result<StepStats, RankError> {
+        let limit = MAX_MOVE * self.inner.params.kernel.support();
+        let moved = (self.last.u_max + 0.5 * dt * self.last.a_max) * dt;
+        if moved.is_nan() || moved > limit {
+            return Err(RankError::TooFast { moved, limit });
+        }
+        self.steps_since_balance += 1;
+        if self.rebalance_every > 0 && self.steps_since_balance >= self.rebalance_every {
+            self.rebalance()?;
+            self.steps_since_balance = 0;
+        } else {
+            self.exchange()?;
+        }
+        self.inner.step_moving(dt, None);
+        self.last = self.reduce_stats()?;
+        Ok(self.last)
+    }
+
+    /// Sends this rank's particles to the ranks whose halo they lie in and takes the others' in place
+    /// of the old halo.
+    fn exchange(&mut self) -> Result<(), RankError> {
+        let me = self.rank();
+        let f = &self.inner.fluid;
+        let mut send = vec![Vec::new(); self.ranks()];
+        let mut own = Vec::new();
+        for (i, x) in f.pos.iter().enumerate() {
+            if self.decomp.owner(x) == me {
+                own.push(i);
+                self.decomp
+                    .halo_ranks(x, self.halo, |r| put_particle(&mut send[r], f, i));
+            }
+        }
+        let mut local = FluidState::default();
+        for &i in &own {
+            push_particle(&mut local, f, i);
+        }
+        for (r, buf) in self.comm.all_to_all(send)?.iter().enumerate() {
+            if r != me {
+                read_particles(&mut local, buf, r)?;
+            }
+        }
+        self.inner.fluid = in_rank_order(local, &self.inner.fluid_grid);
+        Ok(())
+    }
+
+    /// New cuts from every rank's particles (each rank gets all of them, in id order), and each rank's
+    /// particles and halo from those.
+    fn rebalance(&mut self) -> Result<(), RankError> {
+        let all = self.all_particles(None)?.expect("every rank gets them");
+        self.decomp = Decomposition::new(&all.pos, None, self.ranks())?;
+        let local = local_part(&all, &self.decomp, self.rank(), self.halo);
+        self.inner.fluid = in_rank_order(local, &self.inner.fluid_grid);
+        Ok(())
+    }
+
+    /// The particles of every rank in id order: on `root` only with `Some(root)`, on every rank with
+    /// `None`.
+    fn all_particles(&mut self, root: Option<usize>) -> Result<Option<FluidState<D>>, RankError> {
+        let me = self.rank();
+        let f = &self.inner.fluid;
+        let mut mine = Vec::new();
+        for (i, x) in f.pos.iter().enumerate() {
+            if self.decomp.owner(x) == me {
+                put_particle(&mut mine, f, i);
+            }
+        }
+        let send = (0..self.ranks())
+            .map(|r| {
+                if root.is_none_or(|root| root == r) {
+                    mine.clone()
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+        let got = self.comm.all_to_all(send)?;
+        if root.is_some_and(|root| root != me) {
+            return Ok(None);
+        }
+        let mut all = FluidState::default();
+        for (r, buf) in got.iter().enumerate() {
+            read_particles(&mut all, buf, r)?;
+        }
+        let mut order: Vec<u32> = (0..all.len() as u32).collect();
+        order.sort_unstable_by_key(|&k| all.id[k as usize]);
+        all.permute(&order);
+        Ok(Some(all))
+    }
+
+    /// Every rank's particles (in id order) and the walls (each wall particle's state from the rank
+    /// whose part holds it), on `root`; `None` on the other ranks. Every rank must call it. For
+    /// outputs and probes.
+    pub fn gather(
+        &mut self,
+        root: usize,
+    ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
+        let fluid = self.all_particles(Some(root))?;
+        let me = self.rank();
+        let w = &self.inner.walls;
+        let mut mine = Vec::new();
+        for (k, x) in w.pos.iter().enumerate() {
+            if self.decomp.owner(x) == me {
+                put_wall(&mut mine, w, k);
+            }
+        }
+        let send = (0..self.ranks())
+            .map(|r| if r == root { mine.clone() } else { Vec::new() })
+            .collect();
+        let got = self.comm.all_to_all(send)?;
+        let Some(fluid) = fluid else {
+            return Ok(None);
+        };
+        let mut walls = self.inner.walls.clone();
+        for (r, buf) in got.iter().enumerate() {
+            read_walls(&mut walls, buf, r)?;
+        }
+        Ok(Some((fluid, walls)))
+    }
+
+    /// The global statistics of the local state: the largest over each rank's own particles, reduced.
+    fn reduce_stats(&mut self) -> Result<StepStats, RankError> {
+        let me = self.rank();
+        let f = &self.inner.fluid;
+        let (mut u2, mut a2) = (0.0f64, 0.0f64);
+        for ((x, v), a) in f.pos.iter().zip(&f.vel).zip(&f.acc) {
+            if self.decomp.owner(x) == me {
+                u2 = nan_max(u2, v.norm_squared() as f64);
+                a2 = nan_max(a2, a.norm_squared() as f64);
+            }
+        }
+        let mut m = [u2, a2];
+        self.comm.all_reduce_max(&mut m)?;
+        Ok(StepStats {
+            u_max: (m[0] as Real).sqrt(),
+            a_max: (m[1] as Real).sqrt(),
+        })
+    }
+}
+
+/// `max` that propagates NaN.
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// The particles of `all` that rank `me` holds: those its part holds and those within `halo` of it.
+fn local_part<const D: usize>(
+    all: &FluidState<D>,
+    decomp: &Decomposition<D>,
+    me: usize,
+    halo: Real,
+) -> FluidState<D> {
+    let mut local = FluidState::default();
+    for (i, x) in all.pos.iter().enumerate() {
+        let mut near = decomp.owner(x) == me;
+        decomp.halo_ranks(x, halo, |r| near |= r == me);
+        if near {
+            push_particle(&mut local, all, i);
+        }
+    }
+    local
+}
+
+/// `s` in cell order and, within a cell, by id (the order that makes the sums independent of the
+/// rank count).
+fn in_rank_order<const D: usize>(mut s: FluidState<D>, grid: &CellGrid<D>) -> FluidState<D> {
+    let mut order: Vec<u32> = (0..s.len() as u32).collect();
+    order.sort_unstable_by_key(|&k| {
+        let k = k as usize;
+        (grid.cell_index(&s.pos[k]), s.id[k])
+    });
+    s.permute(&order);
+    s
+}
+
+/// Bytes of one particle's record: position, velocity and acceleration, density, density rate,
+/// pressure, id and neighbour count.
+const fn particle_bytes(d: usize) -> usize {
+    4 * (3 * d + 5)
+}
+
+fn put_reals(buf: &mut Vec<u8>, v: &[Real]) {
+    for x in v {
+        buf.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+fn put_particle<const D: usize>(buf: &mut Vec<u8>, f: &FluidState<D>, i: usize) {
+    put_reals(buf, f.pos[i].as_slice());
+    put_reals(buf, f.vel[i].as_slice());
+    put_reals(buf, f.acc[i].as_slice());
+    put_reals(buf, &[f.rho[i], f.drho[i], f.p[i]]);
+    buf.extend_from_slice(&f.id[i].to_le_bytes());
+    buf.extend_from_slice(&f.neighbours[i].to_le_bytes());
+}
+
+fn push_particle<const D: usize>(to: &mut FluidState<D>, f: &FluidState<D>, i: usize) {
+    to.pos.push(f.pos[i]);
+    to.vel.push(f.vel[i]);
+    to.acc.push(f.acc[i]);
+    to.rho.push(f.rho[i]);
+    to.drho.push(f.drho[i]);
+    to.p.push(f.p[i]);
+    to.id.push(f.id[i]);
+    to.neighbours.push(f.neighbours[i]);
+}
+
+/// Reads 4-byte little-endian words from a record.
+struct Words<'a>(std::slice::ChunksExact<'a, u8>);
+
+impl Words<'_> {
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.0.next().expect("whole records").try_into().unwrap())
+    }
+
+    fn real(&mut self) -> Real {
+        Real::from_bits(self.u32())
+    }
+
+    fn vect<const D: usize>(&mut self) -> Vect<D> {
+        Vect::<D>::from_fn(|_, _| self.real())
+    }
+}
+
+/// Appends the particles of `buf`, from rank `rank`, to `to`.
+fn read_particles<const D: usize>(
+    to: &mut FluidState<D>,
+    buf: &[u8],
+    rank: usize,
+) -> Result<(), RankError> {
+    let record = particle_bytes(D);
+    if !buf.len().is_multiple_of(record) {
+        return Err(RankError::Corrupt {
+            rank,
+            len: buf.len(),
+            record,
+        });
+    }
+    for rec in buf.chunks_exact(record) {
+        let mut w = Words(rec.chunks_exact(4));
+        to.pos.push(w.vect());
+        to.vel.push(w.vect());
+        to.acc.push(w.vect());
+        to.rho.push(w.real());
+        to.drho.push(w.real());
+        to.p.push(w.real());
+        to.id.push(w.u32());
+        to.neighbours.push(w.u32());
+    }
+    Ok(())
+}
+
+/// Bytes of one wall particle's record: index, density, density rate, pressure, viscous velocity.
+const fn wall_bytes(d: usize) -> usize {
+    4 * (4 + d)
+}
+
+fn put_wall<const D: usize>(buf: &mut Vec<u8>, w: &WallState<D>, k: usize) {
+    buf.extend_from_slice(&(k as u32).to_le_bytes());
+    put_reals(buf, &[w.rho[k], w.drho[k], w.p[k]]);
+    put_reals(buf, w.vel_visc[k].as_slice());
+}
+
+/// Writes the wall states of `buf`, from rank `rank`, into `walls`.
+fn read_walls<const D: usize>(
+    walls: &mut WallState<D>,
+    buf: &[u8],
+    rank: usize,
+) -> Result<(), RankError> {
+    let record = wall_bytes(D);
+    let corrupt = RankError::Corrupt {
+        rank,
+        len: buf.len(),
+        record,
+    };
+    if !buf.len().is_multiple_of(record) {
+        return Err(corrupt);
+    }
+    for rec in buf.chunks_exact(record) {
+        let mut w = Words(rec.chunks_exact(4));
+        let k = w.u32() as usize;
+        if k >= walls.len() {
+            return Err(corrupt);
+        }
+        walls.rho[k] = w.real();
+        walls.drho[k] = w.real();
+        walls.p[k] = w.real();
+        walls.vel_visc[k] = w.vect();
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ranks::SingleRank;
+    use sph_core::lattice::fill_box;
+
+    fn block() -> (FluidParams<2>, Vec<Vect<2>>, Aabb<2>) {
+        let p = crate::physics::params::testing::params_2d();
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.05, 0.05));
+        let pts = fill_box(&bx, p.dx);
+        (p, pts, bx.grown(0.05))
+    }
+
+    /// Options the exchange cannot carry yet are refused by their case key, before any step.
+    #[test]
+    fn unsupported_options_are_refused_by_key() {
+        let (p, pts, domain) = block();
+        for (p, key) in [
+            (
+                FluidParams {
+                    density: DensityMethod::Continuity,
+                    ..p.clone()
+                },
+                "fluid.numerics.density",
+            ),
+            (
+                FluidParams {
+                    shifting: Shifting::DeltaPlus,
+                    ..p.clone()
+                },
+                "fluid.numerics.shifting",
+            ),
+        ] {
+            let e = RankFluid::new(SingleRank, p, pts.clone(), Vec::new(), domain, 0)
+                .err()
+                .expect("refused");
+            let msg = e.to_string();
+            assert!(
+                msg.contains(key) && msg.contains("not supported on ranks"),
+                "{msg}"
+            );
+        }
+    }
+
+    /// More ranks than particles: a clear error from the decomposition, not a panic.
+    #[test]
+    fn more_ranks_than_particles_is_an_error() {
+        let (p, pts, domain) = block();
+        let comm = crate::ranks::threads::ThreadComm::group(3).remove(0);
+        let e = RankFluid::new(comm, p, pts[..2].to_vec(), Vec::new(), domain, 0)
+            .err()
+            .expect("refused");
+        assert!(matches!(e, RankError::Decomp(_)), "{e}");
+        assert!(e.to_string().contains("cannot be split"), "{e}");
+    }
+
+    /// One rank alone holds every particle and no halo, and a step moves them.
+    #[test]
+    fn one_rank_holds_everything() {
+        let (p, pts, domain) = block();
+        let n = pts.len();
+        let mut f = RankFluid::new(SingleRank, p, pts, Vec::new(), domain, 0).unwrap();
+        assert_eq!((f.local_count(), f.own_count(), f.total()), (n, n, n));
+        f.step(1e-5).unwrap();
+        let (fs, _) = f.gather(0).unwrap().unwrap();
+        assert_eq!(fs.len(), n);
+        assert!(
+            fs.vel.iter().any(|v| v.norm() > 0.0),
+            "gravity moved nothing"
+        );
+    }
+}

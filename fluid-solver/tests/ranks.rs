@@ -1,0 +1,215 @@
+//! The CPU fluid on ranks (`fluid_solver::ranks`), the ranks as threads: the 2D dam break at
+//! dx = 4 mm to 0.1 s on 1, 2 and 3 ranks, the cuts recomputed every 50 steps.
+//! * The runs on 2 and 3 ranks give the bits of the run on one rank: every particle's position,
+//!   velocity, density and pressure (matched by id), and the probes (the surge front; the water's
+//!   vertical force on the floor under the column), sampled every 50 steps.
+//! * Mass is exact: every particle is on exactly one rank at every sample.
+//! * The run on one rank and the plain CPU backend, which orders the particles within a cell
+//!   differently (so sums are taken in another order), agree to round-off, which the flow amplifies:
+//!   the front within 0.1 dx at every sample and the floor force's RMS difference within twice the
+//!   plain backend's own spread under a change of particle order alone.
+
+use std::path::Path;
+
+use fluid_solver::backend::FluidBackend;
+use fluid_solver::case::ProbeSpec;
+use fluid_solver::cpu::CpuFluid;
+use fluid_solver::physics::timestep::stable_dt;
+use fluid_solver::probes::Probe;
+use fluid_solver::ranks::fluid::RankFluid;
+use fluid_solver::ranks::threads::ThreadComm;
+use fluid_solver::setup::{prepare, AnySetup, Setup};
+use fluid_solver::state::FluidState;
+
+const SAMPLE_EVERY: usize = 50;
+
+fn setup(extra: &[&str]) -> Setup<2> {
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/dam_break_2d.toml");
+    let mut set = vec!["fluid.dx=0.004".to_string()];
+    set.extend(extra.iter().map(|s| s.to_string()));
+    let AnySetup::D2(s) = prepare(&case, &set).unwrap() else {
+        unreachable!()
+    };
+    s
+}
+
+/// The surge front and the vertical force on the floor under the column.
+fn probes() -> Vec<Probe<2>> {
+    let front: ProbeSpec = toml::from_str("name = 'front'\nkind = 'front'").unwrap();
+    let floor: ProbeSpec = toml::from_str(
+        "name = 'floor'\nkind = 'wall-force'\naxis = 'y'\nregion = { min = [-0.1, -0.1], max = [0.15, 0.0] }",
+    )
+    .unwrap();
+    [front, floor]
+        .iter()
+        .map(|p| Probe::from_spec(p, &[], 0))
+        .collect()
+}
+
+/// One run on `ranks` thread ranks: the probes at each sample and the final particles (by id).
+fn on_ranks(s: &Setup<2>, ranks: usize, end: f64) -> (Vec<Vec<f64>>, FluidState<2>) {
+    let handles: Vec<_> = ThreadComm::group(ranks)
+        .into_iter()
+        .map(|comm| {
+            let (p, fluid, walls, domain) =
+                (s.params.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
+            std::thread::spawn(move || {
+                let mut f = RankFluid::new(comm, p.clone(), fluid, walls, domain, 50).unwrap();
+                let probes = probes();
+                let mut samples = Vec::new();
+                let (mut t, mut step) = (0.0f64, 0usize);
+                let mut last = None;
+                loop {
+                    if step % SAMPLE_EVERY == 0 || t >= end {
+                        if let Some((fs, ws)) = f.gather(0).unwrap() {
+                            assert_eq!(fs.len(), f.total(), "particles on the ranks");
+                            assert!(
+                                fs.id.iter().enumerate().all(|(k, &id)| id as usize == k),
+                                "each particle on exactly one rank"
+                            );
+                            samples.push(Probe::sample_all(&probes, &fs, &ws, &p, &domain, t));
+                            last = Some(fs);
+                        }
+                    }
+                    if t >= end {
+                        break;
+                    }
+                    let st = f.stats();
+                    let dt = stable_dt(p.h(), p.c0, p.nu, p.cfl, st.u_max, st.a_max);
+                    f.step(dt).unwrap();
+                    t += dt as f64;
+                    step += 1;
+                }
+                last.map(|l| (samples, l))
+            })
+        })
+        .collect();
+    let mut out = None;
+    for h in handles {
+        if let Some(r) = h.join().unwrap() {
+            out = Some(r);
+        }
+    }
+    out.expect("rank 0 returns the samples")
+}
+
+/// The plain CPU backend's probes at the same sample steps.
+fn plain(s: &Setup<2>, reorder_every: u32, end: f64) -> Vec<Vec<f64>> {
+    let p = &fluid_solver::physics::params::FluidParams {
+        reorder_every,
+        ..s.params.clone()
+    };
+    let mut f = CpuFluid::new(p.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
+    let probes = probes();
+    let mut samples = Vec::new();
+    let (mut t, mut step) = (0.0f64, 0usize);
+    loop {
+        if step % SAMPLE_EVERY == 0 || t >= end {
+            let (fs, ws) = f.state();
+            samples.push(Probe::sample_all(&probes, fs, ws, p, &s.domain, t));
+        }
+        if t >= end {
+            break;
+        }
+        let st = f.stats();
+        let dt = stable_dt(p.h(), p.c0, p.nu, p.cfl, st.u_max, st.a_max);
+        f.step(dt);
+        t += dt as f64;
+        step += 1;
+    }
+    samples
+}
+
+#[test]
+fn dam_break_is_the_same_on_1_2_and_3_ranks() {
+    let s = setup(&[]);
+    let one = same_on_ranks(&s, &[2, 3], 0.1);
+    plain_agrees(&s, &one, 0.1);
+}
+
+/// The options whose sums reach furthest (`fluid_solver::ranks::fluid::halo_supports`): the corrected pressure gradient, the
+/// Adami wall pressure and the low-dissipation Riemann solver, 1 and 3 ranks to 0.03 s.
+#[test]
+fn dam_break_with_the_deepest_sums_is_the_same_on_1_and_3_ranks() {
+    let s = setup(&[
+        "fluid.numerics.pressure_gradient=\"corrected\"",
+        "fluid.numerics.wall_pressure=\"adami\"",
+        "fluid.numerics.riemann=\"low-dissipation\"",
+    ]);
+    same_on_ranks(&s, &[3], 0.03);
+}
+
+/// The run on one rank, after checking that the runs on `ranks` give its bits.
+fn same_on_ranks(s: &Setup<2>, ranks: &[usize], end: f64) -> Vec<Vec<f64>> {
+    let (one, end1) = on_ranks(s, 1, end);
+    for &ranks in ranks {
+        let (probes, end) = on_ranks(s, ranks, end);
+        assert_eq!(probes.len(), one.len());
+        for (k, (a, b)) in one.iter().zip(&probes).enumerate() {
+            for (x, y) in a.iter().zip(b) {
+                assert_eq!(
+                    x.to_bits(),
+                    y.to_bits(),
+                    "{ranks} ranks, sample {k}: {a:?} vs {b:?}"
+                );
+            }
+        }
+        for i in 0..end.len() {
+            assert_eq!(
+                end1.pos[i], end.pos[i],
+                "{ranks} ranks: particle {i}'s position"
+            );
+            assert_eq!(
+                end1.vel[i], end.vel[i],
+                "{ranks} ranks: particle {i}'s velocity"
+            );
+            assert_eq!(
+                end1.rho[i], end.rho[i],
+                "{ranks} ranks: particle {i}'s density"
+            );
+            assert_eq!(
+                end1.p[i], end.p[i],
+                "{ranks} ranks: particle {i}'s pressure"
+            );
+        }
+    }
+    one
+}
+
+/// The run on one rank (`one`, its samples) against the plain backend.
+fn plain_agrees(s: &Setup<2>, one: &[Vec<f64>], end: f64) {
+    // Against the plain backend, whose sums run in another order: f32 round-off grows in the flow,
+    // so the bound is the plain backend's own spread under a change of order alone (reordering every 7
+    // steps instead of 20; measured: front 0.08 mm apart, floor force 1.1% RMS).
+    let classic = plain(s, s.params.reorder_every, end);
+    let reordered = plain(s, 7, end);
+    assert_eq!(classic.len(), one.len());
+    let rms = |a: &[Vec<f64>], b: &[Vec<f64>]| {
+        let (mut d, mut n) = (0.0, 0.0);
+        for (x, y) in a.iter().zip(b).skip(1) {
+            d += (x[1] - y[1]).powi(2);
+            n += y[1].powi(2);
+        }
+        (d / n).sqrt()
+    };
+    let front = |a: &[Vec<f64>], b: &[Vec<f64>]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x[0] - y[0]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (f_one, f_order) = (front(one, &classic), front(&reordered, &classic));
+    let (r_one, r_order) = (rms(one, &classic), rms(&reordered, &classic));
+    eprintln!(
+        "one rank against the plain backend: front within {f_one:.2e} m, floor force {r_one:.2e} RMS; \
+         the plain backend reordered: {f_order:.2e} m, {r_order:.2e} (front {:.4} -> {:.4} m)",
+        one[0][0],
+        one.last().unwrap()[0]
+    );
+    let dx = s.params.dx as f64;
+    assert!(f_one < 0.1 * dx, "front {f_one:.3e} m apart (dx = {dx} m)");
+    assert!(
+        r_one < 2.0 * r_order,
+        "floor force {r_one:.3e} RMS against {r_order:.3e}"
+    );
+}
