@@ -16,6 +16,7 @@ mod first_run;
 mod hydrostatic_2d;
 mod interrupt;
 mod moving_walls;
+mod ranks;
 mod restart;
 mod shapes;
 mod solid_restart;

@@ -22,6 +22,11 @@ pub trait FluidBackend<const D: usize> {
     fn step(&mut self, dt: Real) -> StepStats;
     /// Speed and acceleration maxima of the current state.
     fn stats(&self) -> StepStats;
+    /// The error that stopped the backend, if one did (a rank of a run on ranks that stopped): its
+    /// step then returned NaN statistics, and `state` the last state it had.
+    fn failure(&mut self) -> Option<anyhow::Error> {
+        None
+    }
     /// Sets the gravity used from the next step on (the gravity ramp), m/s^2.
     fn set_gravity(&mut self, g: Vect<D>);
     /// The reorder phase (steps since the particles were last put in cell order), which an exact
@@ -33,15 +38,13 @@ pub trait FluidBackend<const D: usize> {
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>);
 }
 
-/// A backend that can take part in a coupled run (docs/physics.md, "Fluid-structure coupling"): its
-/// last wall particles are the structure, moved by the solid once per window, and it returns the
-/// fluid's force on each. Within window `n` the structure moves as `x + v tau + a tau^2 / 2`,
-/// `v + a tau` from the state given at the window's start (`tau` the time since `t_n`), so a GPU
-/// backend needs that state only once per window and the forces only at its end.
-pub trait CoupledFluid<const D: usize>: FluidBackend<D> {
-    /// An exact in-memory copy of the state at a window's start (implicit schemes repeat the window
-    /// from it).
-    type Snapshot;
+/// A backend whose last wall particles are a structure that moves (docs/physics.md, "Fluid-structure
+/// coupling"): moved by the solid once per window in a coupled run, or by the case's `[[fluid.motion]]`
+/// in a standalone one, it returns the fluid's force on each. Within window `n` the structure moves
+/// as `x + v tau + a tau^2 / 2`, `v + a tau` from the state given at the window's start (`tau` the
+/// time since `t_n`), so a GPU backend needs that state only once per window and the forces only at
+/// its end.
+pub trait MovingWalls<const D: usize>: FluidBackend<D> {
     /// Number of structure particles.
     fn structure_count(&self) -> usize;
     /// The structure's positions, velocities and (constant over the window) accelerations at the
@@ -52,6 +55,14 @@ pub trait CoupledFluid<const D: usize>: FluidBackend<D> {
     /// The fluid's force on each structure particle (N, N/m in 2D) from the last evaluation, in
     /// interface order.
     fn structure_forces(&mut self, out: &mut Vec<Vect<D>>);
+}
+
+/// A backend that can take part in a coupled run: moving walls, and exact snapshots for the implicit
+/// schemes.
+pub trait CoupledFluid<const D: usize>: MovingWalls<D> {
+    /// An exact in-memory copy of the state at a window's start (implicit schemes repeat the window
+    /// from it).
+    type Snapshot;
     /// The snapshot of the state now.
     fn save_snapshot(&self) -> Self::Snapshot;
     /// Back to a snapshot of this backend.

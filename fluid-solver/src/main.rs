@@ -12,6 +12,7 @@ use fluid_solver::setup::{prepare, prepare_ignoring, AnySetup, Setup, OTHER_SECT
 use spillway_infra::cli::{CheckArgs, ParticipantArgs, RunArgs};
 
 mod adapter;
+mod launch;
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +35,11 @@ enum Command {
         /// `WGPU_BACKEND` and `WGPU_ADAPTER_NAME` pick the adapter).
         #[arg(long, value_enum)]
         backend: Option<BackendKind>,
+        /// Split the CPU fluid among N ranks run as threads of this process (the decomposition of
+        /// an MPI run without MPI: the same results to the bit on any rank count; docs/ranks.md).
+        /// Under `mpirun` (a build with `--features mpi`), the ranks are MPI's.
+        #[arg(long, value_name = "N")]
+        ranks: Option<usize>,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
     Check(CheckArgs),
@@ -94,7 +100,11 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> ExitCode {
     match cli.command {
-        Command::Run { run, backend } => {
+        Command::Run {
+            run,
+            backend,
+            ranks,
+        } => {
             let mut set = run.overrides();
             let RunArgs {
                 case, out, restart, ..
@@ -110,6 +120,10 @@ fn dispatch(cli: Cli) -> ExitCode {
                 }
             };
             let backend = case_backend(&setup);
+            let launched = launch::mpi_launch_size();
+            if ranks.is_some() || launched.is_some_and(|n| n > 1) {
+                return launch::run(setup, backend, &case, &out, restart.as_deref(), ranks);
+            }
             if let Some(arg) = restart {
                 let gpu = match open_gpu(backend) {
                     Ok(g) => g,

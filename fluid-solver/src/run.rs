@@ -11,7 +11,7 @@ use spillway_infra::io::plot::plot_probe_file;
 use spillway_infra::io::progress::Progress;
 use spillway_infra::io::reference::errors_against;
 
-use crate::backend::{CoupledFluid, FluidBackend, StepStats};
+use crate::backend::{FluidBackend, MovingWalls, StepStats};
 use crate::checkpoint::{self as ckpt, LoopState};
 use crate::cpu::CpuFluid;
 use crate::gpu::GpuFluid;
@@ -180,7 +180,7 @@ fn read_for_restart<const D: usize>(
 
 /// Runs `backend` (already holding the initial state of `setup`, or the restored state of `resume`,
 /// its moving walls as its structure) to the case's end time.
-pub fn run_with<const D: usize, B: CoupledFluid<D>>(
+pub fn run_with<const D: usize, B: MovingWalls<D>>(
     mut backend: B,
     setup: &Setup<D>,
     source: &Path,
@@ -346,6 +346,13 @@ pub fn run_with<const D: usize, B: CoupledFluid<D>>(
             ls.steps += 1;
             ls.t = t_new;
             ls.dt_range = [ls.dt_range[0].min(dt), ls.dt_range[1].max(dt)];
+            if let Some(e) = backend.failure() {
+                bail!(
+                    "{e:#} (at step {}, t = {:.6} s); outputs up to the last one are intact",
+                    ls.steps,
+                    ls.t
+                );
+            }
             if !(stats.u_max.is_finite() && stats.a_max.is_finite()) {
                 bail!("the fluid state became non-finite at step {}, t = {:.6} s (speed {}, acceleration {}); outputs up to the last one are intact", ls.steps, ls.t, stats.u_max, stats.a_max);
             }
@@ -508,4 +515,98 @@ fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
     let path = ckpt::write(out, hash, fluid, walls, phase, ls)?;
     tracing::info!("checkpoint {} at t = {} s", path.display(), ls.t);
     Ok(())
+}
+
+/// Runs (with `checkpoint`, continues) a checked case on the CPU fluid split among the ranks of
+/// `comm`, this process being `comm.rank()` (`docs/ranks.md`): rank 0 runs the stepping loop and
+/// writes every output; the other ranks do what it tells them. Returns rank 0's summary, `None` on
+/// the others. Moving walls are refused.
+pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
+    setup: &Setup<D>,
+    source: &Path,
+    out: &Path,
+    checkpoint: Option<&Path>,
+    comm: C,
+) -> anyhow::Result<Option<Summary>> {
+    use crate::ranks::driven::Driven;
+    use crate::ranks::fluid::{RankFluid, REBALANCE_EVERY};
+    if !setup.moving.is_empty() {
+        bail!(
+            "{}: fluid.motion: moving walls are not supported on ranks yet; run on one rank",
+            source.display()
+        );
+    }
+    let (rank, ranks) = (comm.rank(), comm.size());
+    let params = setup.params.clone();
+    let where_ = || format!("{}: rank {rank} of {ranks}", source.display());
+    let (f, resume) = match checkpoint {
+        Some(c) => {
+            let r = read_for_restart(setup, c)?;
+            let f = RankFluid::restore(
+                comm,
+                params,
+                r.fluid,
+                r.walls,
+                setup.domain,
+                REBALANCE_EVERY,
+            );
+            (f.with_context(where_)?, Some(r.state))
+        }
+        None => {
+            let f = RankFluid::new(
+                comm,
+                params,
+                setup.fluid.clone(),
+                setup.walls.clone(),
+                setup.domain,
+                REBALANCE_EVERY,
+            );
+            (f.with_context(where_)?, None)
+        }
+    };
+    if rank == 0 {
+        run_with(Driven::new(f), setup, source, out, resume).map(Some)
+    } else {
+        f.follow()
+            .with_context(|| format!("rank {rank} of {ranks}"))?;
+        Ok(None)
+    }
+}
+
+/// [`run_ranks`] with `ranks` ranks as threads of this process (`fluid-solver run --ranks N`): the
+/// decomposition checked without MPI. Returns rank 0's summary; a rank's failure is reported with
+/// its number.
+pub fn run_thread_ranks<const D: usize>(
+    setup: &Setup<D>,
+    source: &Path,
+    out: &Path,
+    checkpoint: Option<&Path>,
+    ranks: usize,
+) -> anyhow::Result<Summary> {
+    if ranks == 0 {
+        bail!("--ranks must be at least 1");
+    }
+    let mut group = crate::ranks::threads::ThreadComm::group(ranks).into_iter();
+    let root = group.next().expect("one rank at least");
+    std::thread::scope(|scope| {
+        let followers: Vec<_> = group
+            .map(|comm| scope.spawn(move || run_ranks(setup, source, out, checkpoint, comm)))
+            .collect();
+        let result = run_ranks(setup, source, out, checkpoint, root);
+        let mut first_failure = None;
+        for (k, h) in followers.into_iter().enumerate() {
+            let r = h
+                .join()
+                .unwrap_or_else(|_| Err(anyhow::anyhow!("rank {} panicked", k + 1)));
+            if let Err(e) = r {
+                first_failure.get_or_insert(e);
+            }
+        }
+        match (result, first_failure) {
+            (Ok(Some(s)), None) => Ok(s),
+            (Ok(_), Some(e)) => Err(e),
+            (Err(e), _) => Err(e),
+            (Ok(None), None) => unreachable!("rank 0 returns its summary"),
+        }
+    })
 }

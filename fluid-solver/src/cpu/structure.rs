@@ -21,7 +21,7 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use super::{wall_pair, CpuFluid, PairConsts};
-use crate::backend::{CoupledFluid, StepStats};
+use crate::backend::{CoupledFluid, MovingWalls, StepStats};
 use crate::case::{DensityMethod, StructurePressure, WallPressure};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, StructureMotion, WallState};
@@ -206,9 +206,7 @@ impl<const D: usize> CpuFluid<D> {
     }
 }
 
-impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
-    type Snapshot = CpuFluid<D>;
-
+impl<const D: usize> MovingWalls<D> for CpuFluid<D> {
     fn structure_count(&self) -> usize {
         CpuFluid::structure_count(self)
     }
@@ -233,6 +231,10 @@ impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
     fn structure_forces(&mut self, out: &mut Vec<Vect<D>>) {
         CpuFluid::structure_forces(self, out)
     }
+}
+
+impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
+    type Snapshot = CpuFluid<D>;
 
     fn save_snapshot(&self) -> Self::Snapshot {
         self.clone()

@@ -19,7 +19,7 @@ use super::shaders::module;
 use super::sort::{CellLists, ListBufs};
 use super::stage::{Stage, WG};
 use super::{from_vec4, to_vec4, vec_of, Buffers, GpuFluid, GRID_REACH};
-use crate::backend::{CoupledFluid, StepStats};
+use crate::backend::{CoupledFluid, MovingWalls, StepStats};
 use crate::physics::params::FluidParams;
 use crate::state::{FluidState, StructureMotion, WallState};
 
@@ -353,9 +353,7 @@ pub struct GpuSnapshot {
     stats: StepStats,
 }
 
-impl<const D: usize> CoupledFluid<D> for GpuFluid<D> {
-    type Snapshot = GpuSnapshot;
-
+impl<const D: usize> MovingWalls<D> for GpuFluid<D> {
     fn structure_count(&self) -> usize {
         self.ns
     }
@@ -389,6 +387,10 @@ impl<const D: usize> CoupledFluid<D> for GpuFluid<D> {
         let bytes = super::stage::read_mapped(&self.device, &b.sforce_read);
         *out = from_vec4(&vec_of::<[f32; 4]>(&bytes[..16 * self.ns]));
     }
+}
+
+impl<const D: usize> CoupledFluid<D> for GpuFluid<D> {
+    type Snapshot = GpuSnapshot;
 
     fn save_snapshot(&self) -> GpuSnapshot {
         let src = self.snapshot_buffers();

@@ -690,7 +690,7 @@ fn coupled_twin_with<const D: usize>(
     steps_per_window: usize,
     motion: impl Fn(Real) -> crate::state::StructureMotion<D>,
 ) -> (f64, f64) {
-    use crate::backend::CoupledFluid;
+    use crate::backend::MovingWalls;
     let p = &s.params;
     let m0 = motion(0.0);
     let scale = vec![(dx_s / p.dx).powi(D as i32); m0.len()];
@@ -715,8 +715,8 @@ fn coupled_twin_with<const D: usize>(
     )
     .unwrap();
     let (mut fc, mut fg) = (Vec::new(), Vec::new());
-    CoupledFluid::structure_forces(&mut c, &mut fc);
-    CoupledFluid::structure_forces(&mut gf, &mut fg);
+    MovingWalls::structure_forces(&mut c, &mut fc);
+    MovingWalls::structure_forces(&mut gf, &mut fg);
     let (mut f_err, mut x_err) = (max_rel_v(&fg, &fc), 0.0f64);
     let dt_w: Real = 5.0e-5;
     let dt = dt_w / steps_per_window as Real;
@@ -729,8 +729,8 @@ fn coupled_twin_with<const D: usize>(
             c.step_coupled(dt, tau);
             gf.step_coupled(dt, tau);
         }
-        CoupledFluid::structure_forces(&mut c, &mut fc);
-        CoupledFluid::structure_forces(&mut gf, &mut fg);
+        MovingWalls::structure_forces(&mut c, &mut fc);
+        MovingWalls::structure_forces(&mut gf, &mut fg);
         f_err = f_err.max(max_rel_v(&fg, &fc));
         let (a, _) = c.state();
         let xa: Vec<(u32, Vect<D>)> = a.id.iter().copied().zip(a.pos.iter().copied()).collect();
@@ -847,7 +847,7 @@ fn structure_stages_equal_cpu() {
 /// CPU's clone does).
 #[test]
 fn window_snapshot_restores_exactly() {
-    use crate::backend::CoupledFluid;
+    use crate::backend::{CoupledFluid, MovingWalls};
     let Some(g) = for_test() else { return };
     let s = gate_setup(&[]);
     let p = &s.params;

@@ -53,6 +53,28 @@ pub const MAX_MOVE: Real = 0.5;
 /// Steps between rebalancing cuts, by default.
 pub const REBALANCE_EVERY: u32 = 200;
 
+/// Whether the decomposition carries `params`' options (an error naming the first case key it does
+/// not).
+pub fn check_supported<const D: usize>(params: &FluidParams<D>) -> Result<(), RankError> {
+    if params.density == DensityMethod::Continuity {
+        return Err(RankError::Unsupported {
+            key: "fluid.numerics.density",
+            value: "continuity",
+            why: "the density is advanced from the neighbour lists of the step before, which the \
+                  exchange replaces",
+        });
+    }
+    if params.shifting == Shifting::DeltaPlus {
+        return Err(RankError::Unsupported {
+            key: "fluid.numerics.shifting",
+            value: "delta-plus",
+            why: "the shift is taken from the neighbour lists of the step before, which the \
+                  exchange replaces",
+        });
+    }
+    Ok(())
+}
+
 /// Why a run on ranks stops.
 #[derive(Debug, thiserror::Error)]
 pub enum RankError {
@@ -123,27 +145,54 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         domain: Aabb<D>,
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
-        if params.density == DensityMethod::Continuity {
-            return Err(RankError::Unsupported {
-                key: "fluid.numerics.density",
-                value: "continuity",
-                why: "the density is advanced from the neighbour lists of the step before, which the \
-                      exchange replaces",
-            });
-        }
-        if params.shifting == Shifting::DeltaPlus {
-            return Err(RankError::Unsupported {
-                key: "fluid.numerics.shifting",
-                value: "delta-plus",
-                why: "the shift is taken from the neighbour lists of the step before, which the \
-                      exchange replaces",
-            });
-        }
-        let decomp = Decomposition::new(&fluid, None, comm.size())?;
-        let walls = crate::cpu::in_cell_order(&params, walls, &domain);
-        let halo = halo_supports(&params) * params.kernel.support();
-        let total = fluid.len();
         let all = FluidState::at_rest(fluid, params.rho0);
+        Self::from_state(comm, params, all, walls, domain, rebalance_every)
+    }
+
+    /// As [`RankFluid::new`] from every particle's state `all` (ids `0..n`, in any order), evaluated
+    /// afresh.
+    pub fn from_state(
+        comm: C,
+        params: FluidParams<D>,
+        all: FluidState<D>,
+        walls: Vec<Vect<D>>,
+        domain: Aabb<D>,
+        rebalance_every: u32,
+    ) -> Result<Self, RankError> {
+        let walls = crate::cpu::in_cell_order(&params, walls, &domain);
+        let walls = WallState::fixed(walls, params.rho0);
+        Self::build(comm, params, all, walls, domain, rebalance_every, false)
+    }
+
+    /// Resumes from a checkpoint's state (every particle in id order, the walls as saved, each with
+    /// the evaluation it was saved with: the next step's kick needs the accelerations of the
+    /// half-step velocities, which an evaluation of the saved state would not give). Neither the rank
+    /// count nor the cuts are part of the state, so the run goes on with the bits of the run that
+    /// saved it on any number of ranks.
+    pub fn restore(
+        comm: C,
+        params: FluidParams<D>,
+        all: FluidState<D>,
+        walls: WallState<D>,
+        domain: Aabb<D>,
+        rebalance_every: u32,
+    ) -> Result<Self, RankError> {
+        Self::build(comm, params, all, walls, domain, rebalance_every, true)
+    }
+
+    fn build(
+        comm: C,
+        params: FluidParams<D>,
+        all: FluidState<D>,
+        walls: WallState<D>,
+        domain: Aabb<D>,
+        rebalance_every: u32,
+        restore: bool,
+    ) -> Result<Self, RankError> {
+        check_supported(&params)?;
+        let decomp = Decomposition::new(&all.pos, None, comm.size())?;
+        let halo = halo_supports(&params) * params.kernel.support();
+        let total = all.len();
         let local = local_part(&all, &decomp, comm.rank(), halo);
         let grid = CellGrid::with_reach(
             domain.min,
@@ -152,8 +201,17 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             crate::cpu::GRID_REACH,
         );
         let local = in_rank_order(local, &grid);
-        let rho0 = params.rho0;
-        let inner = CpuFluid::from_state(params, local, WallState::fixed(walls, rho0), domain);
+        // The exchange puts the particles in order before every step; the backend's own reorder,
+        // whose phase would then matter, is off.
+        let params = FluidParams {
+            reorder_every: u32::MAX,
+            ..params
+        };
+        let inner = if restore {
+            CpuFluid::restore(params, local, walls, 0, domain)
+        } else {
+            CpuFluid::from_state(params, local, walls, domain)
+        };
         let mut me = Self {
             comm,
             decomp,
@@ -166,6 +224,11 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         };
         me.last = me.reduce_stats()?;
         Ok(me)
+    }
+
+    /// The ranks' communicator.
+    pub(super) fn comm_mut(&mut self) -> &mut C {
+        &mut self.comm
     }
 
     /// This rank.

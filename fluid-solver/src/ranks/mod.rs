@@ -2,12 +2,15 @@
 //!
 //! A [`Comm`] joins the ranks: its rank and size, an all-to-all exchange of byte buffers and the
 //! reductions built on it. [`SingleRank`] is one rank alone; [`threads::ThreadComm`] runs the ranks as
-//! threads of one process (the default build's tests of rank equality, no MPI needed). An MPI
-//! implementation is the `mpi` feature's (issue 26; not built yet).
+//! threads of one process (the default build's tests of rank equality, no MPI needed);
+//! `mpi::MpiComm` is an MPI job's (`--features mpi`).
 //!
 //! [`fluid::RankFluid`] is the CPU fluid on one rank of a decomposition (`sph_core::decomp`).
 
+pub mod driven;
 pub mod fluid;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod threads;
 
 /// Why a collective operation failed.
@@ -26,6 +29,12 @@ pub enum CommError {
         got: usize,
         /// Ranks.
         size: usize,
+    },
+    /// A message over the MPI count limit (2^31 - 1 bytes).
+    #[error("{bytes} bytes in one exchange, over MPI's limit of 2^31 - 1")]
+    TooLarge {
+        /// The bytes.
+        bytes: usize,
     },
     /// A reduction's operands differ in length between ranks (a programming error on some rank).
     #[error("rank {rank} sent {got} bytes to a reduction of {expected}")]

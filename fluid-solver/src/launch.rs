@@ -1,0 +1,138 @@
+//! `fluid-solver run` on ranks: `--ranks N` (threads of this process) or an MPI job (`mpirun -np N
+//! fluid-solver run CASE`, a build with `--features mpi`).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use fluid_solver::backend::BackendKind;
+use fluid_solver::run::run_thread_ranks;
+use fluid_solver::setup::{AnySetup, Setup};
+
+/// The size of the MPI job this process was started in, from the launcher's environment (Open MPI's
+/// `OMPI_COMM_WORLD_SIZE`, MPICH's and Intel MPI's `PMI_SIZE`, Slurm's `SLURM_NTASKS` under `srun`
+/// with `PMI_RANK` or `PMIX_RANK` set); `None` when not started by an MPI launcher.
+pub fn mpi_launch_size() -> Option<usize> {
+    let var = |k: &str| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+    };
+    var("OMPI_COMM_WORLD_SIZE")
+        .or_else(|| var("PMI_SIZE"))
+        .or_else(|| {
+            (std::env::var_os("PMIX_RANK").is_some() || std::env::var_os("PMI_RANK").is_some())
+                .then(|| var("SLURM_NTASKS"))
+                .flatten()
+        })
+}
+
+/// Runs the checked case on ranks: `threads` ranks in this process, or this process's MPI job. A
+/// case or command line the ranks cannot run is refused (exit code 2) before anything is written.
+pub fn run(
+    setup: AnySetup,
+    backend: BackendKind,
+    case: &Path,
+    out: &Option<PathBuf>,
+    restart: Option<&str>,
+    threads: Option<usize>,
+) -> ExitCode {
+    let refused = match &setup {
+        AnySetup::D2(s) => refusal(s, backend, threads),
+        AnySetup::D3(s) => refusal(s, backend, threads),
+    };
+    if let Some(why) = refused {
+        eprintln!("error: {}: {why}", case.display());
+        return ExitCode::from(2);
+    }
+    let result = match setup {
+        AnySetup::D2(s) => on_ranks(&s, case, out, restart, threads),
+        AnySetup::D3(s) => on_ranks(&s, case, out, restart, threads),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Why the ranks cannot run `s` so, if they cannot.
+fn refusal<const D: usize>(
+    s: &Setup<D>,
+    backend: BackendKind,
+    threads: Option<usize>,
+) -> Option<String> {
+    let launched = mpi_launch_size().filter(|&m| m > 1);
+    if backend == BackendKind::Gpu {
+        return Some(
+            "the fluid on ranks is the CPU backend's: fluid.backend = \"gpu\" (or --backend gpu) \
+             cannot be split among ranks yet"
+                .into(),
+        );
+    }
+    if !s.moving.is_empty() {
+        return Some("fluid.motion: moving walls are not supported on ranks yet".into());
+    }
+    if let Err(e) = fluid_solver::ranks::fluid::check_supported(&s.params) {
+        return Some(e.to_string());
+    }
+    match (threads, launched) {
+        (Some(0), _) => Some("--ranks must be at least 1".into()),
+        (Some(n), Some(m)) => Some(format!(
+            "--ranks {n} asks for ranks as threads, but this process is one of {m} MPI processes: \
+             give one or the other"
+        )),
+        (None, Some(m)) if !cfg!(feature = "mpi") => Some(format!(
+            "this process is one of {m} started by an MPI launcher, but this fluid-solver was built \
+             without MPI: every process would run the whole case into the same outputs. Build it \
+             with `cargo build --release -p fluid-solver --features mpi` (an MPI library and \
+             libclang installed; docs/ranks.md), or run without mpirun (`--ranks N` splits the \
+             fluid among threads)"
+        )),
+        _ => None,
+    }
+}
+
+fn on_ranks<const D: usize>(
+    s: &Setup<D>,
+    case: &Path,
+    out: &Option<PathBuf>,
+    restart: Option<&str>,
+    threads: Option<usize>,
+) -> anyhow::Result<()> {
+    let dir = out
+        .clone()
+        .unwrap_or_else(|| Path::new("results").join(&s.case.name));
+    let checkpoint = restart
+        .map(|arg| fluid_solver::checkpoint::resolve(arg, &dir))
+        .transpose()?;
+    if let Some(n) = threads {
+        run_thread_ranks(s, case, &dir, checkpoint.as_deref(), n)?;
+        return Ok(());
+    }
+    mpi_run(s, case, &dir, checkpoint.as_deref())
+}
+
+#[cfg(feature = "mpi")]
+fn mpi_run<const D: usize>(
+    s: &Setup<D>,
+    case: &Path,
+    dir: &Path,
+    checkpoint: Option<&Path>,
+) -> anyhow::Result<()> {
+    let comm = fluid_solver::ranks::mpi::MpiComm::init()
+        .ok_or_else(|| anyhow::anyhow!("MPI could not be initialized (initialized already?)"))?;
+    fluid_solver::run::run_ranks(s, case, dir, checkpoint, comm)?;
+    Ok(())
+}
+
+#[cfg(not(feature = "mpi"))]
+fn mpi_run<const D: usize>(
+    _s: &Setup<D>,
+    _case: &Path,
+    _dir: &Path,
+    _checkpoint: Option<&Path>,
+) -> anyhow::Result<()> {
+    anyhow::bail!("this fluid-solver was built without MPI (the mpi feature)")
+}

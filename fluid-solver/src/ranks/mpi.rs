@@ -1,0 +1,89 @@
+//! The ranks of an MPI job (`--features mpi`, rsmpi on the installed MPI library): the collective
+//! operations of [`Comm`] as `MPI_Alltoall` (the byte counts) and `MPI_Alltoallv` (the bytes) on
+//! `MPI_COMM_WORLD`. MPI's own error handler (fatal) ends the whole job on a failed call.
+
+use mpi::datatype::{Partition, PartitionMut};
+use mpi::topology::{Communicator, SimpleCommunicator};
+use mpi::traits::*;
+use mpi::Count;
+
+use super::{Comm, CommError};
+
+/// `MPI_COMM_WORLD` of this process's MPI job.
+pub struct MpiComm {
+    world: SimpleCommunicator,
+    // MPI is finalized when the universe is dropped: it lives as long as the communicator.
+    _universe: mpi::environment::Universe,
+}
+
+impl MpiComm {
+    /// Initializes MPI on this thread (which alone calls MPI afterwards: `MPI_THREAD_FUNNELED`);
+    /// `None` if MPI was initialized already.
+    pub fn init() -> Option<Self> {
+        let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)?;
+        Some(Self {
+            world: universe.world(),
+            _universe: universe,
+        })
+    }
+}
+
+/// Offsets of consecutive parts of `counts` lengths.
+fn displacements(counts: &[Count]) -> Vec<Count> {
+    counts
+        .iter()
+        .scan(0, |at, &c| {
+            let d = *at;
+            *at += c;
+            Some(d)
+        })
+        .collect()
+}
+
+impl Comm for MpiComm {
+    fn rank(&self) -> usize {
+        self.world.rank() as usize
+    }
+
+    fn size(&self) -> usize {
+        self.world.size() as usize
+    }
+
+    fn all_to_all(&mut self, send: Vec<Vec<u8>>) -> Result<Vec<Vec<u8>>, CommError> {
+        let size = self.size();
+        if send.len() != size {
+            return Err(CommError::BufferCount {
+                got: send.len(),
+                size,
+            });
+        }
+        let total: usize = send.iter().map(Vec::len).sum();
+        if Count::try_from(total).is_err() {
+            return Err(CommError::TooLarge { bytes: total });
+        }
+        let counts: Vec<Count> = send.iter().map(|b| b.len() as Count).collect();
+        let mut recv_counts = vec![0 as Count; size];
+        self.world
+            .all_to_all_into(&counts[..], &mut recv_counts[..]);
+        let recv_total: usize = recv_counts.iter().map(|&c| c as usize).sum();
+        if Count::try_from(recv_total).is_err() {
+            return Err(CommError::TooLarge { bytes: recv_total });
+        }
+        // One spare byte at the end of each buffer (not counted): two empty buffers would share
+        // the same dangling address, which MPI takes for an aliased send and receive buffer.
+        let mut flat = send.concat();
+        flat.push(0);
+        let mut got = vec![0u8; recv_total + 1];
+        let (displs, recv_displs) = (displacements(&counts), displacements(&recv_counts));
+        {
+            let out = Partition::new(&flat[..], &counts[..], &displs[..]);
+            let mut into = PartitionMut::new(&mut got[..], &recv_counts[..], &recv_displs[..]);
+            self.world.all_to_all_varcount_into(&out, &mut into);
+        }
+        Ok(recv_displs
+            .iter()
+            .zip(&recv_counts)
+            .map(|(&d, &c)| got[d as usize..(d + c) as usize].to_vec())
+            .collect())
+    }
+}
