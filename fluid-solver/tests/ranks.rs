@@ -54,7 +54,22 @@ fn on_ranks(s: &Setup<2>, ranks: usize, end: f64) -> (Vec<Vec<f64>>, FluidState<
             let (p, fluid, walls, domain) =
                 (s.params.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
             std::thread::spawn(move || {
+                let n_walls = walls.len();
                 let mut f = RankFluid::new(comm, p.clone(), fluid, walls, domain, 50).unwrap();
+                if ranks > 1 {
+                    // each rank holds the walls near its part only
+                    assert!(
+                        f.local_walls() < n_walls,
+                        "{} of {n_walls} walls",
+                        f.local_walls()
+                    );
+                    assert!(
+                        f.local_count() < f.total(),
+                        "{} of {} particles",
+                        f.local_count(),
+                        f.total()
+                    );
+                }
                 let probes = probes();
                 let mut samples = Vec::new();
                 let (mut t, mut step) = (0.0f64, 0usize);

@@ -3,7 +3,8 @@
 //! The fluid is split among the ranks by recursive coordinate bisection (`sph_core::decomp`) of the
 //! particles' positions; a particle belongs to the rank whose part holds it. Each rank holds its own
 //! particles and copies of every other rank's particles within [`halo_supports`] kernel supports of
-//! its part (its halo), and steps all of them with [`CpuFluid`]; the walls are on every rank.
+//! its part (its halo), and steps all of them with [`CpuFluid`], with the wall particles within the
+//! halo and one support more.
 //!
 //! Once per step, before it, each rank sends the full state of its particles to the ranks whose halo
 //! they lie in, and drops its old halo: one exchange per step. The halo is wide enough that one step
@@ -19,6 +20,7 @@
 //! bits on 1, 2 or 3 ranks (tested). A run through [`CpuFluid`] alone orders the particles within a
 //! cell by their history instead, and agrees to round-off.
 
+use rayon::prelude::*;
 use sph_core::decomp::{DecompError, Decomposition};
 use sph_core::grid::CellGrid;
 use sph_core::lattice::Aabb;
@@ -130,6 +132,13 @@ pub struct RankFluid<const D: usize, C: Comm> {
     steps_since_balance: u32,
     /// The global statistics of the current state.
     last: StepStats,
+    /// Every wall particle's position (in cell order: their global indices).
+    wall_pos: Vec<Vect<D>>,
+    /// The global index of each of this rank's wall particles (those within the halo and one
+    /// support of its part).
+    wall_ids: Vec<u32>,
+    /// The neighbour grid's box.
+    domain: Aabb<D>,
 }
 
 impl<const D: usize, C: Comm> RankFluid<D, C> {
@@ -201,6 +210,8 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             crate::cpu::GRID_REACH,
         );
         let local = in_rank_order(local, &grid);
+        let wall_ids = near_walls(&walls.pos, &decomp, comm.rank(), halo, &params);
+        let local_walls = wall_subset(&walls, &wall_ids);
         // The exchange puts the particles in order before every step; the backend's own reorder,
         // whose phase would then matter, is off.
         let params = FluidParams {
@@ -208,9 +219,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             ..params
         };
         let inner = if restore {
-            CpuFluid::restore(params, local, walls, 0, domain)
+            CpuFluid::restore(params, local, local_walls, 0, domain)
         } else {
-            CpuFluid::from_state(params, local, walls, domain)
+            CpuFluid::from_state(params, local, local_walls, domain)
         };
         let mut me = Self {
             comm,
@@ -221,6 +232,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             rebalance_every,
             steps_since_balance: 0,
             last: StepStats::default(),
+            wall_pos: walls.pos,
+            wall_ids,
+            domain,
         };
         me.last = me.reduce_stats()?;
         Ok(me)
@@ -249,6 +263,11 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// The particles this rank holds: its own and its halo.
     pub fn local_count(&self) -> usize {
         self.inner.fluid.len()
+    }
+
+    /// The wall particles this rank holds (those near its part).
+    pub fn local_walls(&self) -> usize {
+        self.inner.walls.len()
     }
 
     /// The particles this rank owns now.
@@ -302,20 +321,39 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// of the old halo.
     fn exchange(&mut self) -> Result<(), RankError> {
         let me = self.rank();
+        let ranks = self.ranks();
+        let (d, halo) = (&self.decomp, self.halo);
         let f = &self.inner.fluid;
-        let mut send = vec![Vec::new(); self.ranks()];
-        let mut own = Vec::new();
-        for (i, x) in f.pos.iter().enumerate() {
-            if self.decomp.owner(x) == me {
-                own.push(i);
-                self.decomp
-                    .halo_ranks(x, self.halo, |r| put_particle(&mut send[r], f, i));
-            }
-        }
-        let mut local = FluidState::default();
-        for &i in &own {
-            push_particle(&mut local, f, i);
-        }
+        let own: Vec<u32> = (0..f.len() as u32)
+            .into_par_iter()
+            .filter(|&i| d.owner(&f.pos[i as usize]) == me)
+            .collect();
+        // each rank's records, gathered by chunk in parallel (the order within a buffer does not
+        // matter: the receiver sorts)
+        let send = if ranks == 1 {
+            vec![Vec::new()]
+        } else {
+            own.par_chunks(4096)
+                .map(|chunk| {
+                    let mut bufs = vec![Vec::new(); ranks];
+                    for &i in chunk {
+                        let i = i as usize;
+                        d.halo_ranks(&f.pos[i], halo, |r| put_particle(&mut bufs[r], f, i));
+                    }
+                    bufs
+                })
+                .reduce(
+                    || vec![Vec::new(); ranks],
+                    |mut a, b| {
+                        for (x, y) in a.iter_mut().zip(b) {
+                            x.extend_from_slice(&y);
+                        }
+                        a
+                    },
+                )
+        };
+        let mut local = std::mem::take(&mut self.inner.fluid);
+        local.permute(&own);
         for (r, buf) in self.comm.all_to_all(send)?.iter().enumerate() {
             if r != me {
                 read_particles(&mut local, buf, r)?;
@@ -331,7 +369,24 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let all = self.all_particles(None)?.expect("every rank gets them");
         self.decomp = Decomposition::new(&all.pos, None, self.ranks())?;
         let local = local_part(&all, &self.decomp, self.rank(), self.halo);
-        self.inner.fluid = in_rank_order(local, &self.inner.fluid_grid);
+        let local = in_rank_order(local, &self.inner.fluid_grid);
+        // the walls near the new part: a new backend around them (the next step evaluates afresh
+        // after its drift; nothing before it reads the walls)
+        let params = self.inner.params().clone();
+        self.wall_ids = near_walls(
+            &self.wall_pos,
+            &self.decomp,
+            self.rank(),
+            self.halo,
+            &params,
+        );
+        let walls: Vec<Vect<D>> = self
+            .wall_ids
+            .iter()
+            .map(|&k| self.wall_pos[k as usize])
+            .collect();
+        let walls = WallState::fixed(walls, params.rho0);
+        self.inner = CpuFluid::restore(params, local, walls, 0, self.domain);
         Ok(())
     }
 
@@ -382,7 +437,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let mut mine = Vec::new();
         for (k, x) in w.pos.iter().enumerate() {
             if self.decomp.owner(x) == me {
-                put_wall(&mut mine, w, k);
+                put_wall(&mut mine, w, k, self.wall_ids[k]);
             }
         }
         let send = (0..self.ranks())
@@ -392,7 +447,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let Some(fluid) = fluid else {
             return Ok(None);
         };
-        let mut walls = self.inner.walls.clone();
+        let mut walls = WallState::fixed(self.wall_pos.clone(), self.inner.params.rho0);
         for (r, buf) in got.iter().enumerate() {
             read_walls(&mut walls, buf, r)?;
         }
@@ -402,14 +457,19 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// The global statistics of the local state: the largest over each rank's own particles, reduced.
     fn reduce_stats(&mut self) -> Result<StepStats, RankError> {
         let me = self.rank();
+        let d = &self.decomp;
         let f = &self.inner.fluid;
-        let (mut u2, mut a2) = (0.0f64, 0.0f64);
-        for ((x, v), a) in f.pos.iter().zip(&f.vel).zip(&f.acc) {
-            if self.decomp.owner(x) == me {
-                u2 = nan_max(u2, v.norm_squared() as f64);
-                a2 = nan_max(a2, a.norm_squared() as f64);
-            }
-        }
+        let (u2, a2) = (0..f.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| d.owner(&f.pos[i]) == me)
+            .map(|i| {
+                (
+                    f.vel[i].norm_squared() as f64,
+                    f.acc[i].norm_squared() as f64,
+                )
+            })
+            .reduce(|| (0.0, 0.0), |x, y| (nan_max(x.0, y.0), nan_max(x.1, y.1)));
         let mut m = [u2, a2];
         self.comm.all_reduce_max(&mut m)?;
         Ok(StepStats {
@@ -446,14 +506,55 @@ fn local_part<const D: usize>(
     local
 }
 
+/// The wall particles rank `me` needs: those within the halo and one support more of its part (the
+/// walls near any particle whose values it must get right, and their wall neighbours), by global
+/// index.
+fn near_walls<const D: usize>(
+    walls: &[Vect<D>],
+    decomp: &Decomposition<D>,
+    me: usize,
+    halo: Real,
+    params: &FluidParams<D>,
+) -> Vec<u32> {
+    let reach = halo + params.kernel.support();
+    (0..walls.len() as u32)
+        .into_par_iter()
+        .filter(|&k| {
+            let x = &walls[k as usize];
+            let mut near = decomp.owner(x) == me;
+            decomp.halo_ranks(x, reach, |r| near |= r == me);
+            near
+        })
+        .collect()
+}
+
+/// The wall particles `ids` of `w`, in that order.
+fn wall_subset<const D: usize>(w: &WallState<D>, ids: &[u32]) -> WallState<D> {
+    WallState {
+        pos: ids.iter().map(|&k| w.pos[k as usize]).collect(),
+        vel: ids.iter().map(|&k| w.vel[k as usize]).collect(),
+        acc: ids.iter().map(|&k| w.acc[k as usize]).collect(),
+        rho: ids.iter().map(|&k| w.rho[k as usize]).collect(),
+        drho: ids.iter().map(|&k| w.drho[k as usize]).collect(),
+        p: ids.iter().map(|&k| w.p[k as usize]).collect(),
+        wall_sum: ids.iter().map(|&k| w.wall_sum[k as usize]).collect(),
+        vel_visc: ids.iter().map(|&k| w.vel_visc[k as usize]).collect(),
+        mass_scale: None,
+    }
+}
+
 /// `s` in cell order and, within a cell, by id (the order that makes the sums independent of the
 /// rank count).
 fn in_rank_order<const D: usize>(mut s: FluidState<D>, grid: &CellGrid<D>) -> FluidState<D> {
+    let keys: Vec<u64> = s
+        .pos
+        .par_iter()
+        .zip(s.id.par_iter())
+        .with_min_len(4096)
+        .map(|(x, &id)| ((grid.cell_index(x) as u64) << 32) | id as u64)
+        .collect();
     let mut order: Vec<u32> = (0..s.len() as u32).collect();
-    order.sort_unstable_by_key(|&k| {
-        let k = k as usize;
-        (grid.cell_index(&s.pos[k]), s.id[k])
-    });
+    order.par_sort_unstable_by_key(|&k| keys[k as usize]);
     s.permute(&order);
     s
 }
@@ -540,8 +641,9 @@ const fn wall_bytes(d: usize) -> usize {
     4 * (4 + d)
 }
 
-fn put_wall<const D: usize>(buf: &mut Vec<u8>, w: &WallState<D>, k: usize) {
-    buf.extend_from_slice(&(k as u32).to_le_bytes());
+/// Wall particle `k` of this rank, global index `id`.
+fn put_wall<const D: usize>(buf: &mut Vec<u8>, w: &WallState<D>, k: usize, id: u32) {
+    buf.extend_from_slice(&id.to_le_bytes());
     put_reals(buf, &[w.rho[k], w.drho[k], w.p[k]]);
     put_reals(buf, w.vel_visc[k].as_slice());
 }
