@@ -21,6 +21,15 @@ neighbour rank and the step's all-reduce (`--latency` each) plus the halo's byte
 overlapped. The continuity density, the corrected gradient and shifting exchange more (their rates and
 matrices), and a rank owning walls far from the water pays their empty searches: neither is modelled.
 Only numpy is needed.
+
+`--scheme wide --halo-supports S` models what `fluid_solver::ranks` implements instead (docs/ranks.md):
+a halo of S supports (2.5 with the default options, 3.5 with the Adami pressure of a coupled run's
+structure) whose particles each rank steps itself, so that one exchange a step suffices: the rank's
+work is its own particles and its halo's, each halo fluid particle costs a full record (56 bytes in
+3D: position, velocity, acceleration, density, density rate, pressure, id, neighbour count), the walls
+are on every rank and not exchanged, and the exchange is MPI_Alltoallv after an MPI_Alltoall of the
+counts, with rank 0's command and the statistics' reduction each one more all-to-all: 4 (N - 1)
+latencies a step.
 """
 
 import argparse
@@ -175,14 +184,14 @@ def near(fluid, w):
     return box_sum(s, cubes) > 0
 
 
-def model(fluid, walls, ranks, unit):
+def model(fluid, walls, ranks, unit, support=SUPPORT):
     """Per rank: own fluid, own walls, halo fluid, halo walls (particles; the counts are in units of
     1 / `unit` particle) and the neighbour ranks."""
     shape = fluid.shape
     sf, sw = prefix(fluid), prefix(walls)
     whole = tuple((0, n) for n in shape)
     boxes = rcb(sf + sw, whole, ranks)  # balanced on the work: the fluid and the walls near it
-    w = int(np.ceil(SUPPORT))
+    w = int(np.ceil(support))
     rows = []
     for b in boxes:
         g = grow(b, w, shape)
@@ -214,7 +223,14 @@ def main():
     ap.add_argument("--end-time", type=float, default=0.4, help="s of flow for the last column")
     ap.add_argument("--dt-per-dx", type=float, default=1.111e-2,
                     help="fluid step per metre of dx (the 3D gate: 5.56e-5 s at 5 mm)")
+    ap.add_argument("--scheme", choices=["thin", "wide"], default="thin",
+                    help="thin: one support, three exchanges a step (the model above); wide: what "
+                         "fluid_solver::ranks implements (see --halo-supports)")
+    ap.add_argument("--halo-supports", type=float, default=2.5,
+                    help="the wide scheme's halo in kernel supports")
     args = ap.parse_args()
+    wide = args.scheme == "wide"
+    halo_w = args.halo_supports * SUPPORT if wide else SUPPORT
     outs = output_times(args.run_dir)
     print("| dx | t (s) | ranks | fluid / rank | walls near water / rank | halo, fluid + walls (max) | "
           "halo / own there | neighbour ranks (max) | bytes / step (max) | compute / step | exchange / step | "
@@ -233,16 +249,23 @@ def main():
             walls = walls * near(fluid, int(np.ceil(SUPPORT)))
             steps = args.end_time / (args.dt_per_dx * dx)
             for n in args.ranks:
-                r = model(fluid, walls, n, int(round(args.coarse_dx / dx)))
+                r = model(fluid, walls, n, int(round(args.coarse_dx / dx)), halo_w)
                 own = r[:, 0] + r[:, 1]
                 halo = r[:, 2] + r[:, 3]
                 i = int(np.argmax(halo))
-                bytes_ = FLUID_BYTES * r[:, 2] + WALL_BYTES * r[:, 3]
-                comp = own.max() / args.rate
-                # three exchanges a step (positions and velocities after the drift, densities after
-                # the density pass, the walls' state after the wall pass), each a message to every
-                # neighbour rank, and the time step's all-reduce (2 log2 N latencies)
-                comm = (3 * r[:, 4].max() + 2 * np.log2(n)) * args.latency + bytes_.max() / args.bandwidth
+                if wide:
+                    # the rank steps its halo too; only the fluid's full records travel, in
+                    # all-to-alls (the command, the counts, the records, the statistics)
+                    bytes_ = 56 * r[:, 2]
+                    comp = (own + halo).max() / args.rate
+                    comm = 4 * (n - 1) * args.latency + bytes_.max() / args.bandwidth
+                else:
+                    bytes_ = FLUID_BYTES * r[:, 2] + WALL_BYTES * r[:, 3]
+                    comp = own.max() / args.rate
+                    # three exchanges a step (positions and velocities after the drift, densities
+                    # after the density pass, the walls' state after the wall pass), each a message
+                    # to every neighbour rank, and the time step's all-reduce (2 log2 N latencies)
+                    comm = (3 * r[:, 4].max() + 2 * np.log2(n)) * args.latency + bytes_.max() / args.bandwidth
                 run_h = steps * (comp + comm) / 3600
                 print(f"| {dx * 1e3:g} mm | {tt:.2f} | {n} | {r[:, 0].mean():,.0f} | {r[:, 1].mean():,.0f} | "
                       f"{halo.max():,.0f} | {halo[i] / own[i]:.2f} | {r[:, 4].max():.0f} | "
