@@ -4,9 +4,11 @@
 //!   every particle output (the sums run in the same order on any rank count).
 //! * A checkpoint of a run on 2 ranks, restarted on 3, continues with the bits of the uninterrupted run
 //!   on 1 rank (the decomposition is not part of the state).
+//! * Moving walls (the flap wave maker) on 1 and 3 ranks: the same bytes, and a restart from 2 ranks
+//!   onto 3 continues them.
 //! * What the ranks cannot run is refused before anything is written (exit code 2, the key or the
-//!   cause named): `mpirun` of a build without the `mpi` feature, moving walls, an option the
-//!   exchange does not carry, the GPU backend, no ranks.
+//!   cause named): `mpirun` of a build without the `mpi` feature, an option the exchange does not
+//!   carry, the GPU backend, no ranks.
 
 use std::path::Path;
 use std::process::Command;
@@ -74,24 +76,59 @@ fn ranks_write_the_bytes_of_one_rank_and_restart_on_another_count() {
 }
 
 #[test]
+fn moving_walls_on_ranks_write_the_bytes_of_one_rank() {
+    let tmp = tempfile::tempdir().unwrap();
+    let flap = case("flap_2d.toml");
+    let run = |out: &Path, extra: &[&str]| {
+        let o = Command::new(binary("fluid-solver"))
+            .args([
+                "run",
+                flap.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .args(["--checkpoint-every", "0.03"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (one, three, restarted) = (
+        tmp.path().join("1"),
+        tmp.path().join("3"),
+        tmp.path().join("2-3"),
+    );
+    run(&one, &["--ranks", "1"]);
+    run(&three, &["--ranks", "3"]);
+    run(&restarted, &["--ranks", "2", "--end-time", "0.03"]);
+    run(&restarted, &["--ranks", "3", "--restart", "latest"]);
+    let read = |p: &Path| std::fs::read(p).unwrap();
+    let base = pvd_files(&one.join("fluid.pvd"));
+    assert_eq!(base.len(), 4, "outputs every 0.02 s to 0.06 s");
+    for other in [&three, &restarted] {
+        let text = |d: &Path| std::fs::read_to_string(d.join("probes.csv")).unwrap();
+        assert!(
+            text(&one) == text(other),
+            "{}: probes differ:\n{}\n{}",
+            other.display(),
+            text(&one),
+            text(other)
+        );
+        let files = pvd_files(&other.join("fluid.pvd"));
+        assert_eq!(files.len(), base.len(), "{}: outputs", other.display());
+        for (x, y) in base.iter().zip(&files) {
+            assert!(read(x) == read(y), "{} differs", y.display());
+        }
+    }
+}
+
+#[test]
 fn what_ranks_cannot_run_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     let dam = case("dam_break_2d.toml");
     let (dam, o) = (dam.to_str().unwrap(), out.to_str().unwrap());
-    let sloshing = case("sloshing_tank_2d.toml");
     for (args, want) in [
-        (
-            vec![
-                "run",
-                sloshing.to_str().unwrap(),
-                "--out",
-                o,
-                "--ranks",
-                "2",
-            ],
-            vec!["fluid.motion", "not supported on ranks"],
-        ),
         (
             vec![
                 "run",

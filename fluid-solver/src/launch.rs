@@ -71,9 +71,6 @@ fn refusal<const D: usize>(
                 .into(),
         );
     }
-    if !s.moving.is_empty() {
-        return Some("fluid.motion: moving walls are not supported on ranks yet".into());
-    }
     if let Err(e) = fluid_solver::ranks::fluid::check_supported(&s.params) {
         return Some(e.to_string());
     }
@@ -121,9 +118,28 @@ fn mpi_run<const D: usize>(
     dir: &Path,
     checkpoint: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let comm = fluid_solver::ranks::mpi::MpiComm::init()
-        .ok_or_else(|| anyhow::anyhow!("MPI could not be initialized (initialized already?)"))?;
-    fluid_solver::run::run_ranks(s, case, dir, checkpoint, comm)?;
+    use mpi::topology::Communicator;
+    let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
+        .ok_or_else(|| anyhow::anyhow!("MPI could not be initialized"))?;
+    let world = universe.world();
+    let (rank, size) = (world.rank(), world.size() as usize);
+    if let Some(n) = mpi_launch_size().filter(|&n| n != size) {
+        // a binary linked against another MPI than the launcher's: every process alone
+        if rank == 0 {
+            eprintln!(
+                "error: {}: the launcher started {n} processes but this fluid-solver's MPI sees {size}: \
+                 it was built against another MPI library than the launcher's (docs/ranks.md)",
+                case.display()
+            );
+        }
+        world.abort(2);
+    }
+    let comm = fluid_solver::ranks::mpi::MpiComm::new(universe.world());
+    if let Err(e) = fluid_solver::run::run_ranks(s, case, dir, checkpoint, comm) {
+        // the others may wait in a collective this rank has left: end the whole job
+        eprintln!("error: rank {rank} of {size}: {e:#}");
+        world.abort(1);
+    }
     Ok(())
 }
 

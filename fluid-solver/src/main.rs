@@ -121,7 +121,9 @@ fn dispatch(cli: Cli) -> ExitCode {
             };
             let backend = case_backend(&setup);
             let launched = launch::mpi_launch_size();
-            if ranks.is_some() || launched.is_some_and(|n| n > 1) {
+            // Under a launcher, a build with MPI runs on ranks even on one process (a restart on
+            // `-np 1` then continues a run on ranks to the bit).
+            if ranks.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
                 return launch::run(setup, backend, &case, &out, restart.as_deref(), ranks);
             }
             if let Some(arg) = restart {

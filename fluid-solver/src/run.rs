@@ -520,7 +520,7 @@ fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
 /// Runs (with `checkpoint`, continues) a checked case on the CPU fluid split among the ranks of
 /// `comm`, this process being `comm.rank()` (`docs/ranks.md`): rank 0 runs the stepping loop and
 /// writes every output; the other ranks do what it tells them. Returns rank 0's summary, `None` on
-/// the others. Moving walls are refused.
+/// the others.
 pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
     setup: &Setup<D>,
     source: &Path,
@@ -530,14 +530,8 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
 ) -> anyhow::Result<Option<Summary>> {
     use crate::ranks::driven::Driven;
     use crate::ranks::fluid::{RankFluid, REBALANCE_EVERY};
-    if !setup.moving.is_empty() {
-        bail!(
-            "{}: fluid.motion: moving walls are not supported on ranks yet; run on one rank",
-            source.display()
-        );
-    }
     let (rank, ranks) = (comm.rank(), comm.size());
-    let params = setup.params.clone();
+    let params = moving::standalone_params(setup);
     let where_ = || format!("{}: rank {rank} of {ranks}", source.display());
     let (f, resume) = match checkpoint {
         Some(c) => {
@@ -547,17 +541,19 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
                 params,
                 r.fluid,
                 r.walls,
+                moving::count(&setup.moving),
                 setup.domain,
                 REBALANCE_EVERY,
             );
             (f.with_context(where_)?, Some(r.state))
         }
         None => {
-            let f = RankFluid::new(
+            let f = RankFluid::with_structure(
                 comm,
                 params,
-                setup.fluid.clone(),
+                crate::state::FluidState::at_rest(setup.fluid.clone(), setup.params.rho0),
                 setup.walls.clone(),
+                &moving::state_at(&setup.moving, 0.0),
                 setup.domain,
                 REBALANCE_EVERY,
             );
@@ -567,6 +563,13 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
     if rank == 0 {
         run_with(Driven::new(f), setup, source, out, resume).map(Some)
     } else {
+        // A launcher's SIGINT or SIGTERM reaches every process: rank 0 ends the run cleanly (a
+        // last output and checkpoint, which need the others), so the others let it.
+        let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, ignored.clone())
+                .context("installing the signal handler")?;
+        }
         f.follow()
             .with_context(|| format!("rank {rank} of {ranks}"))?;
         Ok(None)

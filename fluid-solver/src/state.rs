@@ -130,7 +130,7 @@ impl<const D: usize> WallState<D> {
 
 /// Positions, velocities and accelerations of the structure particles of a coupled run, in interface
 /// order.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct StructureMotion<const D: usize> {
     /// Positions, m.
     pub pos: Vec<Vect<D>>,

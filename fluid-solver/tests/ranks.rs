@@ -228,3 +228,79 @@ fn plain_agrees(s: &Setup<2>, one: &[Vec<f64>], end: f64) {
         "floor force {r_one:.3e} RMS against {r_order:.3e}"
     );
 }
+
+/// Moving walls on ranks (the flap wave maker, `cases/flap_2d.toml`, its walls turning about the foot):
+/// the fluid's force on every flap particle after each of 15 steps is the same on 1 and 3 ranks, and
+/// the same as the plain backend's, to the bit, the cuts recomputed every 7 steps. The plain backend's
+/// first cell sort puts its particles in (cell, id) order, the ranks' order, and its later sorts are
+/// stable: the two orders part only once particles have changed cells twice (measured: still the same
+/// bits after 30 steps here; on the dam break to 0.1 s they part, see above).
+#[test]
+fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
+    use fluid_solver::backend::MovingWalls;
+    use fluid_solver::moving;
+    let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/flap_2d.toml");
+    let AnySetup::D2(s) = prepare(&case, &[]).unwrap() else {
+        unreachable!()
+    };
+    let p = moving::standalone_params(&s);
+    let steps = 15;
+    let dt = 5e-5f32;
+    let mut plain = CpuFluid::with_structure(
+        p.clone(),
+        s.fluid.clone(),
+        s.walls.clone(),
+        &moving::state_at(&s.moving, 0.0),
+        &[],
+        s.domain,
+    );
+    let mut expected = Vec::new();
+    for k in 1..=steps {
+        plain.begin_structure_window(&moving::state_at(&s.moving, k as f64 * dt as f64));
+        plain.step_coupled(dt, 0.0);
+        let mut f = Vec::new();
+        plain.structure_forces(&mut f);
+        expected.push(f);
+    }
+    assert!(
+        expected[steps - 1].iter().any(|f| f.norm() > 0.0),
+        "no load on the flap"
+    );
+    for ranks in [1, 3] {
+        let handles: Vec<_> = ThreadComm::group(ranks)
+            .into_iter()
+            .map(|comm| {
+                let (p, fluid, walls, domain) =
+                    (p.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
+                let motion: Vec<_> = (0..=steps)
+                    .map(|k| moving::state_at(&s.moving, k as f64 * dt as f64))
+                    .collect();
+                std::thread::spawn(move || {
+                    let all = FluidState::at_rest(fluid, p.rho0);
+                    let mut f =
+                        RankFluid::with_structure(comm, p, all, walls, &motion[0], domain, 7)
+                            .unwrap();
+                    let mut out = Vec::new();
+                    for m in &motion[1..] {
+                        f.begin_structure_window(m);
+                        f.step_coupled(dt, 0.0).unwrap();
+                        out.push(f.structure_forces(0).unwrap());
+                    }
+                    out
+                })
+            })
+            .collect();
+        let got: Vec<_> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+        for (k, (f, e)) in got[0].iter().zip(&expected).enumerate() {
+            let f = f.as_ref().expect("rank 0 gathers");
+            assert_eq!(f.len(), e.len());
+            let differ = f.iter().zip(e).filter(|(a, b)| a != b).count();
+            assert_eq!(
+                differ,
+                0,
+                "{ranks} ranks, step {}: {differ} forces differ",
+                k + 1
+            );
+        }
+    }
+}

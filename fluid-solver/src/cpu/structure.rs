@@ -118,6 +118,21 @@ impl<const D: usize> CpuFluid<D> {
         s
     }
 
+    /// From a full state whose last `motion.len()` wall particles are the structure, at `motion` (the
+    /// window's start state; their mass scales 1), evaluated afresh (the fluid on ranks).
+    pub(crate) fn from_state_with_structure(
+        params: FluidParams<D>,
+        fluid: FluidState<D>,
+        walls: WallState<D>,
+        motion: &StructureMotion<D>,
+        domain: Aabb<D>,
+    ) -> Self {
+        let mut s = Self::with_grids(params, fluid, walls, u32::MAX, domain, motion.len());
+        s.structure_base = motion.clone();
+        s.evaluate();
+        s
+    }
+
     /// Resumes a coupled run exactly from a checkpointed state whose last `n_structure` wall particles
     /// are the structure (as [`CpuFluid::restore`]), their mass scales `mass_scale` (as
     /// [`CpuFluid::with_structure`]).

@@ -11,7 +11,7 @@ use crate::backend::{FluidBackend, MovingWalls, StepStats};
 use crate::state::{FluidState, StructureMotion, WallState};
 
 /// What rank 0 tells the others to do next.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 enum Command<const D: usize> {
     /// A step of `dt`.
     Step(Real),
@@ -21,6 +21,18 @@ enum Command<const D: usize> {
     Gravity(Vect<D>),
     /// The run is over.
     Stop,
+    /// The moving walls' state at a window's start.
+    Structure(StructureMotion<D>),
+    /// A step of `dt` with the moving walls `tau` into the window.
+    StepCoupled(Real, Real),
+    /// Send the forces on the moving walls to rank 0.
+    Forces,
+}
+
+fn put<const D: usize>(b: &mut Vec<u8>, v: &Vect<D>) {
+    for c in v.iter() {
+        b.extend_from_slice(&c.to_le_bytes());
+    }
 }
 
 impl<const D: usize> Command<D> {
@@ -34,11 +46,23 @@ impl<const D: usize> Command<D> {
             Command::Gather => b.push(1),
             Command::Gravity(g) => {
                 b.push(2);
-                for c in g.iter() {
-                    b.extend_from_slice(&c.to_le_bytes());
-                }
+                put(&mut b, g);
             }
             Command::Stop => b.push(3),
+            Command::Structure(m) => {
+                b.push(4);
+                for k in 0..m.len() {
+                    put(&mut b, &m.pos[k]);
+                    put(&mut b, &m.vel[k]);
+                    put(&mut b, &m.acc[k]);
+                }
+            }
+            Command::StepCoupled(dt, tau) => {
+                b.push(5);
+                b.extend_from_slice(&dt.to_le_bytes());
+                b.extend_from_slice(&tau.to_le_bytes());
+            }
+            Command::Forces => b.push(6),
         }
         b
     }
@@ -48,17 +72,30 @@ impl<const D: usize> Command<D> {
             b.get(1 + 4 * k..5 + 4 * k)
                 .map(|w| Real::from_le_bytes(w.try_into().unwrap()))
         };
+        let vect = |k: usize| -> Option<Vect<D>> {
+            let mut v = Vect::<D>::zeros();
+            for d in 0..D {
+                v[d] = real(k * D + d)?;
+            }
+            Some(v)
+        };
+        let record = 4 * 3 * D;
         match (b.first()?, b.len()) {
             (0, 5) => Some(Command::Step(real(0)?)),
             (1, 1) => Some(Command::Gather),
-            (2, n) if n == 1 + 4 * D => {
-                let mut g = Vect::<D>::zeros();
-                for k in 0..D {
-                    g[k] = real(k)?;
-                }
-                Some(Command::Gravity(g))
-            }
+            (2, n) if n == 1 + 4 * D => Some(Command::Gravity(vect(0)?)),
             (3, 1) => Some(Command::Stop),
+            (4, n) if (n - 1) % record == 0 => {
+                let mut m = StructureMotion::default();
+                for k in 0..(n - 1) / record {
+                    m.pos.push(vect(3 * k)?);
+                    m.vel.push(vect(3 * k + 1)?);
+                    m.acc.push(vect(3 * k + 2)?);
+                }
+                Some(Command::Structure(m))
+            }
+            (5, 9) => Some(Command::StepCoupled(real(0)?, real(1)?)),
+            (6, 1) => Some(Command::Forces),
             _ => None,
         }
     }
@@ -102,6 +139,13 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                 }
                 Command::Gravity(g) => self.set_gravity(g),
                 Command::Stop => return Ok(()),
+                Command::Structure(m) => self.begin_structure_window(&m),
+                Command::StepCoupled(dt, tau) => {
+                    self.step_coupled(dt, tau)?;
+                }
+                Command::Forces => {
+                    self.structure_forces(0)?;
+                }
             }
         }
     }
@@ -113,6 +157,9 @@ pub struct Driven<const D: usize, C: Comm> {
     f: RankFluid<D, C>,
     gathered: (FluidState<D>, WallState<D>),
     failure: Option<RankError>,
+    /// A collective failed: no more are started (the others may have stopped or be stuck in a
+    /// different one), `Stop` included.
+    failed: bool,
 }
 
 impl<const D: usize, C: Comm> Driven<D, C> {
@@ -123,11 +170,13 @@ impl<const D: usize, C: Comm> Driven<D, C> {
             f,
             gathered: Default::default(),
             failure: None,
+            failed: false,
         }
     }
 
     fn keep(&mut self, e: RankError) {
-        if self.failure.is_none() {
+        if !self.failed {
+            self.failed = true;
             self.failure = Some(e);
         }
     }
@@ -136,7 +185,9 @@ impl<const D: usize, C: Comm> Driven<D, C> {
 impl<const D: usize, C: Comm> Drop for Driven<D, C> {
     /// Ends the others' [`RankFluid::follow`].
     fn drop(&mut self) {
-        let _ = self.f.command(Command::Stop);
+        if !self.failed {
+            let _ = self.f.command(Command::Stop);
+        }
     }
 }
 
@@ -150,7 +201,7 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     }
 
     fn step(&mut self, dt: Real) -> StepStats {
-        if self.failure.is_none() {
+        if !self.failed {
             match self
                 .f
                 .command(Command::Step(dt))
@@ -175,8 +226,10 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     }
 
     fn set_gravity(&mut self, g: Vect<D>) {
-        if let Err(e) = self.f.command(Command::Gravity(g)) {
-            self.keep(e);
+        if !self.failed {
+            if let Err(e) = self.f.command(Command::Gravity(g)) {
+                self.keep(e);
+            }
         }
         self.f.set_gravity(g);
     }
@@ -190,7 +243,7 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     /// Every rank's particles in id order, and the walls (kept from the last gather if a rank has
     /// stopped; see `FluidBackend::failure`).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
-        if self.failure.is_none() {
+        if !self.failed {
             match self
                 .f
                 .command(Command::Gather)
@@ -205,22 +258,52 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     }
 }
 
-/// A run on ranks has no moving walls (refused before it starts): no structure.
+/// The moving walls on every rank: their state broadcast at each window's start, the forces on
+/// them gathered from the ranks whose parts hold them.
 impl<const D: usize, C: Comm> MovingWalls<D> for Driven<D, C> {
     fn structure_count(&self) -> usize {
-        0
+        self.f.structure_count()
     }
 
     fn begin_structure_window(&mut self, base: &StructureMotion<D>) {
-        debug_assert!(base.is_empty(), "no structure on ranks");
+        if !self.failed {
+            if let Err(e) = self.f.command(Command::Structure(base.clone())) {
+                self.keep(e);
+            }
+        }
+        self.f.begin_structure_window(base);
     }
 
-    fn step_coupled(&mut self, dt: Real, _tau: Real) -> StepStats {
-        self.step(dt)
+    fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats {
+        if !self.failed {
+            let r = self
+                .f
+                .command(Command::StepCoupled(dt, tau))
+                .and_then(|_| self.f.step_coupled(dt, tau));
+            match r {
+                Ok(s) => return s,
+                Err(e) => self.keep(e),
+            }
+        }
+        StepStats {
+            u_max: Real::NAN,
+            a_max: Real::NAN,
+        }
     }
 
     fn structure_forces(&mut self, out: &mut Vec<Vect<D>>) {
         out.clear();
+        if !self.failed {
+            match self
+                .f
+                .command(Command::Forces)
+                .and_then(|_| self.f.structure_forces(0))
+            {
+                Ok(Some(f)) => *out = f,
+                Ok(None) => unreachable!("rank 0 gathers"),
+                Err(e) => self.keep(e),
+            }
+        }
     }
 }
 
@@ -235,8 +318,15 @@ mod tests {
             Command::Gather,
             Command::Gravity(Vect::<3>::new(0.0, 0.0, -9.81)),
             Command::Stop,
+            Command::Structure(StructureMotion {
+                pos: vec![Vect::<3>::new(1.0, 2.0, 3.0), Vect::<3>::new(4.0, 5.0, 6.0)],
+                vel: vec![Vect::<3>::new(0.5, 0.0, 0.0); 2],
+                acc: vec![Vect::<3>::new(0.0, 0.0, -1.0); 2],
+            }),
+            Command::StepCoupled(1e-5, 2e-5),
+            Command::Forces,
         ] {
-            assert_eq!(Command::decode(&c.encode()), Some(c));
+            assert_eq!(Command::decode(&c.encode()), Some(c.clone()));
         }
         assert_eq!(Command::<2>::decode(&[0, 1]), None);
         assert_eq!(Command::<2>::decode(&[]), None);

@@ -27,11 +27,12 @@ use sph_core::lattice::Aabb;
 use sph_core::{Real, Vect};
 
 use super::{Comm, CommError};
+use crate::backend::MovingWalls as _;
 use crate::backend::StepStats;
-use crate::case::{DensityMethod, PressureGradient, Shifting, WallPressure};
+use crate::case::{DensityMethod, PressureGradient, Shifting, StructurePressure, WallPressure};
 use crate::cpu::CpuFluid;
 use crate::physics::params::FluidParams;
-use crate::state::{FluidState, WallState};
+use crate::state::{FluidState, StructureMotion, WallState};
 
 /// The halo's width in kernel supports `s` for `params`: the reach of a step's chain of sums plus
 /// [`MAX_MOVE`]. A particle's acceleration after a step depends on the drifted positions within
@@ -42,8 +43,11 @@ use crate::state::{FluidState, WallState};
 /// [`MAX_MOVE`] of its part. (Measured on the dam break: the default options' runs on 2 and 3 ranks
 /// differ from one rank's with a halo of 1 support and agree with 2.5; with the corrected gradient,
 /// Adami walls and the Riemann solver they differ with 2.5 and agree with 3.5 and 4.5.)
-pub fn halo_supports<const D: usize>(params: &FluidParams<D>) -> Real {
-    let adami = params.wall_pressure == WallPressure::Adami;
+/// With a `structure` (moving walls), its Adami pressure (`fluid.numerics.structure_pressure`, the
+/// default) counts as the walls'.
+pub fn halo_supports<const D: usize>(params: &FluidParams<D>, structure: bool) -> Real {
+    let adami = params.wall_pressure == WallPressure::Adami
+        || (structure && params.structure_pressure == StructurePressure::Adami);
     let corrected = params.pressure_gradient == PressureGradient::Corrected;
     2.0 + Real::from(u8::from(adami)) + Real::from(u8::from(corrected)) + MAX_MOVE
 }
@@ -132,13 +136,26 @@ pub struct RankFluid<const D: usize, C: Comm> {
     steps_since_balance: u32,
     /// The global statistics of the current state.
     last: StepStats,
-    /// Every wall particle's position (in cell order: their global indices).
+    /// Every fixed wall particle's position (in cell order: their global indices; the moving walls
+    /// follow them).
     wall_pos: Vec<Vect<D>>,
     /// The global index of each of this rank's wall particles (those within the halo and one
     /// support of its part).
     wall_ids: Vec<u32>,
     /// The neighbour grid's box.
     domain: Aabb<D>,
+    /// Moving wall particles (after the fixed walls, on every rank).
+    n_structure: usize,
+}
+
+/// How [`RankFluid::build`] makes the rank's backend.
+struct Build<'a, const D: usize> {
+    /// The last wall particles that move.
+    n_structure: usize,
+    /// Their state at the start (a run from the start).
+    motion: Option<&'a StructureMotion<D>>,
+    /// A checkpoint's state, with its evaluation.
+    restore: bool,
 }
 
 impl<const D: usize, C: Comm> RankFluid<D, C> {
@@ -168,25 +185,56 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         domain: Aabb<D>,
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
-        let walls = crate::cpu::in_cell_order(&params, walls, &domain);
-        let walls = WallState::fixed(walls, params.rho0);
-        Self::build(comm, params, all, walls, domain, rebalance_every, false)
+        let motion = StructureMotion::default();
+        Self::with_structure(comm, params, all, walls, &motion, domain, rebalance_every)
     }
 
-    /// Resumes from a checkpoint's state (every particle in id order, the walls as saved, each with
-    /// the evaluation it was saved with: the next step's kick needs the accelerations of the
-    /// half-step velocities, which an evaluation of the saved state would not give). Neither the rank
-    /// count nor the cuts are part of the state, so the run goes on with the bits of the run that
-    /// saved it on any number of ranks.
+    /// As [`RankFluid::from_state`] with moving walls (the structure) after the fixed walls, at
+    /// `motion` (their state at the start; every rank holds all of them).
+    pub fn with_structure(
+        comm: C,
+        params: FluidParams<D>,
+        all: FluidState<D>,
+        walls: Vec<Vect<D>>,
+        motion: &StructureMotion<D>,
+        domain: Aabb<D>,
+        rebalance_every: u32,
+    ) -> Result<Self, RankError> {
+        let mut walls = crate::cpu::in_cell_order(&params, walls, &domain);
+        let start = walls.len();
+        walls.extend_from_slice(&motion.pos);
+        let mut ws = WallState::fixed(walls, params.rho0);
+        ws.vel[start..].copy_from_slice(&motion.vel);
+        ws.acc[start..].copy_from_slice(&motion.acc);
+        ws.vel_visc[start..].copy_from_slice(&motion.vel);
+        let build = Build {
+            n_structure: motion.len(),
+            motion: Some(motion),
+            restore: false,
+        };
+        Self::build(comm, params, all, ws, domain, rebalance_every, build)
+    }
+
+    /// Resumes from a checkpoint's state (every particle in id order, the walls as saved, the last
+    /// `n_structure` of them moving walls, each with the evaluation it was saved with: the next
+    /// step's kick needs the accelerations of the half-step velocities, which an evaluation of the
+    /// saved state would not give). Neither the rank count nor the cuts are part of the state, so the
+    /// run goes on with the bits of the run that saved it on any number of ranks.
     pub fn restore(
         comm: C,
         params: FluidParams<D>,
         all: FluidState<D>,
         walls: WallState<D>,
+        n_structure: usize,
         domain: Aabb<D>,
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
-        Self::build(comm, params, all, walls, domain, rebalance_every, true)
+        let build = Build {
+            n_structure,
+            motion: None,
+            restore: true,
+        };
+        Self::build(comm, params, all, walls, domain, rebalance_every, build)
     }
 
     fn build(
@@ -196,11 +244,13 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         walls: WallState<D>,
         domain: Aabb<D>,
         rebalance_every: u32,
-        restore: bool,
+        how: Build<'_, D>,
     ) -> Result<Self, RankError> {
         check_supported(&params)?;
+        let n_structure = how.n_structure;
+        let n_fixed = walls.len() - n_structure;
         let decomp = Decomposition::new(&all.pos, None, comm.size())?;
-        let halo = halo_supports(&params) * params.kernel.support();
+        let halo = halo_supports(&params, n_structure > 0) * params.kernel.support();
         let total = all.len();
         let local = local_part(&all, &decomp, comm.rank(), halo);
         let grid = CellGrid::with_reach(
@@ -210,7 +260,8 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             crate::cpu::GRID_REACH,
         );
         let local = in_rank_order(local, &grid);
-        let wall_ids = near_walls(&walls.pos, &decomp, comm.rank(), halo, &params);
+        let mut wall_ids = near_walls(&walls.pos[..n_fixed], &decomp, comm.rank(), halo, &params);
+        wall_ids.extend(n_fixed as u32..walls.len() as u32);
         let local_walls = wall_subset(&walls, &wall_ids);
         // The exchange puts the particles in order before every step; the backend's own reorder,
         // whose phase would then matter, is off.
@@ -218,11 +269,24 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             reorder_every: u32::MAX,
             ..params
         };
-        let inner = if restore {
-            CpuFluid::restore(params, local, local_walls, 0, domain)
-        } else {
-            CpuFluid::from_state(params, local, local_walls, domain)
+        let inner = match (how.restore, how.motion) {
+            (true, _) if n_structure > 0 => CpuFluid::restore_with_structure(
+                params,
+                local,
+                local_walls,
+                n_structure,
+                &[],
+                0,
+                domain,
+            ),
+            (true, _) => CpuFluid::restore(params, local, local_walls, 0, domain),
+            (false, Some(m)) if n_structure > 0 => {
+                CpuFluid::from_state_with_structure(params, local, local_walls, m, domain)
+            }
+            (false, _) => CpuFluid::from_state(params, local, local_walls, domain),
         };
+        let mut wall_pos = walls.pos;
+        wall_pos.truncate(n_fixed);
         let mut me = Self {
             comm,
             decomp,
@@ -232,9 +296,10 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             rebalance_every,
             steps_since_balance: 0,
             last: StepStats::default(),
-            wall_pos: walls.pos,
+            wall_pos,
             wall_ids,
             domain,
+            n_structure,
         };
         me.last = me.reduce_stats()?;
         Ok(me)
@@ -300,6 +365,26 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
 
     /// One step of `dt` seconds (every rank the same `dt`); the returned statistics are global.
     pub fn step(&mut self, dt: Real) -> Result<StepStats, RankError> {
+        self.step_with(dt, None)
+    }
+
+    /// The moving walls' number.
+    pub fn structure_count(&self) -> usize {
+        self.n_structure
+    }
+
+    /// The moving walls' state at the start of a window (every rank the same; see
+    /// `crate::backend::MovingWalls`).
+    pub fn begin_structure_window(&mut self, base: &StructureMotion<D>) {
+        self.inner.begin_structure_window(base);
+    }
+
+    /// A step of `dt` with the moving walls placed `tau` into the window.
+    pub fn step_coupled(&mut self, dt: Real, tau: Real) -> Result<StepStats, RankError> {
+        self.step_with(dt, Some(tau))
+    }
+
+    fn step_with(&mut self, dt: Real, tau: Option<Real>) -> Result<StepStats, RankError> {
         let limit = MAX_MOVE * self.inner.params.kernel.support();
         let moved = (self.last.u_max + 0.5 * dt * self.last.a_max) * dt;
         if moved.is_nan() || moved > limit {
@@ -312,9 +397,60 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         } else {
             self.exchange()?;
         }
-        self.inner.step_moving(dt, None);
+        match tau {
+            None => {
+                self.inner.step_moving(dt, None);
+            }
+            Some(tau) => {
+                self.inner.step_coupled(dt, tau);
+            }
+        }
         self.last = self.reduce_stats()?;
         Ok(self.last)
+    }
+
+    /// The fluid's force on each moving wall particle from the last evaluation (each from the rank
+    /// whose part holds it), on `root`; `None` on the others. Every rank must call it.
+    pub fn structure_forces(&mut self, root: usize) -> Result<Option<Vec<Vect<D>>>, RankError> {
+        let me = self.rank();
+        let mut all = Vec::new();
+        self.inner.structure_forces(&mut all);
+        let start = self.inner.walls.len() - self.n_structure;
+        let mut mine = Vec::new();
+        for (k, f) in all.iter().enumerate() {
+            if self.decomp.owner(&self.inner.walls.pos[start + k]) == me {
+                mine.extend_from_slice(&(k as u32).to_le_bytes());
+                put_reals(&mut mine, f.as_slice());
+            }
+        }
+        let send = (0..self.ranks())
+            .map(|r| if r == root { mine.clone() } else { Vec::new() })
+            .collect();
+        let got = self.comm.all_to_all(send)?;
+        if me != root {
+            return Ok(None);
+        }
+        let record = 4 * (1 + D);
+        let mut out = vec![Vect::<D>::zeros(); self.n_structure];
+        for (rank, buf) in got.iter().enumerate() {
+            let corrupt = RankError::Corrupt {
+                rank,
+                len: buf.len(),
+                record,
+            };
+            if buf.len() % record != 0 {
+                return Err(corrupt);
+            }
+            for rec in buf.chunks_exact(record) {
+                let mut w = Words(rec.chunks_exact(4));
+                let k = w.u32() as usize;
+                if k >= out.len() {
+                    return Err(corrupt);
+                }
+                out[k] = w.vect();
+            }
+        }
+        Ok(Some(out))
     }
 
     /// Sends this rank's particles to the ranks whose halo they lie in and takes the others' in place
@@ -380,13 +516,39 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             self.halo,
             &params,
         );
-        let walls: Vec<Vect<D>> = self
+        let n_fixed = self.wall_pos.len() as u32;
+        self.wall_ids
+            .extend(n_fixed..n_fixed + self.n_structure as u32);
+        let old = &self.inner.walls;
+        let start = old.len() - self.n_structure;
+        let pos: Vec<Vect<D>> = self
             .wall_ids
             .iter()
-            .map(|&k| self.wall_pos[k as usize])
+            .map(|&k| match k.checked_sub(n_fixed) {
+                None => self.wall_pos[k as usize],
+                Some(j) => old.pos[start + j as usize],
+            })
             .collect();
-        let walls = WallState::fixed(walls, params.rho0);
-        self.inner = CpuFluid::restore(params, local, walls, 0, self.domain);
+        let mut walls = WallState::fixed(pos, params.rho0);
+        let s = walls.len() - self.n_structure;
+        walls.vel[s..].copy_from_slice(&old.vel[start..]);
+        walls.acc[s..].copy_from_slice(&old.acc[start..]);
+        walls.vel_visc[s..].copy_from_slice(&old.vel_visc[start..]);
+        let base = self.inner.structure_base.clone();
+        self.inner = if self.n_structure > 0 {
+            CpuFluid::restore_with_structure(
+                params,
+                local,
+                walls,
+                self.n_structure,
+                &[],
+                0,
+                self.domain,
+            )
+        } else {
+            CpuFluid::restore(params, local, walls, 0, self.domain)
+        };
+        self.inner.structure_base = base;
         Ok(())
     }
 
@@ -447,7 +609,16 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let Some(fluid) = fluid else {
             return Ok(None);
         };
-        let mut walls = WallState::fixed(self.wall_pos.clone(), self.inner.params.rho0);
+        // the fixed walls, then the moving ones as every rank holds them, then each wall's state
+        // from the rank whose part holds it
+        let w = &self.inner.walls;
+        let start = w.len() - self.n_structure;
+        let mut pos = self.wall_pos.clone();
+        pos.extend_from_slice(&w.pos[start..]);
+        let mut walls = WallState::fixed(pos, self.inner.params.rho0);
+        let s = walls.len() - self.n_structure;
+        walls.vel[s..].copy_from_slice(&w.vel[start..]);
+        walls.acc[s..].copy_from_slice(&w.acc[start..]);
         for (r, buf) in got.iter().enumerate() {
             read_walls(&mut walls, buf, r)?;
         }
@@ -615,7 +786,7 @@ fn read_particles<const D: usize>(
     rank: usize,
 ) -> Result<(), RankError> {
     let record = particle_bytes(D);
-    if !buf.len().is_multiple_of(record) {
+    if buf.len() % record != 0 {
         return Err(RankError::Corrupt {
             rank,
             len: buf.len(),
@@ -660,7 +831,7 @@ fn read_walls<const D: usize>(
         len: buf.len(),
         record,
     };
-    if !buf.len().is_multiple_of(record) {
+    if buf.len() % record != 0 {
         return Err(corrupt);
     }
     for rec in buf.chunks_exact(record) {

@@ -1,6 +1,8 @@
 //! The ranks of an MPI job (`--features mpi`, rsmpi on the installed MPI library): the collective
 //! operations of [`Comm`] as `MPI_Alltoall` (the byte counts) and `MPI_Alltoallv` (the bytes) on
-//! `MPI_COMM_WORLD`. MPI's own error handler (fatal) ends the whole job on a failed call.
+//! `MPI_COMM_WORLD`. MPI's own error handler (fatal) ends the whole job on a failed call; the binary
+//! ends it with `MPI_Abort` when a rank returns an error (`fluid-solver/src/launch.rs`), so that no
+//! rank waits for ever in a collective that another has left.
 
 use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::{Communicator, SimpleCommunicator};
@@ -9,22 +11,16 @@ use mpi::Count;
 
 use super::{Comm, CommError};
 
-/// `MPI_COMM_WORLD` of this process's MPI job.
+/// `MPI_COMM_WORLD` of this process's MPI job (MPI initialized and finalized by the caller, which
+/// holds the `mpi::environment::Universe`).
 pub struct MpiComm {
     world: SimpleCommunicator,
-    // MPI is finalized when the universe is dropped: it lives as long as the communicator.
-    _universe: mpi::environment::Universe,
 }
 
 impl MpiComm {
-    /// Initializes MPI on this thread (which alone calls MPI afterwards: `MPI_THREAD_FUNNELED`);
-    /// `None` if MPI was initialized already.
-    pub fn init() -> Option<Self> {
-        let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)?;
-        Some(Self {
-            world: universe.world(),
-            _universe: universe,
-        })
+    /// The ranks of `world`.
+    pub fn new(world: SimpleCommunicator) -> Self {
+        Self { world }
     }
 }
 
@@ -58,7 +54,8 @@ impl Comm for MpiComm {
             });
         }
         let total: usize = send.iter().map(Vec::len).sum();
-        if Count::try_from(total).is_err() {
+        // the spare byte below counts too
+        if Count::try_from(total + 1).is_err() {
             return Err(CommError::TooLarge { bytes: total });
         }
         let counts: Vec<Count> = send.iter().map(|b| b.len() as Count).collect();
@@ -66,7 +63,7 @@ impl Comm for MpiComm {
         self.world
             .all_to_all_into(&counts[..], &mut recv_counts[..]);
         let recv_total: usize = recv_counts.iter().map(|&c| c as usize).sum();
-        if Count::try_from(recv_total).is_err() {
+        if Count::try_from(recv_total + 1).is_err() {
             return Err(CommError::TooLarge { bytes: recv_total });
         }
         // One spare byte at the end of each buffer (not counted): two empty buffers would share
