@@ -111,6 +111,14 @@ pub enum RankError {
         /// [`MAX_MOVE`] supports, m.
         limit: Real,
     },
+    /// The ranks together own another number of particles than the run has (a bug).
+    #[error("the ranks own {found} particles, the run has {total}")]
+    Lost {
+        /// Particles owned.
+        found: usize,
+        /// Particles in the run.
+        total: usize,
+    },
     /// A buffer that is not a whole number of records.
     #[error("rank {rank} sent {len} bytes, not a whole number of {record}-byte records")]
     Corrupt {
@@ -456,56 +464,76 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// Sends this rank's particles to the ranks whose halo they lie in and takes the others' in place
     /// of the old halo.
     fn exchange(&mut self) -> Result<(), RankError> {
+        let local = self.moved(None)?;
+        self.inner.fluid = local;
+        Ok(())
+    }
+
+    /// This rank's particles and halo after an exchange: each rank's own particles (under the
+    /// current cuts) go to the ranks that hold them under `new` cuts (the current ones without),
+    /// as their own or in their halo.
+    fn moved(&mut self, new: Option<&Decomposition<D>>) -> Result<FluidState<D>, RankError> {
         let me = self.rank();
         let ranks = self.ranks();
-        let (d, halo) = (&self.decomp, self.halo);
+        let (old, halo) = (&self.decomp, self.halo);
+        let to = new.unwrap_or(old);
         let f = &self.inner.fluid;
         let own: Vec<u32> = (0..f.len() as u32)
             .into_par_iter()
-            .filter(|&i| d.owner(&f.pos[i as usize]) == me)
+            .filter(|&i| old.owner(&f.pos[i as usize]) == me)
             .collect();
         // each rank's records, gathered by chunk in parallel (the order within a buffer does not
-        // matter: the receiver sorts)
-        let send = if ranks == 1 {
-            vec![Vec::new()]
-        } else {
-            own.par_chunks(4096)
-                .map(|chunk| {
-                    let mut bufs = vec![Vec::new(); ranks];
-                    for &i in chunk {
-                        let i = i as usize;
-                        d.halo_ranks(&f.pos[i], halo, |r| put_particle(&mut bufs[r], f, i));
-                    }
-                    bufs
-                })
-                .reduce(
-                    || vec![Vec::new(); ranks],
-                    |mut a, b| {
-                        for (x, y) in a.iter_mut().zip(b) {
-                            x.extend_from_slice(&y);
+        // matter: the receiver sorts), and which own particles this rank keeps
+        let (send, keep) = own
+            .par_chunks(4096)
+            .map(|chunk| {
+                let mut bufs = vec![Vec::new(); ranks];
+                let mut keep = Vec::new();
+                for &i in chunk {
+                    let x = &f.pos[i as usize];
+                    let mut push = |r: usize| {
+                        if r == me {
+                            keep.push(i);
+                        } else {
+                            put_particle(&mut bufs[r], f, i as usize);
                         }
-                        a
-                    },
-                )
-        };
+                    };
+                    push(to.owner(x));
+                    if ranks > 1 {
+                        to.halo_ranks(x, halo, &mut push);
+                    }
+                }
+                (bufs, keep)
+            })
+            .reduce(
+                || (vec![Vec::new(); ranks], Vec::new()),
+                |(mut a, mut ka), (b, kb)| {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        x.extend_from_slice(&y);
+                    }
+                    ka.extend_from_slice(&kb);
+                    (a, ka)
+                },
+            );
         let mut local = std::mem::take(&mut self.inner.fluid);
-        local.permute(&own);
+        local.permute(&keep);
         for (r, buf) in self.comm.all_to_all(send)?.iter().enumerate() {
             if r != me {
                 read_particles(&mut local, buf, r)?;
             }
         }
-        self.inner.fluid = in_rank_order(local, &self.inner.fluid_grid);
-        Ok(())
+        Ok(in_rank_order(local, &self.inner.fluid_grid))
     }
 
-    /// New cuts from every rank's particles (each rank gets all of them, in id order), and each rank's
-    /// particles and halo from those.
+    /// New cuts from every particle's position (each rank gets them all, in id order), each rank's
+    /// particles and halo moved to the ranks that hold them under the new cuts, and each rank's
+    /// backend rebuilt around its new particles and the walls near its new part.
     fn rebalance(&mut self) -> Result<(), RankError> {
-        let all = self.all_particles(None)?.expect("every rank gets them");
-        self.decomp = Decomposition::new(&all.pos, None, self.ranks())?;
-        let local = local_part(&all, &self.decomp, self.rank(), self.halo);
-        let local = in_rank_order(local, &self.inner.fluid_grid);
+        let pos = self.all_positions()?;
+        let new = Decomposition::new(&pos, None, self.ranks())?;
+        drop(pos);
+        let local = self.moved(Some(&new))?;
+        self.decomp = new;
         // the walls near the new part: a new backend around them (the next step evaluates afresh
         // after its drift; nothing before it reads the walls)
         let params = self.inner.params().clone();
@@ -550,6 +578,50 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         };
         self.inner.structure_base = base;
         Ok(())
+    }
+
+    /// Every particle's position in id order, on every rank (4 d bytes a particle: the new cuts
+    /// need them all).
+    fn all_positions(&mut self) -> Result<Vec<Vect<D>>, RankError> {
+        let me = self.rank();
+        let f = &self.inner.fluid;
+        let mut mine = Vec::new();
+        for (i, x) in f.pos.iter().enumerate() {
+            if self.decomp.owner(x) == me {
+                mine.extend_from_slice(&f.id[i].to_le_bytes());
+                put_reals(&mut mine, x.as_slice());
+            }
+        }
+        let got = self.comm.all_to_all(vec![mine; self.ranks()])?;
+        let record = 4 * (1 + D);
+        let mut pos = vec![Vect::<D>::from_element(Real::NAN); self.total];
+        let mut seen = 0usize;
+        for (rank, buf) in got.iter().enumerate() {
+            let corrupt = RankError::Corrupt {
+                rank,
+                len: buf.len(),
+                record,
+            };
+            if buf.len() % record != 0 {
+                return Err(corrupt);
+            }
+            for rec in buf.chunks_exact(record) {
+                let mut w = Words(rec.chunks_exact(4));
+                let id = w.u32() as usize;
+                if id >= pos.len() {
+                    return Err(corrupt);
+                }
+                pos[id] = w.vect();
+                seen += 1;
+            }
+        }
+        if seen != self.total {
+            return Err(RankError::Lost {
+                found: seen,
+                total: self.total,
+            });
+        }
+        Ok(pos)
     }
 
     /// The particles of every rank in id order: on `root` only with `Some(root)`, on every rank with
