@@ -23,13 +23,14 @@ matrices), and a rank owning walls far from the water pays their empty searches:
 Only numpy is needed.
 
 `--scheme wide --halo-supports S` models what `fluid_solver::ranks` implements instead (docs/ranks.md):
-a halo of S supports (2.5 with the default options, 3.5 with the Adami pressure of a coupled run's
-structure) whose particles each rank steps itself, so that one exchange a step suffices: the rank's
-work is its own particles and its halo's, each halo fluid particle costs a full record (56 bytes in
-3D: position, velocity, acceleration, density, density rate, pressure, id, neighbour count), the walls
-are on every rank and not exchanged, and the exchange is MPI_Alltoallv after an MPI_Alltoall of the
-counts, with rank 0's command and the statistics' reduction each one more all-to-all: 4 (N - 1)
-latencies a step.
+a halo of S supports (2.5 with the default options, one more with Adami walls or moving walls under
+the Adami pressure, one more with the corrected gradient) whose particles each rank steps itself, so
+that one exchange a step suffices: the rank's work is its own particles and its halo's, each halo
+fluid particle costs a full record (56 bytes in 3D: position, velocity, acceleration, density, density
+rate, pressure, id, neighbour count), the walls near a rank are held by it and not exchanged, and each
+of the step's three collectives (rank 0's command, the exchange, the statistics' reduction) is an
+MPI_Alltoall of the byte counts and an MPI_Alltoallv of the bytes: 6 (N - 1) latencies a step. The
+rebalancing every 200 steps (every position to every rank, the cuts computed on each) is left out.
 """
 
 import argparse
@@ -254,11 +255,11 @@ def main():
                 halo = r[:, 2] + r[:, 3]
                 i = int(np.argmax(halo))
                 if wide:
-                    # the rank steps its halo too; only the fluid's full records travel, in
-                    # all-to-alls (the command, the counts, the records, the statistics)
+                    # the rank steps its halo too; only the fluid's full records travel, in three
+                    # collectives (the command, the records, the statistics), each two all-to-alls
                     bytes_ = 56 * r[:, 2]
                     comp = (own + halo).max() / args.rate
-                    comm = 4 * (n - 1) * args.latency + bytes_.max() / args.bandwidth
+                    comm = 6 * (n - 1) * args.latency + bytes_.max() / args.bandwidth
                 else:
                     bytes_ = FLUID_BYTES * r[:, 2] + WALL_BYTES * r[:, 3]
                     comp = own.max() / args.rate
