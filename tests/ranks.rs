@@ -48,23 +48,13 @@ fn ranks_write_the_bytes_of_one_rank_and_restart_on_another_count() {
         &restarted,
         &["--end-time", "0.1", "--ranks", "3", "--restart", "latest"],
     );
-    let read = |p: &Path| std::fs::read(p).unwrap();
-    let base = pvd_files(&one.join("fluid.pvd"));
-    assert_eq!(base.len(), 11, "outputs every 0.01 s");
+    assert_eq!(
+        pvd_files(&one.join("fluid.pvd")).len(),
+        11,
+        "outputs every 0.01 s"
+    );
     for other in [&three, &restarted] {
-        let text = |d: &Path| std::fs::read_to_string(d.join("probes.csv")).unwrap();
-        assert!(
-            text(&one) == text(other),
-            "{}: probes differ:\n{}\n{}",
-            other.display(),
-            text(&one),
-            text(other)
-        );
-        let files = pvd_files(&other.join("fluid.pvd"));
-        assert_eq!(files.len(), base.len(), "{}: outputs", other.display());
-        for (x, y) in base.iter().zip(&files) {
-            assert!(read(x) == read(y), "{} differs", y.display());
-        }
+        same_outputs(&one, other);
         let s = read_summary(other);
         assert_eq!(s["status"], "completed");
         assert_eq!(s["steps"], read_summary(&one)["steps"]);
@@ -102,23 +92,37 @@ fn moving_walls_on_ranks_write_the_bytes_of_one_rank() {
     run(&three, &["--ranks", "3"]);
     run(&restarted, &["--ranks", "2", "--end-time", "0.03"]);
     run(&restarted, &["--ranks", "3", "--restart", "latest"]);
-    let read = |p: &Path| std::fs::read(p).unwrap();
-    let base = pvd_files(&one.join("fluid.pvd"));
-    assert_eq!(base.len(), 4, "outputs every 0.02 s to 0.06 s");
+    assert_eq!(
+        pvd_files(&one.join("fluid.pvd")).len(),
+        4,
+        "outputs every 0.02 s to 0.06 s"
+    );
     for other in [&three, &restarted] {
-        let text = |d: &Path| std::fs::read_to_string(d.join("probes.csv")).unwrap();
+        same_outputs(&one, other);
+    }
+}
+
+/// `probes.csv` and every particle output of the run in `other` are the bytes of the run in `one`.
+fn same_outputs(one: &Path, other: &Path) {
+    let text = |d: &Path| std::fs::read_to_string(d.join("probes.csv")).unwrap();
+    assert!(
+        text(one) == text(other),
+        "{}: probes differ:\n{}\n{}",
+        other.display(),
+        text(one),
+        text(other)
+    );
+    let (base, files) = (
+        pvd_files(&one.join("fluid.pvd")),
+        pvd_files(&other.join("fluid.pvd")),
+    );
+    assert_eq!(files.len(), base.len(), "{}: outputs", other.display());
+    for (x, y) in base.iter().zip(&files) {
         assert!(
-            text(&one) == text(other),
-            "{}: probes differ:\n{}\n{}",
-            other.display(),
-            text(&one),
-            text(other)
+            std::fs::read(x).unwrap() == std::fs::read(y).unwrap(),
+            "{} differs",
+            y.display()
         );
-        let files = pvd_files(&other.join("fluid.pvd"));
-        assert_eq!(files.len(), base.len(), "{}: outputs", other.display());
-        for (x, y) in base.iter().zip(&files) {
-            assert!(read(x) == read(y), "{} differs", y.display());
-        }
     }
 }
 

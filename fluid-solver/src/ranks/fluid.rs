@@ -438,26 +438,8 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         if me != root {
             return Ok(None);
         }
-        let record = 4 * (1 + D);
         let mut out = vec![Vect::<D>::zeros(); self.n_structure];
-        for (rank, buf) in got.iter().enumerate() {
-            let corrupt = RankError::Corrupt {
-                rank,
-                len: buf.len(),
-                record,
-            };
-            if buf.len() % record != 0 {
-                return Err(corrupt);
-            }
-            for rec in buf.chunks_exact(record) {
-                let mut w = Words(rec.chunks_exact(4));
-                let k = w.u32() as usize;
-                if k >= out.len() {
-                    return Err(corrupt);
-                }
-                out[k] = w.vect();
-            }
-        }
+        read_indexed(&got, &mut out)?;
         Ok(Some(out))
     }
 
@@ -593,28 +575,8 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             }
         }
         let got = self.comm.all_to_all(vec![mine; self.ranks()])?;
-        let record = 4 * (1 + D);
         let mut pos = vec![Vect::<D>::from_element(Real::NAN); self.total];
-        let mut seen = 0usize;
-        for (rank, buf) in got.iter().enumerate() {
-            let corrupt = RankError::Corrupt {
-                rank,
-                len: buf.len(),
-                record,
-            };
-            if buf.len() % record != 0 {
-                return Err(corrupt);
-            }
-            for rec in buf.chunks_exact(record) {
-                let mut w = Words(rec.chunks_exact(4));
-                let id = w.u32() as usize;
-                if id >= pos.len() {
-                    return Err(corrupt);
-                }
-                pos[id] = w.vect();
-                seen += 1;
-            }
-        }
+        let seen = read_indexed(&got, &mut pos)?;
         if seen != self.total {
             return Err(RankError::Lost {
                 found: seen,
@@ -877,6 +839,33 @@ fn read_particles<const D: usize>(
         to.neighbours.push(w.u32());
     }
     Ok(())
+}
+
+/// Writes the `(index, vector)` records of each rank's buffer in `got` into `out` at their indices;
+/// returns how many there were.
+fn read_indexed<const D: usize>(got: &[Vec<u8>], out: &mut [Vect<D>]) -> Result<usize, RankError> {
+    let record = 4 * (1 + D);
+    let mut n = 0;
+    for (rank, buf) in got.iter().enumerate() {
+        let corrupt = RankError::Corrupt {
+            rank,
+            len: buf.len(),
+            record,
+        };
+        if buf.len() % record != 0 {
+            return Err(corrupt);
+        }
+        for rec in buf.chunks_exact(record) {
+            let mut w = Words(rec.chunks_exact(4));
+            let k = w.u32() as usize;
+            if k >= out.len() {
+                return Err(corrupt);
+            }
+            out[k] = w.vect();
+            n += 1;
+        }
+    }
+    Ok(n)
 }
 
 /// Bytes of one wall particle's record: index, density, density rate, pressure, viscous velocity.

@@ -48,6 +48,15 @@ pub enum CommError {
     },
 }
 
+/// Checks that an all-to-all was given one buffer per rank.
+pub(crate) fn check_buffers(got: usize, size: usize) -> Result<(), CommError> {
+    if got == size {
+        Ok(())
+    } else {
+        Err(CommError::BufferCount { got, size })
+    }
+}
+
 /// A group of ranks. Every rank calls the same collective operations in the same order.
 pub trait Comm {
     /// This rank, `0..size()`.
@@ -110,12 +119,7 @@ impl Comm for SingleRank {
     }
 
     fn all_to_all(&mut self, send: Vec<Vec<u8>>) -> Result<Vec<Vec<u8>>, CommError> {
-        if send.len() != 1 {
-            return Err(CommError::BufferCount {
-                got: send.len(),
-                size: 1,
-            });
-        }
+        check_buffers(send.len(), 1)?;
         Ok(send)
     }
 }

@@ -47,12 +47,7 @@ impl Comm for MpiComm {
 
     fn all_to_all(&mut self, send: Vec<Vec<u8>>) -> Result<Vec<Vec<u8>>, CommError> {
         let size = self.size();
-        if send.len() != size {
-            return Err(CommError::BufferCount {
-                got: send.len(),
-                size,
-            });
-        }
+        super::check_buffers(send.len(), size)?;
         let total: usize = send.iter().map(Vec::len).sum();
         // the spare byte below counts too
         if Count::try_from(total + 1).is_err() {

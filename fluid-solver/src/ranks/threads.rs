@@ -54,12 +54,7 @@ impl Comm for ThreadComm {
 
     fn all_to_all(&mut self, send: Vec<Vec<u8>>) -> Result<Vec<Vec<u8>>, CommError> {
         let size = self.size();
-        if send.len() != size {
-            return Err(CommError::BufferCount {
-                got: send.len(),
-                size,
-            });
-        }
+        super::check_buffers(send.len(), size)?;
         let mut out = vec![Vec::new(); size];
         for (r, buf) in send.into_iter().enumerate() {
             if r == self.rank {
