@@ -160,6 +160,9 @@ pub struct Driven<const D: usize, C: Comm> {
     /// A collective failed: no more are started (the others may have stopped or be stuck in a
     /// different one), `Stop` included.
     failed: bool,
+    /// `gathered` is the current state (no step since the last gather: a probe, an output and a
+    /// checkpoint at one time share one gather).
+    fresh: bool,
 }
 
 impl<const D: usize, C: Comm> Driven<D, C> {
@@ -171,6 +174,7 @@ impl<const D: usize, C: Comm> Driven<D, C> {
             gathered: Default::default(),
             failure: None,
             failed: false,
+            fresh: false,
         }
     }
 
@@ -201,6 +205,7 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     }
 
     fn step(&mut self, dt: Real) -> StepStats {
+        self.fresh = false;
         if !self.failed {
             match self
                 .f
@@ -243,13 +248,16 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     /// Every rank's particles in id order, and the walls (kept from the last gather if a rank has
     /// stopped; see `FluidBackend::failure`).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
-        if !self.failed {
+        if !self.failed && !self.fresh {
             match self
                 .f
                 .command(Command::Gather)
                 .and_then(|_| self.f.gather(0))
             {
-                Ok(Some(g)) => self.gathered = g,
+                Ok(Some(g)) => {
+                    self.gathered = g;
+                    self.fresh = true;
+                }
                 Ok(None) => unreachable!("rank 0 gathers"),
                 Err(e) => self.keep(e),
             }
@@ -275,6 +283,7 @@ impl<const D: usize, C: Comm> MovingWalls<D> for Driven<D, C> {
     }
 
     fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats {
+        self.fresh = false;
         if !self.failed {
             let r = self
                 .f
