@@ -6,9 +6,14 @@
 //!   on 1 rank (the decomposition is not part of the state).
 //! * Moving walls (the flap wave maker) on 1 and 3 ranks: the same bytes, and a restart from 2 ranks
 //!   onto 3 continues them.
+//! * The fluid participant of a coupled run on ranks (`fluid-solver participant --ranks N`, through
+//!   `coupling.fluid_args`): the coarse rubber gate's tip on 3 ranks follows the one-rank fluid's
+//!   within 1e-4 of its largest displacement; the implicit gate on 1 rank, and on 2 ranks restarted
+//!   on 3, writes the same bytes (every repeated iteration starts from each rank's snapshot).
 //! * What the ranks cannot run is refused before anything is written (exit code 2, the key or the
 //!   cause named): `mpirun` of a build without the `mpi` feature, an option the exchange does not
-//!   carry, the GPU backend, no ranks.
+//!   carry, the GPU backend, no ranks; a launcher (`coupling.fluid_launcher`) that is empty or not
+//!   found.
 
 use std::path::Path;
 use std::process::Command;
@@ -176,4 +181,189 @@ fn what_ranks_cannot_run_is_refused() {
         "{err}"
     );
     assert!(!out.exists());
+    // a coupled run's launcher that names no program, or one that does not exist
+    let gate = case("rubber_gate_2d.toml");
+    let gate = gate.to_str().unwrap();
+    for (launcher, want) in [
+        (
+            "[]",
+            vec![
+                "coupling.fluid_launcher",
+                "must name the launcher's program",
+            ],
+        ),
+        (
+            "[\"no-such-launcher-here\", \"-np\", \"2\"]",
+            vec!["no-such-launcher-here", "coupling.fluid_launcher"],
+        ),
+    ] {
+        let set = format!("coupling.fluid_launcher={launcher}");
+        let err = assert_refused(
+            "coupler",
+            &[
+                "run",
+                gate,
+                "--out",
+                o,
+                "--set",
+                &set,
+                "--end-time",
+                "0.001",
+            ],
+            &want,
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+/// Runs the coupled rubber gate into `out` with `extra`; asserts it completed.
+fn gate(out: &Path, extra: &[&str]) {
+    let o = Command::new(binary("coupler"))
+        .arg("run")
+        .arg(case("rubber_gate_2d.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "coupler {extra:?} failed ({}):\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(read_summary(out)["status"], "completed");
+}
+
+/// Source: the one-rank fluid (the CPU backend without ranks) of the shared coarse gate of
+/// `coupled_gate.rs` (1.25 mm, serial-explicit, to 0.2 s), read to 0.02 s. The fluid participant on 3
+/// ranks gives the gate tip's horizontal displacement of that run within 1e-4 of its largest value
+/// (the issue's bound for round-off: the ranks sum in (cell, id) order, the plain backend in the order
+/// of its last sort, so the two part by round-off; measured 3.3e-5, and the tip's vertical
+/// displacement within 1.6e-4 of its largest value, the force on the gate, a sum of noisy pressures,
+/// within 1.4% of its largest). Ranks against ranks are the same bits (below).
+#[test]
+fn coupled_gate_on_three_ranks_follows_the_one_rank_fluid() {
+    let plain = crate::coupled_gate::coarse_explicit_gate();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ranks");
+    gate(
+        &out,
+        &[
+            "--set",
+            "fluid.dx=0.00125",
+            "--set",
+            "solid.dx=0.00125",
+            "--end-time",
+            "0.02",
+            "--set",
+            "coupling.fluid_args=[\"--ranks\", \"3\"]",
+        ],
+    );
+    let fluid = read_summary(&out.join("fluid"));
+    assert!(
+        fluid["backend"]
+            .as_str()
+            .unwrap()
+            .starts_with("cpu on 3 ranks"),
+        "{fluid}"
+    );
+    let (h, rows) = read_probes(&out);
+    let (hp, plain_rows) = read_probes(&plain);
+    assert_eq!(h, hp);
+    let k = h.iter().position(|c| c == "gate_tip_dx").unwrap();
+    assert!(rows.len() > 10, "{} probe rows", rows.len());
+    let largest = rows.iter().map(|r| r[k].abs()).fold(0.0, f64::max);
+    assert!(largest > 1e-3, "the gate moved {largest} m by 0.02 s");
+    let mut worst: f64 = 0.0;
+    for (r, p) in rows.iter().zip(&plain_rows) {
+        assert_eq!(r[0], p[0], "probe times");
+        worst = worst.max((r[k] - p[k]).abs());
+    }
+    eprintln!(
+        "coupled gate on 3 ranks to 0.02 s: tip dx within {worst:.3e} m of the one-rank fluid's \
+         (largest {largest:.3e} m)"
+    );
+    assert!(
+        worst < 1e-4 * largest,
+        "tip dx {worst:.3e} m from the one-rank fluid's (bound {:.3e} m)",
+        1e-4 * largest
+    );
+}
+
+/// The implicit gate (serial-implicit with IQN-ILS, a window of four fluid steps, at 2.5 mm as
+/// `coupled_restart.rs`) with the fluid on ranks: on 1 rank to 0.02 s; on 2 ranks to 0.01 s, restarted
+/// from its checkpoint on 3 ranks to 0.02 s, the fluid started through a launcher
+/// (`coupling.fluid_launcher = ["env"]`, a program that runs the rest of its command line, as
+/// `mpirun` does). The merged probes, both participants' probes and every fluid particle output are
+/// the same bytes: windows repeated from each rank's snapshot, a restart on another rank count and
+/// the launcher change nothing.
+#[test]
+fn implicit_gate_on_ranks_restarts_on_another_count_with_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (one, other) = (tmp.path().join("1"), tmp.path().join("2-3"));
+    let common = [
+        "--set",
+        "fluid.dx=0.0025",
+        "--set",
+        "solid.dx=0.0025",
+        "--set",
+        "coupling.scheme=\"serial-implicit\"",
+        "--set",
+        "coupling.time_window=1.25e-4",
+        "--checkpoint-every",
+        "0.01",
+    ];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        common.iter().chain(extra).copied().collect()
+    };
+    gate(
+        &one,
+        &with(&[
+            "--end-time",
+            "0.02",
+            "--set",
+            "coupling.fluid_args=[\"--ranks\", \"1\"]",
+        ]),
+    );
+    gate(
+        &other,
+        &with(&[
+            "--end-time",
+            "0.01",
+            "--set",
+            "coupling.fluid_args=[\"--ranks\", \"2\"]",
+        ]),
+    );
+    gate(
+        &other,
+        &with(&[
+            "--end-time",
+            "0.02",
+            "--restart",
+            "latest",
+            "--set",
+            "coupling.fluid_args=[\"--ranks\", \"3\"]",
+            "--set",
+            "coupling.fluid_launcher=[\"env\"]",
+        ]),
+    );
+    let s = read_summary(&one);
+    let it = &s["iterations"];
+    assert!(
+        it["total"].as_u64().unwrap() > it["windows"].as_u64().unwrap(),
+        "no window was repeated: {it}"
+    );
+    assert!(read_summary(&other)["restarted_from"].is_object());
+    assert!(read_summary(&other.join("fluid"))["backend"]
+        .as_str()
+        .unwrap()
+        .starts_with("cpu on 3 ranks"));
+    for f in ["probes.csv", "solid/probes.csv"] {
+        assert!(
+            std::fs::read(one.join(f)).unwrap() == std::fs::read(other.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    same_outputs(&one.join("fluid"), &other.join("fluid"));
 }

@@ -34,7 +34,7 @@ pub trait WindowState {
     /// The snapshot.
     type Snapshot;
     /// The state now (the window's start).
-    fn save_window(&self) -> Self::Snapshot;
+    fn save_window(&mut self) -> Self::Snapshot;
     /// Back to `snapshot`.
     fn restore_window(&mut self, snapshot: &Self::Snapshot);
 }

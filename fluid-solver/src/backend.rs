@@ -64,7 +64,7 @@ pub trait CoupledFluid<const D: usize>: MovingWalls<D> {
     /// from it).
     type Snapshot;
     /// The snapshot of the state now.
-    fn save_snapshot(&self) -> Self::Snapshot;
+    fn save_snapshot(&mut self) -> Self::Snapshot;
     /// Back to a snapshot of this backend.
     fn restore_snapshot(&mut self, s: &Self::Snapshot);
 }

@@ -1,12 +1,30 @@
-//! `fluid-solver run` on ranks: `--ranks N` (threads of this process) or an MPI job (`mpirun -np N
-//! fluid-solver run CASE`, a build with `--features mpi`).
+//! `fluid-solver run` and `fluid-solver participant` on ranks: `--ranks N` (threads of this process)
+//! or an MPI job (`mpirun -np N fluid-solver run CASE`, a build with `--features mpi`).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use fluid_solver::backend::BackendKind;
-use fluid_solver::run::run_thread_ranks;
+use fluid_solver::participant::run_participant_ranks;
+use fluid_solver::ranks::Comm;
+use fluid_solver::run::{on_thread_ranks, run_ranks};
 use fluid_solver::setup::{AnySetup, Setup};
+
+/// What the ranks run.
+pub enum Job<'a> {
+    /// `fluid-solver run`: the output folder (default `results/<case name>`) and the `--restart`
+    /// argument.
+    Run {
+        out: &'a Option<PathBuf>,
+        restart: Option<&'a str>,
+    },
+    /// `fluid-solver participant`: the coupled run's id, output folder and restart checkpoint.
+    Participant {
+        run_id: &'a str,
+        out: &'a Path,
+        restart: Option<&'a Path>,
+    },
+}
 
 /// The size of the MPI job this process was started in, from the launcher's environment (Open MPI's
 /// `OMPI_COMM_WORLD_SIZE`, MPICH's and Intel MPI's `PMI_SIZE`, Slurm's `SLURM_NTASKS` under `srun`
@@ -26,14 +44,14 @@ pub fn mpi_launch_size() -> Option<usize> {
         })
 }
 
-/// Runs the checked case on ranks: `threads` ranks in this process, or this process's MPI job. A
-/// case or command line the ranks cannot run is refused (exit code 2) before anything is written.
+/// Runs `job` of the checked case on ranks: `threads` ranks in this process, or this process's MPI
+/// job. A case or command line the ranks cannot run is refused (exit code 2) before anything is
+/// written.
 pub fn run(
     setup: AnySetup,
     backend: BackendKind,
     case: &Path,
-    out: &Option<PathBuf>,
-    restart: Option<&str>,
+    job: Job<'_>,
     threads: Option<usize>,
 ) -> ExitCode {
     let refused = match &setup {
@@ -45,8 +63,8 @@ pub fn run(
         return ExitCode::from(2);
     }
     let result = match setup {
-        AnySetup::D2(s) => on_ranks(&s, case, out, restart, threads),
-        AnySetup::D3(s) => on_ranks(&s, case, out, restart, threads),
+        AnySetup::D2(s) => on_ranks(&s, case, job, threads),
+        AnySetup::D3(s) => on_ranks(&s, case, job, threads),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -91,41 +109,83 @@ fn refusal<const D: usize>(
     }
 }
 
+/// A job with its checkpoint resolved.
+enum Resolved<'a> {
+    Run {
+        dir: PathBuf,
+        checkpoint: Option<PathBuf>,
+    },
+    Participant {
+        run_id: &'a str,
+        out: &'a Path,
+        restart: Option<&'a Path>,
+    },
+}
+
 fn on_ranks<const D: usize>(
     s: &Setup<D>,
     case: &Path,
-    out: &Option<PathBuf>,
-    restart: Option<&str>,
+    job: Job<'_>,
     threads: Option<usize>,
 ) -> anyhow::Result<()> {
-    let dir = out
-        .clone()
-        .unwrap_or_else(|| Path::new("results").join(&s.case.name));
-    let checkpoint = restart
-        .map(|arg| fluid_solver::checkpoint::resolve(arg, &dir))
-        .transpose()?;
-    if let Some(n) = threads {
-        run_thread_ranks(s, case, &dir, checkpoint.as_deref(), n)?;
-        return Ok(());
+    let job = match job {
+        Job::Run { out, restart } => {
+            let dir = out
+                .clone()
+                .unwrap_or_else(|| Path::new("results").join(&s.case.name));
+            let checkpoint = restart
+                .map(|arg| fluid_solver::checkpoint::resolve(arg, &dir))
+                .transpose()?;
+            Resolved::Run { dir, checkpoint }
+        }
+        Job::Participant {
+            run_id,
+            out,
+            restart,
+        } => Resolved::Participant {
+            run_id,
+            out,
+            restart,
+        },
+    };
+    match threads {
+        Some(n) => on_thread_ranks(n, |comm| one_rank(s, case, &job, comm)).map(|_| ()),
+        None => mpi_run(case, |comm| one_rank(s, case, &job, comm).map(|_| ())),
     }
-    mpi_run(s, case, &dir, checkpoint.as_deref())
 }
 
-#[cfg(feature = "mpi")]
-fn mpi_run<const D: usize>(
+/// One rank's part of `job`; rank 0 returns the summary.
+fn one_rank<const D: usize, C: Comm>(
     s: &Setup<D>,
     case: &Path,
-    dir: &Path,
-    checkpoint: Option<&Path>,
+    job: &Resolved<'_>,
+    comm: C,
+) -> anyhow::Result<Option<fluid_solver::output::Summary>> {
+    match job {
+        Resolved::Run { dir, checkpoint } => run_ranks(s, case, dir, checkpoint.as_deref(), comm),
+        Resolved::Participant {
+            run_id,
+            out,
+            restart,
+        } => run_participant_ranks(s, case, out, run_id, *restart, comm),
+    }
+}
+
+/// Runs `rank` on this process's rank of its MPI job; an error on any rank ends the whole job (the
+/// others may wait in a collective this rank has left).
+#[cfg(feature = "mpi")]
+fn mpi_run(
+    case: &Path,
+    rank: impl FnOnce(fluid_solver::ranks::mpi::MpiComm) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     use mpi::topology::Communicator;
     let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
         .ok_or_else(|| anyhow::anyhow!("MPI could not be initialized"))?;
     let world = universe.world();
-    let (rank, size) = (world.rank(), world.size() as usize);
+    let (me, size) = (world.rank(), world.size() as usize);
     if let Some(n) = mpi_launch_size().filter(|&n| n != size) {
         // a binary linked against another MPI than the launcher's: every process alone
-        if rank == 0 {
+        if me == 0 {
             eprintln!(
                 "error: {}: the launcher started {n} processes but this fluid-solver's MPI sees {size}: \
                  it was built against another MPI library than the launcher's (docs/ranks.md)",
@@ -135,20 +195,18 @@ fn mpi_run<const D: usize>(
         world.abort(2);
     }
     let comm = fluid_solver::ranks::mpi::MpiComm::new(universe.world());
-    if let Err(e) = fluid_solver::run::run_ranks(s, case, dir, checkpoint, comm) {
-        // the others may wait in a collective this rank has left: end the whole job
-        eprintln!("error: rank {rank} of {size}: {e:#}");
+    debug_assert_eq!(comm.size(), size);
+    if let Err(e) = rank(comm) {
+        eprintln!("error: rank {me} of {size}: {e:#}");
         world.abort(1);
     }
     Ok(())
 }
 
 #[cfg(not(feature = "mpi"))]
-fn mpi_run<const D: usize>(
-    _s: &Setup<D>,
+fn mpi_run(
     _case: &Path,
-    _dir: &Path,
-    _checkpoint: Option<&Path>,
+    _rank: impl FnOnce(fluid_solver::ranks::SingleRank) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     anyhow::bail!("this fluid-solver was built without MPI (the mpi feature)")
 }

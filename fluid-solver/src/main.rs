@@ -51,6 +51,11 @@ enum Command {
         /// fluid.backend="gpu"` sets it for a coupled run).
         #[arg(long, value_enum)]
         backend: Option<BackendKind>,
+        /// Split the CPU fluid among N ranks run as threads of this process (`coupling.fluid_args
+        /// = ["--ranks", "N"]`); under `mpirun` (`coupling.fluid_launcher`, a build with
+        /// `--features mpi`), the ranks are MPI's. Rank 0 speaks to the coupler (docs/ranks.md).
+        #[arg(long, value_name = "N")]
+        ranks: Option<usize>,
     },
     /// Measure particle-steps per second at several particle counts.
     Bench {
@@ -124,7 +129,11 @@ fn dispatch(cli: Cli) -> ExitCode {
             // Under a launcher, a build with MPI runs on ranks even on one process (a restart on
             // `-np 1` then continues a run on ranks to the bit).
             if ranks.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
-                return launch::run(setup, backend, &case, &out, restart.as_deref(), ranks);
+                let job = launch::Job::Run {
+                    out: &out,
+                    restart: restart.as_deref(),
+                };
+                return launch::run(setup, backend, &case, job, ranks);
             }
             if let Some(arg) = restart {
                 let gpu = match open_gpu(backend) {
@@ -205,6 +214,7 @@ fn dispatch(cli: Cli) -> ExitCode {
                     restart,
                 },
             backend,
+            ranks,
         } => {
             if let Some(b) = backend {
                 set.push(backend_override(b));
@@ -216,6 +226,16 @@ fn dispatch(cli: Cli) -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let launched = launch::mpi_launch_size();
+            if ranks.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
+                let backend = case_backend(&setup);
+                let job = launch::Job::Participant {
+                    run_id: &run_id,
+                    out: &out,
+                    restart: restart.as_deref(),
+                };
+                return launch::run(setup, backend, &case, job, ranks);
+            }
             let gpu = match open_gpu(case_backend(&setup)) {
                 Ok(g) => g,
                 Err(e) => {

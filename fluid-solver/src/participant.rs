@@ -73,6 +73,8 @@ pub enum Start<const D: usize> {
         phase: u32,
         /// Each structure particle's mass scale.
         scale: Vec<Real>,
+        /// The checkpoint it was read from (the other ranks of a run on ranks read it too).
+        from: std::path::PathBuf,
     },
 }
 
@@ -86,14 +88,7 @@ pub fn run_participant<const D: usize>(
     restart: Option<&Path>,
     gpu: Option<(&wgpu::Device, &wgpu::Queue)>,
 ) -> anyhow::Result<Summary> {
-    let hello = Hello {
-        role: Role::Fluid,
-        dimension: D as u32,
-        interface_count: 0,
-        ids_hash: 0,
-        stable_dt: proposed_window(&setup),
-        pid: std::process::id(),
-    };
+    let hello = hello(&setup);
     let (params, fluid0, walls0, domain) =
         (&setup.params, &setup.fluid, &setup.walls, setup.domain);
     Participant::take_part(run_id, hello, OPEN_TIMEOUT, |iface, plan| match gpu {
@@ -112,6 +107,7 @@ pub fn run_participant<const D: usize>(
                     walls,
                     phase,
                     scale,
+                    ..
                 } => {
                     let n_s = scale.len();
                     CpuFluid::restore_with_structure(
@@ -150,6 +146,7 @@ pub fn run_participant<const D: usize>(
                         walls,
                         phase,
                         scale,
+                        ..
                     } => GpuFluid::restore_with_structure(
                         device,
                         queue,
@@ -164,6 +161,48 @@ pub fn run_participant<const D: usize>(
             )
         }
     })
+}
+
+/// The hello of the fluid participant of `setup`.
+fn hello<const D: usize>(setup: &Setup<D>) -> Hello {
+    Hello {
+        role: Role::Fluid,
+        dimension: D as u32,
+        interface_count: 0,
+        ids_hash: 0,
+        stable_dt: proposed_window(setup),
+        pid: std::process::id(),
+    }
+}
+
+/// Runs the fluid side of coupled run `run_id` on ranks (`docs/ranks.md`): rank 0 speaks
+/// `docs/interface.md` to the coupler and writes every file, the run's loop driving the others
+/// ([`crate::ranks::driven::Driven`]); the others receive the structure's start (or the checkpoint to
+/// restart from) from rank 0, then follow it. Rank 0 returns the summary.
+pub fn run_participant_ranks<const D: usize, C: crate::ranks::Comm>(
+    setup: &Setup<D>,
+    source: &Path,
+    out: &Path,
+    run_id: &str,
+    restart: Option<&Path>,
+    comm: C,
+) -> anyhow::Result<Option<Summary>> {
+    use crate::ranks::coupled;
+    let (rank, ranks) = (comm.rank(), comm.size());
+    if rank != 0 {
+        coupled::follow_start(setup, comm).with_context(|| format!("rank {rank} of {ranks}"))?;
+        return Ok(None);
+    }
+    // `comm` moves into the closure: dropped unused if the coupler never plans the run, which ends
+    // the others' wait for the start
+    let mut comm = Some(comm);
+    Participant::take_part(run_id, hello(setup), OPEN_TIMEOUT, |iface, plan| {
+        drive(setup, source, out, iface, plan, restart, |start| {
+            let comm = comm.take().expect("one start");
+            Ok(coupled::send_start(setup, start, comm)?)
+        })
+    })
+    .map(Some)
 }
 
 fn drive<const D: usize, B: CoupledFluid<D>>(
@@ -196,7 +235,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
         Some((p, w)) => {
             let r = ckpt::read::<D>(p, &hash, setup.fluid.len(), setup.walls.len() + n_m + n_s)?;
             coupler::check_restart_window(p, r.window, w)?;
-            Some(r)
+            Some((r, p.to_path_buf()))
         }
     };
     let mut buf = Vec::new();
@@ -230,12 +269,13 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
                 ls,
             )
         }
-        Some(r) => {
+        Some((r, from)) => {
             let fluid = make(Start::Restored {
                 fluid: r.fluid,
                 walls: r.walls,
                 phase: r.steps_since_reorder,
                 scale,
+                from,
             })?;
             let (o, t, v) = Outputs::resume(out, case, source, &names, r.state.t)?;
             tracing::info!(
@@ -435,7 +475,7 @@ struct Window<'a, const D: usize, B: CoupledFluid<D>> {
 impl<const D: usize, B: CoupledFluid<D>> WindowState for Window<'_, D, B> {
     type Snapshot = (B::Snapshot, LoopState, StepStats);
 
-    fn save_window(&self) -> Self::Snapshot {
+    fn save_window(&mut self) -> Self::Snapshot {
         (self.fluid.save_snapshot(), self.ls.clone(), *self.stats)
     }
 

@@ -541,7 +541,7 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
                 params,
                 r.fluid,
                 r.walls,
-                moving::count(&setup.moving),
+                (moving::count(&setup.moving), &[]),
                 setup.domain,
                 REBALANCE_EVERY,
             );
@@ -553,7 +553,7 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
                 params,
                 crate::state::FluidState::at_rest(setup.fluid.clone(), setup.params.rho0),
                 setup.walls.clone(),
-                &moving::state_at(&setup.moving, 0.0),
+                (&moving::state_at(&setup.moving, 0.0), &[]),
                 setup.domain,
                 REBALANCE_EVERY,
             );
@@ -586,16 +586,27 @@ pub fn run_thread_ranks<const D: usize>(
     checkpoint: Option<&Path>,
     ranks: usize,
 ) -> anyhow::Result<Summary> {
+    on_thread_ranks(ranks, |comm| {
+        run_ranks(setup, source, out, checkpoint, comm)
+    })
+}
+
+/// Runs `rank(comm)` on `ranks` threads joined by a [`crate::ranks::threads::ThreadComm`], rank 0 on
+/// this one; returns rank 0's summary, or rank 0's error, or the first other rank's (a panic
+/// included).
+pub fn on_thread_ranks(
+    ranks: usize,
+    rank: impl Fn(crate::ranks::threads::ThreadComm) -> anyhow::Result<Option<Summary>> + Sync,
+) -> anyhow::Result<Summary> {
     if ranks == 0 {
         bail!("--ranks must be at least 1");
     }
     let mut group = crate::ranks::threads::ThreadComm::group(ranks).into_iter();
     let root = group.next().expect("one rank at least");
+    let rank = &rank;
     std::thread::scope(|scope| {
-        let followers: Vec<_> = group
-            .map(|comm| scope.spawn(move || run_ranks(setup, source, out, checkpoint, comm)))
-            .collect();
-        let result = run_ranks(setup, source, out, checkpoint, root);
+        let followers: Vec<_> = group.map(|comm| scope.spawn(move || rank(comm))).collect();
+        let result = rank(root);
         let mut first_failure = None;
         for (k, h) in followers.into_iter().enumerate() {
             let r = h

@@ -234,7 +234,10 @@ fn plain_agrees(s: &Setup<2>, one: &[Vec<f64>], end: f64) {
 /// the same as the plain backend's, to the bit, the cuts recomputed every 7 steps. The plain backend's
 /// first cell sort puts its particles in (cell, id) order, the ranks' order, and its later sorts are
 /// stable: the two orders part only once particles have changed cells twice (measured: still the same
-/// bits after 30 steps here; on the dam break to 0.1 s they part, see above).
+/// bits after 30 steps here; on the dam break to 0.1 s they part, see above). The flap particles
+/// carry mass scales other than 1 (a structure at its own spacing, as in a coupled run), and the
+/// ranks repeat steps 9 and 10 from a snapshot after first stepping them with the flap elsewhere (an
+/// implicit scheme's repeated window): the repetition must give the bits of the plain run.
 #[test]
 fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
     use fluid_solver::backend::MovingWalls;
@@ -246,12 +249,14 @@ fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
     let p = moving::standalone_params(&s);
     let steps = 15;
     let dt = 5e-5f32;
+    let n_flap = moving::count(&s.moving);
+    let scale: Vec<f32> = (0..n_flap).map(|k| 0.6 + 0.1 * (k % 5) as f32).collect();
     let mut plain = CpuFluid::with_structure(
         p.clone(),
         s.fluid.clone(),
         s.walls.clone(),
         &moving::state_at(&s.moving, 0.0),
-        &[],
+        &scale,
         s.domain,
     );
     let mut expected = Vec::new();
@@ -270,18 +275,42 @@ fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
         let handles: Vec<_> = ThreadComm::group(ranks)
             .into_iter()
             .map(|comm| {
-                let (p, fluid, walls, domain) =
-                    (p.clone(), s.fluid.clone(), s.walls.clone(), s.domain);
+                let (p, fluid, walls, domain, scale) = (
+                    p.clone(),
+                    s.fluid.clone(),
+                    s.walls.clone(),
+                    s.domain,
+                    scale.clone(),
+                );
                 let motion: Vec<_> = (0..=steps)
                     .map(|k| moving::state_at(&s.moving, k as f64 * dt as f64))
                     .collect();
+                // the flap 10 steps ahead: the iteration the snapshot undoes
+                let elsewhere: Vec<_> = (0..=steps)
+                    .map(|k| moving::state_at(&s.moving, (k + 10) as f64 * dt as f64))
+                    .collect();
                 std::thread::spawn(move || {
                     let all = FluidState::at_rest(fluid, p.rho0);
-                    let mut f =
-                        RankFluid::with_structure(comm, p, all, walls, &motion[0], domain, 7)
-                            .unwrap();
+                    let mut f = RankFluid::with_structure(
+                        comm,
+                        p,
+                        all,
+                        walls,
+                        (&motion[0], &scale),
+                        domain,
+                        7,
+                    )
+                    .unwrap();
                     let mut out = Vec::new();
-                    for m in &motion[1..] {
+                    for (k, m) in motion.iter().enumerate().skip(1) {
+                        if k == 9 {
+                            f.save_snapshot();
+                            for e in &elsewhere[9..11] {
+                                f.begin_structure_window(e);
+                                f.step_coupled(dt, 0.0).unwrap();
+                            }
+                            assert!(f.restore_snapshot());
+                        }
                         f.begin_structure_window(m);
                         f.step_coupled(dt, 0.0).unwrap();
                         out.push(f.structure_forces(0).unwrap());

@@ -115,7 +115,7 @@ struct Window<'a, S> {
 impl<S: CoupledSolid> WindowState for Window<'_, S> {
     type Snapshot = (S::Snapshot, u64);
 
-    fn save_window(&self) -> Self::Snapshot {
+    fn save_window(&mut self) -> Self::Snapshot {
         (self.solid.save(), *self.steps)
     }
 

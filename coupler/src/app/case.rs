@@ -66,6 +66,11 @@ pub struct CouplingSection {
     pub fluid_args: Option<Vec<String>>,
     /// Extra arguments appended to the solid's command line.
     pub solid_args: Option<Vec<String>>,
+    /// A launcher that starts the fluid participant (its program and arguments, which the
+    /// participant's command line follows): `["mpirun", "-np", "4"]` runs the fluid as an MPI job.
+    pub fluid_launcher: Option<Vec<String>>,
+    /// As `fluid_launcher`, for the solid participant.
+    pub solid_launcher: Option<Vec<String>>,
     /// Implicit schemes: iterations per window at most (default 20).
     pub max_iterations: Option<u64>,
     /// Implicit schemes: the relative residual a window must reach (default 1e-3).
@@ -150,6 +155,10 @@ pub struct Resolved {
     pub fluid_args: Vec<String>,
     /// Extra solid arguments.
     pub solid_args: Vec<String>,
+    /// The fluid's launcher and its arguments (empty: none).
+    pub fluid_launcher: Vec<String>,
+    /// The solid's launcher and its arguments (empty: none).
+    pub solid_launcher: Vec<String>,
     /// Whether the case has a `[fluid]` and a `[solid]` table (our solvers need theirs).
     pub tables: [bool; 2],
     /// `fluid.dx` and `solid.dx` as the case (with overrides) gives them, for the report (the
@@ -214,6 +223,23 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
             ck.error(key, "must not be empty");
         }
     }
+    for (key, v) in [
+        ("coupling.fluid_launcher", &cp.fluid_launcher),
+        ("coupling.solid_launcher", &cp.solid_launcher),
+    ] {
+        match v.as_deref() {
+            Some([]) => ck.error(
+                key,
+                "must name the launcher's program first, e.g. [\"mpirun\", \"-np\", \"4\"] (leave \
+                 the key out to start the participant itself)",
+            ),
+            Some([program, ..]) if program.trim().is_empty() => ck.error(
+                key,
+                "its first element (the launcher's program) must not be empty",
+            ),
+            _ => {}
+        }
+    }
     ck.finish()?;
     let spacings = spacings(&loaded.text, overrides);
     let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
@@ -241,6 +267,8 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Resolved, CaseError> {
         solid_executable: cp.solid_executable,
         fluid_args: cp.fluid_args.unwrap_or_default(),
         solid_args: cp.solid_args.unwrap_or_default(),
+        fluid_launcher: cp.fluid_launcher.unwrap_or_default(),
+        solid_launcher: cp.solid_launcher.unwrap_or_default(),
         tables: [c.fluid.is_some(), c.solid.is_some()],
         spacings,
     })

@@ -101,6 +101,12 @@ pub fn validate(o: &Options) -> Result<(Resolved, [Program; 2]), u8> {
     }
     let mut failed = false;
     for p in &progs {
+        if let Err(e) = spawn::find_launcher(p) {
+            eprintln!("{}: {e}", o.case.display());
+            failed = true;
+        }
+    }
+    for p in &progs {
         if let Err(e) = spawn::check(p, &case, Duration::from_secs_f64(case.timeout)) {
             eprintln!("coupler: the {} rejects the case: {e}", p.role);
             failed = true;
@@ -448,7 +454,7 @@ fn session(
                     "coupler: started the {} (pid {}): {} participant ...",
                     p.role,
                     child.id(),
-                    p.exe.display()
+                    p.describe()
                 );
                 // OUT/<role>.pid: which process to watch (or stop) while the run goes on
                 let _ = std::fs::write(

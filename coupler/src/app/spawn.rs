@@ -18,15 +18,37 @@ pub struct Program {
     pub exe: PathBuf,
     /// Arguments appended to `participant` (from the case's `*_args`).
     pub extra: Vec<String>,
+    /// The program and arguments that start it (the case's `*_launcher`; empty: none), for
+    /// `participant` only (its `check` runs without).
+    pub launcher: Vec<String>,
+}
+
+impl Program {
+    /// How the run's log names it: the launcher's words, then the program.
+    pub fn describe(&self) -> String {
+        let mut words = self.launcher.clone();
+        words.push(self.exe.display().to_string());
+        words.join(" ")
+    }
 }
 
 /// Resolves a participant's program: the CLI flag, else the case's `*_executable`, else the solver's
 /// default name. A name with a `/` is taken relative to the case's folder (the flag's relative to the
 /// working directory); a bare name is taken from the coupler's own folder if it is there, else from PATH.
 pub fn program(role: Role, flag: Option<&Path>, case: &Resolved) -> Program {
-    let (from_case, extra, default) = match role {
-        Role::Fluid => (&case.fluid_executable, &case.fluid_args, "fluid-solver"),
-        Role::Solid => (&case.solid_executable, &case.solid_args, "solid-solver"),
+    let (from_case, extra, launcher, default) = match role {
+        Role::Fluid => (
+            &case.fluid_executable,
+            &case.fluid_args,
+            &case.fluid_launcher,
+            "fluid-solver",
+        ),
+        Role::Solid => (
+            &case.solid_executable,
+            &case.solid_args,
+            &case.solid_launcher,
+            "solid-solver",
+        ),
     };
     let exe = match (flag, from_case) {
         (Some(p), _) => resolve_name(p, Path::new(".")),
@@ -37,6 +59,7 @@ pub fn program(role: Role, flag: Option<&Path>, case: &Resolved) -> Program {
         role,
         exe,
         extra: extra.clone(),
+        launcher: launcher.clone(),
     }
 }
 
@@ -65,6 +88,35 @@ fn sets(overrides: &[String]) -> Vec<String> {
         .iter()
         .flat_map(|s| ["--set".to_string(), s.clone()])
         .collect()
+}
+
+/// Whether `p`'s launcher (if it has one) names a program that exists: a path (relative to the
+/// working directory), or a name found on PATH; `Err` says which key and what is missing.
+pub fn find_launcher(p: &Program) -> Result<(), String> {
+    let Some(l) = p.launcher.first() else {
+        return Ok(());
+    };
+    let path = Path::new(l);
+    let found = if path.components().count() > 1 {
+        path.is_file()
+    } else {
+        std::env::var_os("PATH")
+            .is_some_and(|dirs| std::env::split_paths(&dirs).any(|d| d.join(path).is_file()))
+    };
+    if found {
+        Ok(())
+    } else {
+        Err(format!(
+            "coupling.{}_launcher: the launcher `{l}` is not {} (install it, e.g. Open MPI's \
+             `mpirun`, or give its path)",
+            p.role.as_str(),
+            if path.components().count() > 1 {
+                "a file"
+            } else {
+                "on PATH"
+            }
+        ))
+    }
 }
 
 /// Runs `<exe> check CASE --participant [--set ..]`, for at most `limit`; `Err` holds what it printed
@@ -123,8 +175,9 @@ pub fn check(p: &Program, case: &Resolved, limit: Duration) -> Result<(), String
     ))
 }
 
-/// Starts `<exe> participant CASE --run-id R --out DIR [--set ..] [extra] [--restart CKPT]` in its own
-/// process group (so a terminal's Ctrl-C reaches the coupler only, which then stops it in order).
+/// Starts `[launcher ..] <exe> participant CASE --run-id R --out DIR [--set ..] [extra] [--restart
+/// CKPT]` in its own process group (so a terminal's Ctrl-C reaches the coupler only, which then stops
+/// it in order; a launcher such as `mpirun` passes the coupler's SIGTERM on to its processes).
 pub fn start(
     p: &Program,
     case: &Resolved,
@@ -132,7 +185,15 @@ pub fn start(
     out: &Path,
     restart: Option<&Path>,
 ) -> Result<Child, String> {
-    Command::new(&p.exe)
+    let mut command = match p.launcher.split_first() {
+        Some((launcher, args)) => {
+            let mut c = Command::new(launcher);
+            c.args(args).arg(&p.exe);
+            c
+        }
+        None => Command::new(&p.exe),
+    };
+    command
         .arg("participant")
         .arg(&case.path)
         .arg("--run-id")
@@ -150,7 +211,14 @@ pub fn start(
         .stdin(Stdio::null())
         .process_group(0)
         .spawn()
-        .map_err(|e| format!("cannot start the {} `{}`: {e}", p.role, p.exe.display()))
+        .map_err(|e| match p.launcher.first() {
+            Some(l) => format!(
+                "cannot start the {}'s launcher `{l}` (coupling.{}_launcher): {e}",
+                p.role,
+                p.role.as_str()
+            ),
+            None => format!("cannot start the {} `{}`: {e}", p.role, p.exe.display()),
+        })
 }
 
 /// "exit code 3", "killed by signal 9".
@@ -184,6 +252,14 @@ impl Running {
         self.status
     }
 
+    /// SIGKILLs the rest of its process group (it leads one, [`start`]): the processes a launcher
+    /// started, which its own death may leave running.
+    fn kill_group(&self) {
+        if let Some(pid) = rustix::process::Pid::from_raw(self.child.id() as i32) {
+            let _ = rustix::process::kill_process_group(pid, rustix::process::Signal::KILL);
+        }
+    }
+
     fn signal(&self, sig: rustix::process::Signal) {
         if self.status.is_some() {
             return;
@@ -214,6 +290,7 @@ pub fn terminate(all: &mut [Running], grace: Duration) {
                 grace.as_secs_f64()
             );
             r.signal(rustix::process::Signal::KILL);
+            r.kill_group();
             if let Ok(s) = r.child.wait() {
                 r.status = Some(s);
             }

@@ -392,6 +392,6 @@ struct Stateless;
 
 impl WindowState for Stateless {
     type Snapshot = ();
-    fn save_window(&self) {}
+    fn save_window(&mut self) {}
     fn restore_window(&mut self, _: &()) {}
 }

@@ -251,7 +251,7 @@ impl<const D: usize> MovingWalls<D> for CpuFluid<D> {
 impl<const D: usize> CoupledFluid<D> for CpuFluid<D> {
     type Snapshot = CpuFluid<D>;
 
-    fn save_snapshot(&self) -> Self::Snapshot {
+    fn save_snapshot(&mut self) -> Self::Snapshot {
         self.clone()
     }
 

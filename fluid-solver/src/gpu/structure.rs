@@ -392,7 +392,7 @@ impl<const D: usize> MovingWalls<D> for GpuFluid<D> {
 impl<const D: usize> CoupledFluid<D> for GpuFluid<D> {
     type Snapshot = GpuSnapshot;
 
-    fn save_snapshot(&self) -> GpuSnapshot {
+    fn save_snapshot(&mut self) -> GpuSnapshot {
         let src = self.snapshot_buffers();
         let copies = self.snap.get_or_init(|| {
             src.iter()

@@ -7,7 +7,7 @@ use sph_core::{Real, Vect};
 
 use super::fluid::{RankError, RankFluid};
 use super::Comm;
-use crate::backend::{FluidBackend, MovingWalls, StepStats};
+use crate::backend::{CoupledFluid, FluidBackend, MovingWalls, StepStats};
 use crate::state::{FluidState, StructureMotion, WallState};
 
 /// What rank 0 tells the others to do next.
@@ -27,6 +27,10 @@ enum Command<const D: usize> {
     StepCoupled(Real, Real),
     /// Send the forces on the moving walls to rank 0.
     Forces,
+    /// Keep the state (a coupled window's start).
+    Save,
+    /// Back to the state kept.
+    Restore,
 }
 
 fn put<const D: usize>(b: &mut Vec<u8>, v: &Vect<D>) {
@@ -63,6 +67,8 @@ impl<const D: usize> Command<D> {
                 b.extend_from_slice(&tau.to_le_bytes());
             }
             Command::Forces => b.push(6),
+            Command::Save => b.push(7),
+            Command::Restore => b.push(8),
         }
         b
     }
@@ -96,6 +102,8 @@ impl<const D: usize> Command<D> {
             }
             (5, 9) => Some(Command::StepCoupled(real(0)?, real(1)?)),
             (6, 1) => Some(Command::Forces),
+            (7, 1) => Some(Command::Save),
+            (8, 1) => Some(Command::Restore),
             _ => None,
         }
     }
@@ -145,6 +153,12 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                 }
                 Command::Forces => {
                     self.structure_forces(0)?;
+                }
+                Command::Save => self.save_snapshot(),
+                Command::Restore => {
+                    if !self.restore_snapshot() {
+                        return Err(RankError::NoSnapshot);
+                    }
                 }
             }
         }
@@ -316,6 +330,33 @@ impl<const D: usize, C: Comm> MovingWalls<D> for Driven<D, C> {
     }
 }
 
+/// An implicit scheme's window on ranks: every rank keeps its own state at the window's start and
+/// goes back to it (rank 0's snapshot is only the token of that).
+impl<const D: usize, C: Comm> CoupledFluid<D> for Driven<D, C> {
+    type Snapshot = ();
+
+    fn save_snapshot(&mut self) {
+        if !self.failed {
+            if let Err(e) = self.f.command(Command::Save) {
+                self.keep(e);
+            }
+        }
+        self.f.save_snapshot();
+    }
+
+    fn restore_snapshot(&mut self, _: &()) {
+        self.fresh = false;
+        if !self.failed {
+            if let Err(e) = self.f.command(Command::Restore) {
+                self.keep(e);
+            }
+        }
+        if !self.f.restore_snapshot() {
+            self.keep(RankError::NoSnapshot);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -334,6 +375,8 @@ mod tests {
             }),
             Command::StepCoupled(1e-5, 2e-5),
             Command::Forces,
+            Command::Save,
+            Command::Restore,
         ] {
             assert_eq!(Command::decode(&c.encode()), Some(c.clone()));
         }

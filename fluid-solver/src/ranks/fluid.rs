@@ -119,6 +119,9 @@ pub enum RankError {
         /// Particles in the run.
         total: usize,
     },
+    /// A window was to be repeated from a snapshot that was never taken (a bug).
+    #[error("a window was to be repeated, but no snapshot of its start was kept")]
+    NoSnapshot,
     /// A buffer that is not a whole number of records.
     #[error("rank {rank} sent {len} bytes, not a whole number of {record}-byte records")]
     Corrupt {
@@ -154,6 +157,19 @@ pub struct RankFluid<const D: usize, C: Comm> {
     domain: Aabb<D>,
     /// Moving wall particles (after the fixed walls, on every rank).
     n_structure: usize,
+    /// Each moving wall particle's mass over the fluid's (empty: all 1).
+    structure_scale: Vec<Real>,
+    /// The state at a coupled window's start ([`RankFluid::save_snapshot`]).
+    snapshot: Option<Box<Snapshot<D>>>,
+}
+
+/// What a coupled window changes on a rank, for an implicit scheme's repetition of it.
+struct Snapshot<const D: usize> {
+    decomp: Decomposition<D>,
+    inner: CpuFluid<D>,
+    steps_since_balance: u32,
+    last: StepStats,
+    wall_ids: Vec<u32>,
 }
 
 /// How [`RankFluid::build`] makes the rank's backend.
@@ -162,6 +178,8 @@ struct Build<'a, const D: usize> {
     n_structure: usize,
     /// Their state at the start (a run from the start).
     motion: Option<&'a StructureMotion<D>>,
+    /// Their mass scales (empty: all 1).
+    scale: &'a [Real],
     /// A checkpoint's state, with its evaluation.
     restore: bool,
 }
@@ -194,17 +212,26 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
         let motion = StructureMotion::default();
-        Self::with_structure(comm, params, all, walls, &motion, domain, rebalance_every)
+        Self::with_structure(
+            comm,
+            params,
+            all,
+            walls,
+            (&motion, &[]),
+            domain,
+            rebalance_every,
+        )
     }
 
     /// As [`RankFluid::from_state`] with moving walls (the structure) after the fixed walls, at
-    /// `motion` (their state at the start; every rank holds all of them).
+    /// `motion.0` (their state at the start; every rank holds all of them), their mass scales
+    /// `motion.1` (each particle's `V / dx^d`, as `CpuFluid::with_structure`; empty: all 1).
     pub fn with_structure(
         comm: C,
         params: FluidParams<D>,
         all: FluidState<D>,
         walls: Vec<Vect<D>>,
-        motion: &StructureMotion<D>,
+        (motion, scale): (&StructureMotion<D>, &[Real]),
         domain: Aabb<D>,
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
@@ -218,6 +245,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let build = Build {
             n_structure: motion.len(),
             motion: Some(motion),
+            scale,
             restore: false,
         };
         Self::build(comm, params, all, ws, domain, rebalance_every, build)
@@ -227,19 +255,22 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// `n_structure` of them moving walls, each with the evaluation it was saved with: the next
     /// step's kick needs the accelerations of the half-step velocities, which an evaluation of the
     /// saved state would not give). Neither the rank count nor the cuts are part of the state, so the
-    /// run goes on with the bits of the run that saved it on any number of ranks.
+    /// run goes on with the bits of the run that saved it on any number of ranks. `scale`: the
+    /// moving walls' mass scales (as [`RankFluid::with_structure`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn restore(
         comm: C,
         params: FluidParams<D>,
         all: FluidState<D>,
         walls: WallState<D>,
-        n_structure: usize,
+        (n_structure, scale): (usize, &[Real]),
         domain: Aabb<D>,
         rebalance_every: u32,
     ) -> Result<Self, RankError> {
         let build = Build {
             n_structure,
             motion: None,
+            scale,
             restore: true,
         };
         Self::build(comm, params, all, walls, domain, rebalance_every, build)
@@ -270,7 +301,14 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let local = in_rank_order(local, &grid);
         let mut wall_ids = near_walls(&walls.pos[..n_fixed], &decomp, comm.rank(), halo, &params);
         wall_ids.extend(n_fixed as u32..walls.len() as u32);
-        let local_walls = wall_subset(&walls, &wall_ids);
+        let mut local_walls = wall_subset(&walls, &wall_ids);
+        let structure_scale = if how.scale.iter().all(|&s| s == 1.0) {
+            Vec::new()
+        } else {
+            how.scale.to_vec()
+        };
+        local_walls.mass_scale =
+            crate::cpu::structure_scale(wall_ids.len() - n_structure, n_structure, how.scale);
         // The exchange puts the particles in order before every step; the backend's own reorder,
         // whose phase would then matter, is off.
         let params = FluidParams {
@@ -283,7 +321,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                 local,
                 local_walls,
                 n_structure,
-                &[],
+                &structure_scale,
                 0,
                 domain,
             ),
@@ -308,6 +346,8 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             wall_ids,
             domain,
             n_structure,
+            structure_scale,
+            snapshot: None,
         };
         me.last = me.reduce_stats()?;
         Ok(me)
@@ -415,6 +455,44 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         }
         self.last = self.reduce_stats()?;
         Ok(self.last)
+    }
+
+    /// Keeps this rank's state at a coupled window's start, for [`RankFluid::restore_snapshot`]
+    /// (every rank keeps its own; each must do both).
+    pub fn save_snapshot(&mut self) {
+        match &mut self.snapshot {
+            // into the last window's copy, reusing its buffers
+            Some(b) => {
+                b.decomp.clone_from(&self.decomp);
+                b.inner.clone_from(&self.inner);
+                b.steps_since_balance = self.steps_since_balance;
+                b.last = self.last;
+                b.wall_ids.clone_from(&self.wall_ids);
+            }
+            None => {
+                self.snapshot = Some(Box::new(Snapshot {
+                    decomp: self.decomp.clone(),
+                    inner: self.inner.clone(),
+                    steps_since_balance: self.steps_since_balance,
+                    last: self.last,
+                    wall_ids: self.wall_ids.clone(),
+                }))
+            }
+        }
+    }
+
+    /// Back to the state [`RankFluid::save_snapshot`] kept (a repeated iteration of an implicit
+    /// scheme starts where the first did, bit for bit); `false` if none was kept.
+    pub fn restore_snapshot(&mut self) -> bool {
+        let Some(s) = &self.snapshot else {
+            return false;
+        };
+        self.decomp = s.decomp.clone();
+        self.inner.clone_from(&s.inner);
+        self.steps_since_balance = s.steps_since_balance;
+        self.last = s.last;
+        self.wall_ids.clone_from(&s.wall_ids);
+        true
     }
 
     /// The fluid's force on each moving wall particle from the last evaluation (each from the rank
@@ -551,7 +629,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                 local,
                 walls,
                 self.n_structure,
-                &[],
+                &self.structure_scale,
                 0,
                 self.domain,
             )

@@ -7,6 +7,7 @@
 //!
 //! [`fluid::RankFluid`] is the CPU fluid on one rank of a decomposition (`sph_core::decomp`).
 
+pub mod coupled;
 pub mod driven;
 pub mod fluid;
 #[cfg(feature = "mpi")]
