@@ -4,7 +4,8 @@
 # 2D dam break at dx = 4 mm to 0.1 s), and a checkpoint written on 2 processes must continue on 3 with
 # the bits of the uninterrupted run. Coupled: the rubber gate at 2.5 mm to 0.02 s with the fluid
 # participant started by the coupler through `coupling.fluid_launcher = ["mpirun", ..., "-np", "2"]`
-# must give the bytes of the fluid on one rank (the merged and both participants' probes); a rank
+# must give the bytes of the fluid on one rank (the merged and both participants' probes), its particle
+# outputs in one VTU piece per rank (`--pieces`); a rank
 # killed mid-run must end the run with the coupler's message, no process and no shared memory left.
 # Oversubscribes the cores (CI has 2).
 #
@@ -67,9 +68,15 @@ coupled() { # output folder, then extra arguments of `coupler run`
   }
 }
 coupled gate1 --end-time 0.02 --set 'coupling.fluid_args=["--ranks", "1"]'
-coupled gate2 --end-time 0.02 --set "$launcher"
+coupled gate2 --end-time 0.02 --set "$launcher" --set 'coupling.fluid_args=["--pieces"]'
 grep -q '"backend": "cpu on 2 ranks' "$tmp/gate2/fluid/summary.json" || {
   echo "FAILED: the coupled fluid did not run on 2 ranks"
+  exit 1
+}
+# each particle output in one piece per rank, the PVD listing the .pvtu files
+n=$(grep -c '\.pvtu"' "$tmp/gate2/fluid/fluid.pvd")
+[ "$n" = 3 ] && [ -f "$tmp/gate2/fluid/fluid/fluid_00002_r1.vtu" ] || {
+  echo "FAILED: $n .pvtu outputs in the coupled fluid's PVD, expected 3"
   exit 1
 }
 for f in probes.csv fluid/probes.csv solid/probes.csv; do

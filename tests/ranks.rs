@@ -4,6 +4,8 @@
 //!   every particle output (the sums run in the same order on any rank count).
 //! * A checkpoint of a run on 2 ranks, restarted on 3, continues with the bits of the uninterrupted run
 //!   on 1 rank (the decomposition is not part of the state).
+//! * With `--pieces`, each particle output is one VTU piece per rank and a `.pvtu` naming them (in the
+//!   PVD); together the pieces hold every particle of the one-rank output once, with its values.
 //! * Moving walls (the flap wave maker) on 1 and 3 ranks: the same bytes, and a restart from 2 ranks
 //!   onto 3 continues them.
 //! * The fluid participant of a coupled run on ranks (`fluid-solver participant --ranks N`, through
@@ -15,7 +17,7 @@
 //!   carry, the GPU backend, no ranks; a launcher (`coupling.fluid_launcher`) that is empty or not
 //!   found.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use spillway_tests::*;
@@ -58,6 +60,9 @@ fn ranks_write_the_bytes_of_one_rank_and_restart_on_another_count() {
         11,
         "outputs every 0.01 s"
     );
+    let pieces = tmp.path().join("pieces");
+    run(&pieces, &["--end-time", "0.1", "--ranks", "3", "--pieces"]);
+    same_particles_in_pieces(&one, &pieces, 3);
     for other in [&three, &restarted] {
         same_outputs(&one, other);
         let s = read_summary(other);
@@ -104,6 +109,59 @@ fn moving_walls_on_ranks_write_the_bytes_of_one_rank() {
     );
     for other in [&three, &restarted] {
         same_outputs(&one, other);
+    }
+}
+
+/// Every particle output of the run in `pieces` is a `.pvtu` of `ranks` pieces, which together hold
+/// the particles of the run in `one`'s output of the same time, each once, with the same position,
+/// velocity, pressure and density (by kind and id; the pieces hold them in the ranks' order).
+fn same_particles_in_pieces(one: &Path, pieces: &Path, ranks: usize) {
+    use spillway_infra::io::vtu::{read_f32_array, read_pvtu_pieces, read_u32_array};
+    type Particle = (u32, u32, Vec<u32>);
+    // (kind, id) -> the bits of position, velocity, pressure, density
+    let particles = |files: &[PathBuf]| -> Vec<Particle> {
+        let mut all = Vec::new();
+        for f in files {
+            let (id, kind) = (
+                read_u32_array(f, "id").unwrap(),
+                read_u32_array(f, "kind").unwrap(),
+            );
+            let arrays: Vec<(Vec<f32>, usize)> = [
+                ("Points", 3),
+                ("velocity", 3),
+                ("pressure", 1),
+                ("density", 1),
+            ]
+            .iter()
+            .map(|(name, c)| (read_f32_array(f, name).unwrap(), *c))
+            .collect();
+            for i in 0..id.len() {
+                let bits = arrays
+                    .iter()
+                    .flat_map(|(a, c)| a[c * i..c * (i + 1)].iter().map(|x| x.to_bits()))
+                    .collect();
+                all.push((kind[i], id[i], bits));
+            }
+        }
+        all.sort();
+        all
+    };
+    let (base, outputs) = (
+        pvd_files(&one.join("fluid.pvd")),
+        pvd_files(&pieces.join("fluid.pvd")),
+    );
+    assert_eq!(outputs.len(), base.len(), "outputs");
+    for (b, p) in base.iter().zip(&outputs) {
+        assert_eq!(p.extension().unwrap(), "pvtu", "{}", p.display());
+        let files: Vec<PathBuf> = read_pvtu_pieces(p)
+            .unwrap()
+            .iter()
+            .map(|n| p.parent().unwrap().join(n))
+            .collect();
+        assert_eq!(files.len(), ranks, "{}: pieces", p.display());
+        let (want, got) = (particles(std::slice::from_ref(b)), particles(&files));
+        assert_eq!(got.len(), want.len(), "{}: particles", p.display());
+        assert!(got == want, "{}: the pieces' particles differ", p.display());
     }
 }
 
@@ -162,6 +220,10 @@ fn what_ranks_cannot_run_is_refused() {
         (
             vec!["run", dam, "--out", o, "--ranks", "0"],
             vec!["--ranks must be at least 1"],
+        ),
+        (
+            vec!["run", dam, "--out", o, "--pieces"],
+            vec!["--pieces", "--ranks N"],
         ),
     ] {
         assert_refused("fluid-solver", &args, &want);

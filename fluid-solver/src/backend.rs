@@ -36,6 +36,13 @@ pub trait FluidBackend<const D: usize> {
     }
     /// The current particles (a GPU backend downloads them here; call only at probe and output times).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>);
+    /// A backend on ranks asked for pieces writes the particle output `stem` (a path without its
+    /// extension) as one VTU file per rank, `<stem>_r<K>.vtu` ([`crate::output::piece_name`]), and
+    /// returns how many; `None` (every other backend): the loop writes [`FluidBackend::state`] as one
+    /// file.
+    fn write_pieces(&mut self, _stem: &std::path::Path) -> Option<anyhow::Result<usize>> {
+        None
+    }
 }
 
 /// A backend whose last wall particles are a structure that moves (docs/physics.md, "Fluid-structure

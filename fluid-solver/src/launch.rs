@@ -10,6 +10,11 @@ use fluid_solver::ranks::Comm;
 use fluid_solver::run::{on_thread_ranks, run_ranks};
 use fluid_solver::setup::{AnySetup, Setup};
 
+/// The refusal of `--pieces` without ranks.
+pub const PIECES_WITHOUT_RANKS: &str =
+    "error: --pieces writes one VTU piece per rank: give --ranks N, or \
+     run under mpirun (a build with --features mpi); without ranks each output is one file";
+
 /// What the ranks run.
 pub enum Job<'a> {
     /// `fluid-solver run`: the output folder (default `results/<case name>`) and the `--restart`
@@ -24,6 +29,14 @@ pub enum Job<'a> {
         out: &'a Path,
         restart: Option<&'a Path>,
     },
+}
+
+/// How the ranks run a job.
+pub struct Ranks {
+    /// `--ranks N`: N ranks as threads (`None`: this process's MPI job).
+    pub threads: Option<usize>,
+    /// `--pieces`: one VTU piece per rank for each particle output.
+    pub pieces: bool,
 }
 
 /// The size of the MPI job this process was started in, from the launcher's environment (Open MPI's
@@ -52,8 +65,9 @@ pub fn run(
     backend: BackendKind,
     case: &Path,
     job: Job<'_>,
-    threads: Option<usize>,
+    ranks: Ranks,
 ) -> ExitCode {
+    let threads = ranks.threads;
     let refused = match &setup {
         AnySetup::D2(s) => refusal(s, backend, threads),
         AnySetup::D3(s) => refusal(s, backend, threads),
@@ -63,8 +77,8 @@ pub fn run(
         return ExitCode::from(2);
     }
     let result = match setup {
-        AnySetup::D2(s) => on_ranks(&s, case, job, threads),
-        AnySetup::D3(s) => on_ranks(&s, case, job, threads),
+        AnySetup::D2(s) => on_ranks(&s, case, job, ranks),
+        AnySetup::D3(s) => on_ranks(&s, case, job, ranks),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -126,7 +140,7 @@ fn on_ranks<const D: usize>(
     s: &Setup<D>,
     case: &Path,
     job: Job<'_>,
-    threads: Option<usize>,
+    Ranks { threads, pieces }: Ranks,
 ) -> anyhow::Result<()> {
     let job = match job {
         Job::Run { out, restart } => {
@@ -149,8 +163,10 @@ fn on_ranks<const D: usize>(
         },
     };
     match threads {
-        Some(n) => on_thread_ranks(n, |comm| one_rank(s, case, &job, comm)).map(|_| ()),
-        None => mpi_run(case, |comm| one_rank(s, case, &job, comm).map(|_| ())),
+        Some(n) => on_thread_ranks(n, |comm| one_rank(s, case, &job, pieces, comm)).map(|_| ()),
+        None => mpi_run(case, |comm| {
+            one_rank(s, case, &job, pieces, comm).map(|_| ())
+        }),
     }
 }
 
@@ -159,15 +175,18 @@ fn one_rank<const D: usize, C: Comm>(
     s: &Setup<D>,
     case: &Path,
     job: &Resolved<'_>,
+    pieces: bool,
     comm: C,
 ) -> anyhow::Result<Option<fluid_solver::output::Summary>> {
     match job {
-        Resolved::Run { dir, checkpoint } => run_ranks(s, case, dir, checkpoint.as_deref(), comm),
+        Resolved::Run { dir, checkpoint } => {
+            run_ranks(s, case, dir, (checkpoint.as_deref(), pieces), comm)
+        }
         Resolved::Participant {
             run_id,
             out,
             restart,
-        } => run_participant_ranks(s, case, out, run_id, *restart, comm),
+        } => run_participant_ranks(s, case, out, run_id, (*restart, pieces), comm),
     }
 }
 

@@ -40,6 +40,11 @@ enum Command {
         /// Under `mpirun` (a build with `--features mpi`), the ranks are MPI's.
         #[arg(long, value_name = "N")]
         ranks: Option<usize>,
+        /// On ranks: write each particle output as one VTU piece per rank (its own particles and
+        /// the walls its part holds) with a `.pvtu` naming them, instead of one file gathered on
+        /// rank 0 (docs/ranks.md).
+        #[arg(long)]
+        pieces: bool,
     },
     /// Check a case and print what it resolves to (particle counts, h, c0, first dt).
     Check(CheckArgs),
@@ -56,6 +61,9 @@ enum Command {
         /// `--features mpi`), the ranks are MPI's. Rank 0 speaks to the coupler (docs/ranks.md).
         #[arg(long, value_name = "N")]
         ranks: Option<usize>,
+        /// On ranks: each particle output as one VTU piece per rank (as `run --pieces`).
+        #[arg(long)]
+        pieces: bool,
     },
     /// Measure particle-steps per second at several particle counts.
     Bench {
@@ -109,6 +117,7 @@ fn dispatch(cli: Cli) -> ExitCode {
             run,
             backend,
             ranks,
+            pieces,
         } => {
             let mut set = run.overrides();
             let RunArgs {
@@ -133,7 +142,15 @@ fn dispatch(cli: Cli) -> ExitCode {
                     out: &out,
                     restart: restart.as_deref(),
                 };
+                let ranks = launch::Ranks {
+                    threads: ranks,
+                    pieces,
+                };
                 return launch::run(setup, backend, &case, job, ranks);
+            }
+            if pieces {
+                eprintln!("{}", launch::PIECES_WITHOUT_RANKS);
+                return ExitCode::from(2);
             }
             if let Some(arg) = restart {
                 let gpu = match open_gpu(backend) {
@@ -215,6 +232,7 @@ fn dispatch(cli: Cli) -> ExitCode {
                 },
             backend,
             ranks,
+            pieces,
         } => {
             if let Some(b) = backend {
                 set.push(backend_override(b));
@@ -234,7 +252,15 @@ fn dispatch(cli: Cli) -> ExitCode {
                     out: &out,
                     restart: restart.as_deref(),
                 };
+                let ranks = launch::Ranks {
+                    threads: ranks,
+                    pieces,
+                };
                 return launch::run(setup, backend, &case, job, ranks);
+            }
+            if pieces {
+                eprintln!("{}", launch::PIECES_WITHOUT_RANKS);
+                return ExitCode::from(2);
             }
             let gpu = match open_gpu(case_backend(&setup)) {
                 Ok(g) => g,

@@ -9,8 +9,9 @@ use sph_core::to_xyz;
 use spillway_infra::io::probes_csv::ProbeCsv;
 use spillway_infra::io::pvd::PvdSeries;
 use spillway_infra::io::reference::ErrorStats;
-use spillway_infra::io::vtu::{write_vtu, Field};
+use spillway_infra::io::vtu::{write_pvtu, write_vtu, Field};
 
+use crate::backend::FluidBackend;
 use crate::case::FluidCase;
 use crate::state::{FluidState, WallState};
 
@@ -82,41 +83,35 @@ impl Outputs {
         fluid: &FluidState<D>,
         walls: &WallState<D>,
     ) -> anyhow::Result<()> {
-        let n = fluid.len() + walls.len();
-        let mut pts = Vec::with_capacity(n);
-        let mut vel = Vec::with_capacity(n);
-        let mut p = Vec::with_capacity(n);
-        let mut rho = Vec::with_capacity(n);
-        let mut id = Vec::with_capacity(n);
-        let mut kind = Vec::with_capacity(n);
-        for i in 0..fluid.len() {
-            pts.push(to_xyz(&fluid.pos[i]));
-            vel.push(to_xyz(&fluid.vel[i]));
-            p.push(fluid.p[i]);
-            rho.push(fluid.rho[i]);
-            id.push(fluid.id[i]);
-            kind.push(0u32);
-        }
-        for i in 0..walls.len() {
-            pts.push(to_xyz(&walls.pos[i]));
-            vel.push(to_xyz(&walls.vel[i]));
-            p.push(walls.p[i]);
-            rho.push(walls.rho[i]);
-            id.push(i as u32);
-            kind.push(1u32);
-        }
         let name = format!("fluid_{:05}.vtu", self.count);
-        write_vtu(
+        write_piece(
             &self.dir.join("fluid").join(&name),
-            &pts,
-            &[
-                Field::Vector("velocity", &vel),
-                Field::Scalar("pressure", &p),
-                Field::Scalar("density", &rho),
-                Field::UInt("id", &id),
-                Field::UInt("kind", &kind),
-            ],
+            fluid,
+            0..fluid.len(),
+            walls,
+            (0..walls.len()).map(|k| (k, k as u32)),
         )?;
+        self.pvd.push(t, &format!("fluid/{name}"))?;
+        self.count += 1;
+        Ok(())
+    }
+
+    /// The particle output of `backend` at time `t`: one VTU piece per rank and a `.pvtu` naming them
+    /// where the backend writes pieces (`FluidBackend::write_pieces`), else its state in one file.
+    pub fn write_output<const D: usize, B: FluidBackend<D>>(
+        &mut self,
+        t: f64,
+        backend: &mut B,
+    ) -> anyhow::Result<()> {
+        let stem = format!("fluid_{:05}", self.count);
+        let dir = self.dir.join("fluid");
+        let Some(pieces) = backend.write_pieces(&dir.join(&stem)) else {
+            let (f, w) = backend.state();
+            return self.write_particles(t, f, w);
+        };
+        let names: Vec<String> = (0..pieces?).map(|k| piece_name(&stem, k)).collect();
+        let name = format!("{stem}.pvtu");
+        write_pvtu(&dir.join(&name), &fields(&Arrays::default()), &names)?;
         self.pvd.push(t, &format!("fluid/{name}"))?;
         self.count += 1;
         Ok(())
@@ -135,6 +130,62 @@ impl Outputs {
 }
 
 /// Writes `dir/case.toml`: the resolved case with a provenance comment.
+/// The file of rank `rank`'s piece of output `stem` (`fluid_00003_r2.vtu`).
+pub fn piece_name(stem: &str, rank: usize) -> String {
+    format!("{stem}_r{rank}.vtu")
+}
+
+/// One particle output's arrays, fluid then walls.
+#[derive(Default)]
+struct Arrays {
+    pts: Vec<[f32; 3]>,
+    vel: Vec<[f32; 3]>,
+    p: Vec<f32>,
+    rho: Vec<f32>,
+    id: Vec<u32>,
+    kind: Vec<u32>,
+}
+
+fn fields(a: &Arrays) -> [Field<'_>; 5] {
+    [
+        Field::Vector("velocity", &a.vel),
+        Field::Scalar("pressure", &a.p),
+        Field::Scalar("density", &a.rho),
+        Field::UInt("id", &a.id),
+        Field::UInt("kind", &a.kind),
+    ]
+}
+
+/// Writes the fluid particles `fluid_at` of `fluid` and the wall particles `walls_at` of `walls` (each
+/// with the id it has among all walls) to `path`: `kind` 0 for the fluid, 1 for the walls. A whole
+/// output, or one rank's piece of one.
+pub fn write_piece<const D: usize>(
+    path: &Path,
+    fluid: &FluidState<D>,
+    fluid_at: impl Iterator<Item = usize>,
+    walls: &WallState<D>,
+    walls_at: impl Iterator<Item = (usize, u32)>,
+) -> std::io::Result<()> {
+    let mut a = Arrays::default();
+    for i in fluid_at {
+        a.pts.push(to_xyz(&fluid.pos[i]));
+        a.vel.push(to_xyz(&fluid.vel[i]));
+        a.p.push(fluid.p[i]);
+        a.rho.push(fluid.rho[i]);
+        a.id.push(fluid.id[i]);
+        a.kind.push(0);
+    }
+    for (k, id) in walls_at {
+        a.pts.push(to_xyz(&walls.pos[k]));
+        a.vel.push(to_xyz(&walls.vel[k]));
+        a.p.push(walls.p[k]);
+        a.rho.push(walls.rho[k]);
+        a.id.push(id);
+        a.kind.push(1);
+    }
+    write_vtu(path, &a.pts, &fields(&a))
+}
+
 fn write_case(dir: &Path, case: &FluidCase, source: &Path) -> anyhow::Result<()> {
     let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;
     let header = format!(

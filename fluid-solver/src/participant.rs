@@ -178,13 +178,14 @@ fn hello<const D: usize>(setup: &Setup<D>) -> Hello {
 /// Runs the fluid side of coupled run `run_id` on ranks (`docs/ranks.md`): rank 0 speaks
 /// `docs/interface.md` to the coupler and writes every file, the run's loop driving the others
 /// ([`crate::ranks::driven::Driven`]); the others receive the structure's start (or the checkpoint to
-/// restart from) from rank 0, then follow it. Rank 0 returns the summary.
+/// restart from) from rank 0, then follow it. With `pieces`, each rank writes its piece of each particle
+/// output. Rank 0 returns the summary.
 pub fn run_participant_ranks<const D: usize, C: crate::ranks::Comm>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
     run_id: &str,
-    restart: Option<&Path>,
+    (restart, pieces): (Option<&Path>, bool),
     comm: C,
 ) -> anyhow::Result<Option<Summary>> {
     use crate::ranks::coupled;
@@ -199,7 +200,7 @@ pub fn run_participant_ranks<const D: usize, C: crate::ranks::Comm>(
     Participant::take_part(run_id, hello(setup), OPEN_TIMEOUT, |iface, plan| {
         drive(setup, source, out, iface, plan, restart, |start| {
             let comm = comm.take().expect("one start");
-            Ok(coupled::send_start(setup, start, comm)?)
+            Ok(coupled::send_start(setup, start, comm)?.with_pieces(pieces))
         })
     })
     .map(Some)
@@ -536,8 +537,7 @@ fn write_output<const D: usize, B: FluidBackend<D>>(
     if ls.last_output == Some(t) {
         return Ok(());
     }
-    let (f, w) = fluid.state();
-    outputs.write_particles(t, f, w)?;
+    outputs.write_output(t, fluid)?;
     ls.last_output = Some(t);
     ls.k_out += 1;
     Ok(())

@@ -255,8 +255,7 @@ pub fn run_with<const D: usize, B: MovingWalls<D>>(
         loop {
             if stop.load(std::sync::atomic::Ordering::Relaxed) {
                 if ls.last_output != Some(ls.t) {
-                    let (fluid, walls) = backend.state();
-                    outputs.write_particles(ls.t, fluid, walls)?;
+                    outputs.write_output(ls.t, &mut backend)?;
                     // off the output schedule: k_out (the schedule) stays, the file count goes on
                     ls.last_output = Some(ls.t);
                 }
@@ -276,8 +275,7 @@ pub fn run_with<const D: usize, B: MovingWalls<D>>(
                 ls.k_probe += 1;
             }
             if ls.t + tol >= next_out {
-                let (fluid, walls) = backend.state();
-                outputs.write_particles(ls.t, fluid, walls)?;
+                outputs.write_output(ls.t, &mut backend)?;
                 ls.last_output = Some(ls.t);
                 ls.k_out += 1;
             }
@@ -519,13 +517,13 @@ fn save_checkpoint<const D: usize, B: FluidBackend<D>>(
 
 /// Runs (with `checkpoint`, continues) a checked case on the CPU fluid split among the ranks of
 /// `comm`, this process being `comm.rank()` (`docs/ranks.md`): rank 0 runs the stepping loop and
-/// writes every output; the other ranks do what it tells them. Returns rank 0's summary, `None` on
-/// the others.
+/// writes every output (with `pieces`, each rank writes its piece of each particle output); the
+/// other ranks do what it tells them. Returns rank 0's summary, `None` on the others.
 pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
     setup: &Setup<D>,
     source: &Path,
     out: &Path,
-    checkpoint: Option<&Path>,
+    (checkpoint, pieces): (Option<&Path>, bool),
     comm: C,
 ) -> anyhow::Result<Option<Summary>> {
     use crate::ranks::driven::Driven;
@@ -561,7 +559,14 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
         }
     };
     if rank == 0 {
-        run_with(Driven::new(f), setup, source, out, resume).map(Some)
+        run_with(
+            Driven::new(f).with_pieces(pieces),
+            setup,
+            source,
+            out,
+            resume,
+        )
+        .map(Some)
     } else {
         // A launcher's SIGINT or SIGTERM reaches every process: rank 0 ends the run cleanly (a
         // last output and checkpoint, which need the others), so the others let it.
@@ -576,23 +581,8 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
     }
 }
 
-/// [`run_ranks`] with `ranks` ranks as threads of this process (`fluid-solver run --ranks N`): the
-/// decomposition checked without MPI. Returns rank 0's summary; a rank's failure is reported with
-/// its number.
-pub fn run_thread_ranks<const D: usize>(
-    setup: &Setup<D>,
-    source: &Path,
-    out: &Path,
-    checkpoint: Option<&Path>,
-    ranks: usize,
-) -> anyhow::Result<Summary> {
-    on_thread_ranks(ranks, |comm| {
-        run_ranks(setup, source, out, checkpoint, comm)
-    })
-}
-
 /// Runs `rank(comm)` on `ranks` threads joined by a [`crate::ranks::threads::ThreadComm`], rank 0 on
-/// this one; returns rank 0's summary, or rank 0's error, or the first other rank's (a panic
+/// this one (`--ranks N`: the decomposition checked without MPI); returns rank 0's summary, or rank 0's error, or the first other rank's (a panic
 /// included).
 pub fn on_thread_ranks(
     ranks: usize,

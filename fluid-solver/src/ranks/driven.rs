@@ -31,6 +31,8 @@ enum Command<const D: usize> {
     Save,
     /// Back to the state kept.
     Restore,
+    /// Write this rank's piece of the particle output with this path stem.
+    Pieces(std::path::PathBuf),
 }
 
 fn put<const D: usize>(b: &mut Vec<u8>, v: &Vect<D>) {
@@ -69,6 +71,11 @@ impl<const D: usize> Command<D> {
             Command::Forces => b.push(6),
             Command::Save => b.push(7),
             Command::Restore => b.push(8),
+            Command::Pieces(stem) => {
+                use std::os::unix::ffi::OsStrExt;
+                b.push(9);
+                b.extend_from_slice(stem.as_os_str().as_bytes());
+            }
         }
         b
     }
@@ -104,6 +111,10 @@ impl<const D: usize> Command<D> {
             (6, 1) => Some(Command::Forces),
             (7, 1) => Some(Command::Save),
             (8, 1) => Some(Command::Restore),
+            (9, _) => {
+                use std::os::unix::ffi::OsStrExt;
+                Some(Command::Pieces(std::ffi::OsStr::from_bytes(&b[1..]).into()))
+            }
             _ => None,
         }
     }
@@ -155,6 +166,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                     self.structure_forces(0)?;
                 }
                 Command::Save => self.save_snapshot(),
+                Command::Pieces(stem) => self.write_piece(&stem)?,
                 Command::Restore => {
                     if !self.restore_snapshot() {
                         return Err(RankError::NoSnapshot);
@@ -177,6 +189,8 @@ pub struct Driven<const D: usize, C: Comm> {
     /// `gathered` is the current state (no step since the last gather: a probe, an output and a
     /// checkpoint at one time share one gather).
     fresh: bool,
+    /// Particle outputs as one VTU piece per rank.
+    pieces: bool,
 }
 
 impl<const D: usize, C: Comm> Driven<D, C> {
@@ -189,7 +203,15 @@ impl<const D: usize, C: Comm> Driven<D, C> {
             failure: None,
             failed: false,
             fresh: false,
+            pieces: false,
         }
+    }
+
+    /// Particle outputs as one VTU piece per rank (each rank writes its own particles and the walls
+    /// its part holds) with a `.pvtu` naming them, instead of one file gathered on rank 0.
+    pub fn with_pieces(mut self, pieces: bool) -> Self {
+        self.pieces = pieces;
+        self
     }
 
     fn keep(&mut self, e: RankError) {
@@ -257,6 +279,30 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     /// by id, so the run goes on the same from the saved state alone, on any number of ranks.
     fn reorder_phase(&self) -> Option<u32> {
         Some(0)
+    }
+
+    fn write_pieces(&mut self, stem: &std::path::Path) -> Option<anyhow::Result<usize>> {
+        if !self.pieces {
+            return None;
+        }
+        if self.failed {
+            return Some(Err(anyhow::anyhow!(
+                "a rank has stopped: no pieces written for {}",
+                stem.display()
+            )));
+        }
+        let r = self
+            .f
+            .command(Command::Pieces(stem.to_path_buf()))
+            .and_then(|_| self.f.write_piece(stem));
+        Some(match r {
+            Ok(()) => Ok(self.f.ranks()),
+            Err(e) => {
+                let text = e.to_string();
+                self.keep(e);
+                Err(anyhow::anyhow!(text))
+            }
+        })
     }
 
     /// Every rank's particles in id order, and the walls (kept from the last gather if a rank has
@@ -377,6 +423,7 @@ mod tests {
             Command::Forces,
             Command::Save,
             Command::Restore,
+            Command::Pieces("out/fluid/fluid_00012".into()),
         ] {
             assert_eq!(Command::decode(&c.encode()), Some(c.clone()));
         }

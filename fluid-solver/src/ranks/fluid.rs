@@ -122,6 +122,19 @@ pub enum RankError {
     /// A window was to be repeated from a snapshot that was never taken (a bug).
     #[error("a window was to be repeated, but no snapshot of its start was kept")]
     NoSnapshot,
+    /// A rank could not write its piece of a particle output.
+    #[error("rank {rank} cannot write {path}: {source}")]
+    Piece {
+        /// The rank.
+        rank: usize,
+        /// The piece's file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Another rank could not write its piece (its own error names the file).
+    #[error("rank {0} could not write its piece of the particle output")]
+    PieceElsewhere(usize),
     /// A buffer that is not a whole number of records.
     #[error("rank {rank} sent {len} bytes, not a whole number of {record}-byte records")]
     Corrupt {
@@ -455,6 +468,41 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         }
         self.last = self.reduce_stats()?;
         Ok(self.last)
+    }
+
+    /// Writes this rank's piece of the particle output `stem` (`<stem>_r<rank>.vtu`): the particles
+    /// it owns and the wall particles its part holds, with their global ids. Every rank must call it;
+    /// each learns whether all succeeded.
+    pub fn write_piece(&mut self, stem: &std::path::Path) -> Result<(), RankError> {
+        let me = self.rank();
+        let name = stem
+            .file_name()
+            .map(|n| crate::output::piece_name(&n.to_string_lossy(), me))
+            .unwrap_or_default();
+        let path = stem.with_file_name(name);
+        let (f, w, d) = (&self.inner.fluid, &self.inner.walls, &self.decomp);
+        let written = crate::output::write_piece(
+            &path,
+            f,
+            (0..f.len()).filter(|&i| d.owner(&f.pos[i]) == me),
+            w,
+            (0..w.len())
+                .filter(|&k| d.owner(&w.pos[k]) == me)
+                .map(|k| (k, self.wall_ids[k])),
+        );
+        // the lowest rank that failed, or `ranks` for none
+        let mut first = [-(if written.is_err() { me } else { self.ranks() } as f64)];
+        self.comm.all_reduce_max(&mut first)?;
+        let first = (-first[0]) as usize;
+        match written {
+            Err(source) => Err(RankError::Piece {
+                rank: me,
+                path,
+                source,
+            }),
+            Ok(()) if first < self.ranks() => Err(RankError::PieceElsewhere(first)),
+            Ok(()) => Ok(()),
+        }
     }
 
     /// Keeps this rank's state at a coupled window's start, for [`RankFluid::restore_snapshot`]

@@ -106,9 +106,72 @@ pub fn write_vtu_mesh(
     write_atomic(path, &out)
 }
 
+/// The VTK type and component count of a field.
+fn layout(field: &Field<'_>) -> (&'static str, usize) {
+    match field {
+        Field::Scalar(..) => ("Float32", 1),
+        Field::Vector(..) => ("Float32", 3),
+        Field::UInt(..) => ("UInt32", 1),
+    }
+}
+
+fn name<'a>(field: &Field<'a>) -> &'a str {
+    match field {
+        Field::Scalar(n, _) | Field::Vector(n, _) | Field::UInt(n, _) => n,
+    }
+}
+
+/// Writes a parallel VTU (`.pvtu`, ParaView's format for a data set in pieces) to `path`: the pieces
+/// `pieces` (file names relative to `path`'s folder, each written by [`write_vtu`] with the point
+/// fields `fields` names and types; their values are not read here).
+pub fn write_pvtu(path: &Path, fields: &[Field<'_>], pieces: &[String]) -> std::io::Result<()> {
+    let mut xml = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PUnstructuredGrid GhostLevel=\"0\">\n<PPointData>\n",
+    );
+    for f in fields {
+        let (ty, comps) = layout(f);
+        xml.push_str(&format!(
+            "<PDataArray type=\"{ty}\" Name=\"{}\" NumberOfComponents=\"{comps}\"/>\n",
+            name(f)
+        ));
+    }
+    xml.push_str("</PPointData>\n<PPoints>\n<PDataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\"/>\n</PPoints>\n");
+    for p in pieces {
+        xml.push_str(&format!("<Piece Source=\"{p}\"/>\n"));
+    }
+    xml.push_str("</PUnstructuredGrid>\n</VTKFile>\n");
+    write_atomic(path, xml.as_bytes())
+}
+
+/// The pieces a `.pvtu` written by [`write_pvtu`] names (relative to its folder).
+pub fn read_pvtu_pieces(path: &Path) -> std::io::Result<Vec<String>> {
+    let text = std::fs::read_to_string(path)?;
+    Ok(text
+        .split("<Piece Source=\"")
+        .skip(1)
+        .filter_map(|r| r.split('"').next().map(str::to_string))
+        .collect())
+}
+
 /// Reads back one named `Float32` array (or `Points`) of a file written by [`write_vtu`]; for tests and
 /// tools that check outputs.
 pub fn read_f32_array(path: &Path, name: &str) -> std::io::Result<Vec<f32>> {
+    Ok(read_words(path, name)?
+        .into_iter()
+        .map(f32::from_le_bytes)
+        .collect())
+}
+
+/// As [`read_f32_array`], a `UInt32` array (ids, kinds).
+pub fn read_u32_array(path: &Path, name: &str) -> std::io::Result<Vec<u32>> {
+    Ok(read_words(path, name)?
+        .into_iter()
+        .map(u32::from_le_bytes)
+        .collect())
+}
+
+/// The 4-byte words of one named array of a file written by [`write_vtu`].
+fn read_words(path: &Path, name: &str) -> std::io::Result<Vec<[u8; 4]>> {
     let bytes = std::fs::read(path)?;
     let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
     let marker = b"<AppendedData encoding=\"raw\">\n_";
@@ -127,11 +190,16 @@ pub fn read_f32_array(path: &Path, name: &str) -> std::io::Result<Vec<f32>> {
         .next()
         .and_then(|s| s.parse().ok())
         .ok_or_else(|| bad("bad offset"))?;
-    let b = &bytes[start + off..];
-    let len = u64::from_le_bytes(b[..8].try_into().unwrap()) as usize;
-    Ok(b[8..8 + len]
+    let b = bytes
+        .get(start + off..start + off + 8)
+        .ok_or_else(|| bad("offset past the end"))?;
+    let len = u64::from_le_bytes(b.try_into().unwrap()) as usize;
+    let data = bytes
+        .get(start + off + 8..start + off + 8 + len)
+        .ok_or_else(|| bad("array past the end"))?;
+    Ok(data
         .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .map(|c| c.try_into().unwrap())
         .collect())
 }
 
@@ -157,5 +225,25 @@ mod tests {
             read_f32_array(&p, "Points").unwrap(),
             vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
         );
+        assert_eq!(read_u32_array(&p, "id").unwrap(), vec![4, 9]);
+        assert!(read_f32_array(&p, "velocity").is_err());
+    }
+
+    #[test]
+    fn pvtu_names_its_pieces_and_their_arrays() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.pvtu");
+        let pieces = vec!["a_r0.vtu".to_string(), "a_r1.vtu".to_string()];
+        write_pvtu(
+            &p,
+            &[Field::Vector("velocity", &[]), Field::UInt("id", &[])],
+            &pieces,
+        )
+        .unwrap();
+        assert_eq!(read_pvtu_pieces(&p).unwrap(), pieces);
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text
+            .contains("<PDataArray type=\"Float32\" Name=\"velocity\" NumberOfComponents=\"3\"/>"));
+        assert!(text.contains("<PDataArray type=\"UInt32\" Name=\"id\" NumberOfComponents=\"1\"/>"));
     }
 }
