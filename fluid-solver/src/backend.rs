@@ -43,6 +43,18 @@ pub trait FluidBackend<const D: usize> {
     fn write_pieces(&mut self, _stem: &std::path::Path) -> Option<anyhow::Result<usize>> {
         None
     }
+    /// A backend on ranks samples `probes` at time `t` from only the particles they read, gathered
+    /// on rank 0 ([`crate::probes::Footprint`]); `None` (every other backend, or when the whole state
+    /// is at hand already): the loop samples [`FluidBackend::state`].
+    fn sample_probes(
+        &mut self,
+        _probes: &[crate::probes::Probe<D>],
+        _params: &crate::physics::params::FluidParams<D>,
+        _domain: &sph_core::lattice::Aabb<D>,
+        _t: f64,
+    ) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// A backend whose last wall particles are a structure that moves (docs/physics.md, "Fluid-structure

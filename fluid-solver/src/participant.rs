@@ -222,10 +222,7 @@ fn drive<const D: usize, B: CoupledFluid<D>>(
     let params = &setup.params;
     let hash = ckpt::case_hash(case);
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs
-        .iter()
-        .map(|s| Probe::from_spec(s, &setup.moving, setup.walls.len()))
-        .collect();
+    let probes = Probe::of_case(setup);
     // Moving walls (prescribed motion) sit in the backend's structure before the solid's particles.
     let n_m = moving::count(&setup.moving);
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
@@ -517,8 +514,7 @@ fn sample<const D: usize, B: FluidBackend<D>>(
     rec: &mut Record,
     t: f64,
 ) -> anyhow::Result<()> {
-    let (f, w) = fluid.state();
-    let values = Probe::sample_all(probes, f, w, &setup.params, &setup.domain, t);
+    let values = crate::probes::sample_from(fluid, probes, &setup.params, &setup.domain, t);
     outputs.write_probes(t, &values)?;
     rec.history_t.push(t);
     for (h, v) in rec.history.iter_mut().zip(&values) {

@@ -130,6 +130,18 @@ fn followed<const D: usize>(point: &Vect<D>, follow: &Option<Motion>, t: f64) ->
 }
 
 impl<const D: usize> Probe<D> {
+    /// The probes of a checked case (`fluid.probes`), in order.
+    pub fn of_case(setup: &crate::setup::Setup<D>) -> Vec<Self> {
+        setup
+            .case
+            .fluid
+            .probes
+            .iter()
+            .flatten()
+            .map(|s| Self::from_spec(s, &setup.moving, setup.walls.len()))
+            .collect()
+    }
+
     /// From a checked spec of a case whose moving groups are `moving`, after `n_fixed` fixed walls.
     pub fn from_spec(spec: &ProbeSpec, moving: &[MovingGroup<D>], n_fixed: usize) -> Self {
         let follow = spec.group.as_ref().map(|g| {
@@ -297,6 +309,110 @@ impl<const D: usize> Probe<D> {
                     0.0
                 }
             }
+        }
+    }
+}
+
+/// The particles a set of probes reads at one time, as boxes: every fluid particle that enters a
+/// probe's value lies in a fluid box, every wall particle in a wall box; and, for each front probe,
+/// the particle furthest along its axis among those with enough neighbours. A run on ranks gathers
+/// only these on rank 0 for its probes (`crate::ranks`): a probe's value sums the same particles in
+/// the same (id) order as from every particle, so it has the same bits.
+#[derive(Clone, Debug, Default)]
+pub struct Footprint<const D: usize> {
+    /// Boxes of the fluid particles read.
+    pub fluid: Vec<Aabb<D>>,
+    /// Boxes of the wall particles read.
+    pub walls: Vec<Aabb<D>>,
+    /// Front probes: (axis, minimum neighbours).
+    pub fronts: Vec<(usize, u32)>,
+}
+
+impl<const D: usize> Footprint<D> {
+    /// The footprint of `probes` at time `t`, the wall particles at `walls` (every one, in the order
+    /// of the run's walls).
+    pub fn of(probes: &[Probe<D>], t: f64, walls: &[Vect<D>], params: &FluidParams<D>) -> Self {
+        let s = params.kernel.support();
+        let around = |x: &Vect<D>, r: Real| Aabb {
+            min: x.map(|c| c - r),
+            max: x.map(|c| c + r),
+        };
+        let mut fp = Self::default();
+        for p in probes {
+            match p {
+                Probe::Front {
+                    axis,
+                    min_neighbours,
+                } => fp.fronts.push((*axis, *min_neighbours)),
+                Probe::Pressure { point, follow } => {
+                    fp.fluid.push(around(&followed(point, follow, t), s))
+                }
+                Probe::Elevation { point, follow } => {
+                    let mut b = around(&followed(point, follow, t), s);
+                    b.min[D - 1] = Real::NEG_INFINITY;
+                    b.max[D - 1] = Real::INFINITY;
+                    fp.fluid.push(b);
+                }
+                Probe::WallForce { region, range, .. } => {
+                    // the probed walls' box, grown by the reach of a wall's force: the fluid within a
+                    // support; with the corrected gradient, their neighbours' correction matrices
+                    // (fluid and walls within a support of those)
+                    let mut b: Option<Aabb<D>> = None;
+                    for x in &walls[range.clone().unwrap_or(0..walls.len())] {
+                        if region.as_ref().is_some_and(|r| !r.contains(x, 0.0)) {
+                            continue;
+                        }
+                        let b = b.get_or_insert(Aabb { min: *x, max: *x });
+                        b.min = b.min.inf(x);
+                        b.max = b.max.sup(x);
+                    }
+                    let reach = match params.pressure_gradient {
+                        PressureGradient::Corrected => 2.0 * s,
+                        _ => s,
+                    };
+                    if let Some(b) = b {
+                        let grown = Aabb {
+                            min: b.min.map(|c| c - reach),
+                            max: b.max.map(|c| c + reach),
+                        };
+                        fp.fluid.push(grown);
+                        fp.walls.push(grown);
+                    }
+                }
+            }
+        }
+        fp
+    }
+
+    /// Whether a fluid particle at `x` may enter a probe (the fronts' particles aside).
+    pub fn reads_fluid(&self, x: &Vect<D>) -> bool {
+        self.fluid.iter().any(|b| b.contains(x, 0.0))
+    }
+
+    /// Whether a wall particle at `x` may enter a probe.
+    pub fn reads_wall(&self, x: &Vect<D>) -> bool {
+        self.walls.iter().any(|b| b.contains(x, 0.0))
+    }
+}
+
+/// Every probe's value at time `t` from `backend`: from the particles the backend gathers for them
+/// where it can ([`crate::backend::FluidBackend::sample_probes`], a run on ranks), else from its
+/// state.
+pub fn sample_from<const D: usize, B: crate::backend::FluidBackend<D>>(
+    backend: &mut B,
+    probes: &[Probe<D>],
+    params: &FluidParams<D>,
+    domain: &Aabb<D>,
+    t: f64,
+) -> Vec<f64> {
+    if probes.is_empty() {
+        return Vec::new();
+    }
+    match backend.sample_probes(probes, params, domain, t) {
+        Some(v) => v,
+        None => {
+            let (f, w) = backend.state();
+            Probe::sample_all(probes, f, w, params, domain, t)
         }
     }
 }

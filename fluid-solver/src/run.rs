@@ -190,10 +190,7 @@ pub fn run_with<const D: usize, B: MovingWalls<D>>(
     let case = &setup.case;
     let params = &setup.params;
     let specs = case.fluid.probes.clone().unwrap_or_default();
-    let probes: Vec<Probe<D>> = specs
-        .iter()
-        .map(|s| Probe::from_spec(s, &setup.moving, setup.walls.len()))
-        .collect();
+    let probes = Probe::of_case(setup);
     let mut moved = StructureMotion::<D>::default();
     let names: Vec<String> = specs.iter().map(|p| p.name.clone()).collect();
     let resumed = resume.is_some();
@@ -265,8 +262,8 @@ pub fn run_with<const D: usize, B: MovingWalls<D>>(
             let next_probe = ls.k_probe as f64 * probe_every;
             let next_out = ls.k_out as f64 * out_every;
             if ls.t + tol >= next_probe {
-                let (fluid, walls) = backend.state();
-                let values = Probe::sample_all(&probes, fluid, walls, params, &setup.domain, ls.t);
+                let values =
+                    crate::probes::sample_from(&mut backend, &probes, params, &setup.domain, ls.t);
                 outputs.write_probes(ls.t, &values)?;
                 history_t.push(ls.t);
                 for (h, v) in history.iter_mut().zip(&values) {
@@ -575,7 +572,7 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
             signal_hook::flag::register(sig, ignored.clone())
                 .context("installing the signal handler")?;
         }
-        f.follow()
+        f.follow(&Probe::of_case(setup))
             .with_context(|| format!("rank {rank} of {ranks}"))?;
         Ok(None)
     }

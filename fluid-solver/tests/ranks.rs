@@ -4,6 +4,9 @@
 //!   velocity, density and pressure (matched by id), and the probes (the surge front; the water's
 //!   vertical force on the floor under the column), sampled every 50 steps.
 //! * Mass is exact: every particle is on exactly one rank at every sample.
+//! * Probes sampled from only the particles they read (`fluid_solver::probes::Footprint`, what rank 0 gathers for them)
+//!   have the bits of probes sampled from every particle: fronts, pressures, elevations and wall
+//!   forces (with the corrected gradient too, whose reach is two supports), from far fewer particles.
 //! * The run on one rank and the plain CPU backend, which orders the particles within a cell
 //!   differently (so sums are taken in another order), agree to round-off, which the flow amplifies:
 //!   the front within 0.1 dx at every sample and the floor force's RMS difference within twice the
@@ -46,7 +49,28 @@ fn probes() -> Vec<Probe<2>> {
         .collect()
 }
 
-/// One run on `ranks` thread ranks: the probes at each sample and the final particles (by id).
+/// Every kind of probe: the front, pressures (in the column, at the front's path, in the air),
+/// elevations (through the column and beyond it), and wall forces on the floor under the column and
+/// on the left wall.
+fn every_kind() -> Vec<Probe<2>> {
+    [
+        "name = 'front'\nkind = 'front'",
+        "name = 'p1'\nkind = 'pressure'\npoint = [0.05, 0.05]",
+        "name = 'p2'\nkind = 'pressure'\npoint = [0.4, 0.01]",
+        "name = 'p3'\nkind = 'pressure'\npoint = [0.3, 0.5]",
+        "name = 'h1'\nkind = 'elevation'\npoint = [0.06, 0.0]",
+        "name = 'h2'\nkind = 'elevation'\npoint = [0.25, 0.0]",
+        "name = 'floor'\nkind = 'wall-force'\naxis = 'y'\nregion = { min = [-0.1, -0.1], max = [0.15, 0.0] }",
+        "name = 'left'\nkind = 'wall-force'\naxis = 'x'\nregion = { min = [-0.1, 0.0], max = [0.0, 0.3] }",
+    ]
+    .iter()
+    .map(|t| Probe::from_spec(&toml::from_str(t).unwrap(), &[], 0))
+    .collect()
+}
+
+/// One run on `ranks` thread ranks: the probes at each sample and the final particles (by id). At
+/// each sample, [`every_kind`] sampled from what the probes read must equal them sampled from every
+/// particle, to the bit.
 fn on_ranks(s: &Setup<2>, ranks: usize, end: f64) -> (Vec<Vec<f64>>, FluidState<2>) {
     let handles: Vec<_> = ThreadComm::group(ranks)
         .into_iter()
@@ -71,6 +95,7 @@ fn on_ranks(s: &Setup<2>, ranks: usize, end: f64) -> (Vec<Vec<f64>>, FluidState<
                     );
                 }
                 let probes = probes();
+                let kinds = every_kind();
                 let mut samples = Vec::new();
                 let (mut t, mut step) = (0.0f64, 0usize);
                 let mut last = None;
@@ -83,7 +108,21 @@ fn on_ranks(s: &Setup<2>, ranks: usize, end: f64) -> (Vec<Vec<f64>>, FluidState<
                                 "each particle on exactly one rank"
                             );
                             samples.push(Probe::sample_all(&probes, &fs, &ws, &p, &domain, t));
+                            let all = Probe::sample_all(&kinds, &fs, &ws, &p, &domain, t);
+                            let (read, rw) = f.gather_for_probes(&kinds, t, 0).unwrap().unwrap();
+                            let few = Probe::sample_all(&kinds, &read, &rw, &p, &domain, t);
+                            let bits =
+                                |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                            assert_eq!(bits(&few), bits(&all), "t = {t}: {few:?} against {all:?}");
+                            assert!(
+                                read.len() < fs.len() / 2,
+                                "the probes read {} of {} particles",
+                                read.len(),
+                                fs.len()
+                            );
                             last = Some(fs);
+                        } else {
+                            f.gather_for_probes(&kinds, t, 0).unwrap();
                         }
                     }
                     if t >= end {

@@ -186,7 +186,7 @@ pub fn follow_start<const D: usize, C: Comm>(setup: &Setup<D>, mut comm: C) -> a
             }
         }
     };
-    build(setup, start, comm)?.follow()?;
+    build(setup, start, comm)?.follow(&crate::probes::Probe::of_case(setup))?;
     Ok(())
 }
 

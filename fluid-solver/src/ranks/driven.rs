@@ -8,7 +8,10 @@ use sph_core::{Real, Vect};
 use super::fluid::{RankError, RankFluid};
 use super::Comm;
 use crate::backend::{CoupledFluid, FluidBackend, MovingWalls, StepStats};
+use crate::physics::params::FluidParams;
+use crate::probes::Probe;
 use crate::state::{FluidState, StructureMotion, WallState};
+use sph_core::lattice::Aabb;
 
 /// What rank 0 tells the others to do next.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +36,8 @@ enum Command<const D: usize> {
     Restore,
     /// Write this rank's piece of the particle output with this path stem.
     Pieces(std::path::PathBuf),
+    /// Send rank 0 what the probes read at this time.
+    Probes(f64),
 }
 
 fn put<const D: usize>(b: &mut Vec<u8>, v: &Vect<D>) {
@@ -76,6 +81,10 @@ impl<const D: usize> Command<D> {
                 b.push(9);
                 b.extend_from_slice(stem.as_os_str().as_bytes());
             }
+            Command::Probes(t) => {
+                b.push(10);
+                b.extend_from_slice(&t.to_le_bytes());
+            }
         }
         b
     }
@@ -111,6 +120,9 @@ impl<const D: usize> Command<D> {
             (6, 1) => Some(Command::Forces),
             (7, 1) => Some(Command::Save),
             (8, 1) => Some(Command::Restore),
+            (10, 9) => Some(Command::Probes(f64::from_le_bytes(
+                b[1..9].try_into().unwrap(),
+            ))),
             (9, _) => {
                 use std::os::unix::ffi::OsStrExt;
                 Some(Command::Pieces(std::ffi::OsStr::from_bytes(&b[1..]).into()))
@@ -146,8 +158,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     }
 
     /// A rank other than 0: does what rank 0's [`Driven`] tells it until the run ends (rank 0's
-    /// `Driven` dropped), or a rank stops.
-    pub fn follow(mut self) -> Result<(), RankError> {
+    /// `Driven` dropped), or a rank stops; `probes` are the run's (rank 0 samples them from what the
+    /// ranks send it).
+    pub fn follow(mut self, probes: &[Probe<D>]) -> Result<(), RankError> {
         loop {
             match self.command(Command::Stop)? {
                 Command::Step(dt) => {
@@ -167,6 +180,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                 }
                 Command::Save => self.save_snapshot(),
                 Command::Pieces(stem) => self.write_piece(&stem)?,
+                Command::Probes(t) => {
+                    self.gather_for_probes(probes, t, 0)?;
+                }
                 Command::Restore => {
                     if !self.restore_snapshot() {
                         return Err(RankError::NoSnapshot);
@@ -305,6 +321,32 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
         })
     }
 
+    /// From what the probes read, gathered from the ranks; `None` where the whole state is gathered
+    /// already (an output or a checkpoint at this time), or a rank has stopped.
+    fn sample_probes(
+        &mut self,
+        probes: &[Probe<D>],
+        params: &FluidParams<D>,
+        domain: &Aabb<D>,
+        t: f64,
+    ) -> Option<Vec<f64>> {
+        if self.fresh || self.failed {
+            return None;
+        }
+        let r = self
+            .f
+            .command(Command::Probes(t))
+            .and_then(|_| self.f.gather_for_probes(probes, t, 0));
+        match r {
+            Ok(Some((f, w))) => Some(Probe::sample_all(probes, &f, &w, params, domain, t)),
+            Ok(None) => unreachable!("rank 0 gathers"),
+            Err(e) => {
+                self.keep(e);
+                None
+            }
+        }
+    }
+
     /// Every rank's particles in id order, and the walls (kept from the last gather if a rank has
     /// stopped; see `FluidBackend::failure`).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
@@ -424,6 +466,7 @@ mod tests {
             Command::Save,
             Command::Restore,
             Command::Pieces("out/fluid/fluid_00012".into()),
+            Command::Probes(0.125),
         ] {
             assert_eq!(Command::decode(&c.encode()), Some(c.clone()));
         }

@@ -32,6 +32,7 @@ use crate::backend::StepStats;
 use crate::case::{DensityMethod, PressureGradient, Shifting, StructurePressure, WallPressure};
 use crate::cpu::CpuFluid;
 use crate::physics::params::FluidParams;
+use crate::probes::{Footprint, Probe};
 use crate::state::{FluidState, StructureMotion, WallState};
 
 /// The halo's width in kernel supports `s` for `params`: the reach of a step's chain of sums plus
@@ -712,28 +713,89 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         Ok(pos)
     }
 
-    /// The particles of every rank in id order: on `root` only with `Some(root)`, on every rank with
-    /// `None`.
-    fn all_particles(&mut self, root: Option<usize>) -> Result<Option<FluidState<D>>, RankError> {
+    /// Every rank's particles (in id order) and the walls (each wall particle's state from the rank
+    /// whose part holds it), on `root`; `None` on the other ranks. Every rank must call it. For
+    /// outputs and checkpoints.
+    pub fn gather(
+        &mut self,
+        root: usize,
+    ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
+        self.gather_where(root, |_, _| true, |_| true)
+    }
+
+    /// What `probes` read at time `t` ([`Footprint`]), on `root`: the fluid particles they read (in
+    /// id order), and every wall particle at its position, with the state of those they read (the
+    /// others at rest). Probes sampled from it have the bits of probes sampled from [`RankFluid::gather`].
+    /// Every rank must call it.
+    pub fn gather_for_probes(
+        &mut self,
+        probes: &[Probe<D>],
+        t: f64,
+        root: usize,
+    ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
         let me = self.rank();
+        let walls = self.all_wall_positions();
+        let fp = Footprint::of(probes, t, &walls, self.inner.params());
         let f = &self.inner.fluid;
+        let d = &self.decomp;
+        // each front probe's particle on this rank (the furthest along the axis of those it owns)
+        let mut picks: Vec<usize> = fp
+            .fronts
+            .iter()
+            .filter_map(|&(axis, min)| {
+                (0..f.len())
+                    .filter(|&i| f.neighbours[i] >= min && d.owner(&f.pos[i]) == me)
+                    .max_by(|&a, &b| f.pos[a][axis].total_cmp(&f.pos[b][axis]))
+            })
+            .collect();
+        picks.sort_unstable();
+        self.gather_where(
+            root,
+            |f, i| fp.reads_fluid(&f.pos[i]) || picks.binary_search(&i).is_ok(),
+            |id| fp.reads_wall(&walls[id as usize]),
+        )
+    }
+
+    /// Every wall particle's position: the fixed walls, then the moving ones (which every rank holds).
+    fn all_wall_positions(&self) -> Vec<Vect<D>> {
+        let w = &self.inner.walls;
+        let mut pos = self.wall_pos.clone();
+        pos.extend_from_slice(&w.pos[w.len() - self.n_structure..]);
+        pos
+    }
+
+    /// The fluid particles `i` with `fluid(local fluid, i)` and the wall particles with `wall(global
+    /// index)` of every rank, each from the rank that owns it, on `root`: the fluid in id order, every
+    /// wall particle at its position with the state of those chosen. `None` on the other ranks.
+    fn gather_where(
+        &mut self,
+        root: usize,
+        fluid: impl Fn(&FluidState<D>, usize) -> bool,
+        wall: impl Fn(u32) -> bool,
+    ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
+        let me = self.rank();
+        let ranks = self.ranks();
+        let (f, w, d) = (&self.inner.fluid, &self.inner.walls, &self.decomp);
         let mut mine = Vec::new();
-        for (i, x) in f.pos.iter().enumerate() {
-            if self.decomp.owner(x) == me {
+        for i in 0..f.len() {
+            if d.owner(&f.pos[i]) == me && fluid(f, i) {
                 put_particle(&mut mine, f, i);
             }
         }
-        let send = (0..self.ranks())
-            .map(|r| {
-                if root.is_none_or(|root| root == r) {
-                    mine.clone()
-                } else {
-                    Vec::new()
-                }
-            })
-            .collect();
-        let got = self.comm.all_to_all(send)?;
-        if root.is_some_and(|root| root != me) {
+        let mut mine_w = Vec::new();
+        for k in 0..w.len() {
+            if d.owner(&w.pos[k]) == me && wall(self.wall_ids[k]) {
+                put_wall(&mut mine_w, w, k, self.wall_ids[k]);
+            }
+        }
+        let to_root = |b: Vec<u8>| {
+            let mut send = vec![Vec::new(); ranks];
+            send[root] = b;
+            send
+        };
+        let got = self.comm.all_to_all(to_root(mine))?;
+        let got_w = self.comm.all_to_all(to_root(mine_w))?;
+        if me != root {
             return Ok(None);
         }
         let mut all = FluidState::default();
@@ -743,46 +805,19 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         let mut order: Vec<u32> = (0..all.len() as u32).collect();
         order.sort_unstable_by_key(|&k| all.id[k as usize]);
         all.permute(&order);
-        Ok(Some(all))
-    }
-
-    /// Every rank's particles (in id order) and the walls (each wall particle's state from the rank
-    /// whose part holds it), on `root`; `None` on the other ranks. Every rank must call it. For
-    /// outputs and probes.
-    pub fn gather(
-        &mut self,
-        root: usize,
-    ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
-        let fluid = self.all_particles(Some(root))?;
-        let me = self.rank();
-        let w = &self.inner.walls;
-        let mut mine = Vec::new();
-        for (k, x) in w.pos.iter().enumerate() {
-            if self.decomp.owner(x) == me {
-                put_wall(&mut mine, w, k, self.wall_ids[k]);
-            }
-        }
-        let send = (0..self.ranks())
-            .map(|r| if r == root { mine.clone() } else { Vec::new() })
-            .collect();
-        let got = self.comm.all_to_all(send)?;
-        let Some(fluid) = fluid else {
-            return Ok(None);
-        };
         // the fixed walls, then the moving ones as every rank holds them, then each wall's state
         // from the rank whose part holds it
         let w = &self.inner.walls;
         let start = w.len() - self.n_structure;
-        let mut pos = self.wall_pos.clone();
-        pos.extend_from_slice(&w.pos[start..]);
-        let mut walls = WallState::fixed(pos, self.inner.params.rho0);
+        let mut walls = WallState::fixed(self.all_wall_positions(), self.inner.params.rho0);
         let s = walls.len() - self.n_structure;
         walls.vel[s..].copy_from_slice(&w.vel[start..]);
         walls.acc[s..].copy_from_slice(&w.acc[start..]);
-        for (r, buf) in got.iter().enumerate() {
+        walls.mass_scale = crate::cpu::structure_scale(s, self.n_structure, &self.structure_scale);
+        for (r, buf) in got_w.iter().enumerate() {
             read_walls(&mut walls, buf, r)?;
         }
-        Ok(Some((fluid, walls)))
+        Ok(Some((all, walls)))
     }
 
     /// The global statistics of the local state: the largest over each rank's own particles, reduced.
