@@ -244,6 +244,17 @@ impl<const D: usize, C: Comm> Drop for Driven<D, C> {
         if !self.failed {
             let _ = self.f.command(Command::Stop);
         }
+        let t = self.f.timing();
+        if t.steps_s > 0.0 {
+            tracing::info!(
+                "ranks: rank 0 of {} stepped for {:.2} s: {:.1}% in the exchange before each step, \
+                 {:.1}% in messages (the exchange's and the step's reduction, waits included)",
+                self.f.ranks(),
+                t.steps_s,
+                100.0 * t.exchange_s / t.steps_s,
+                100.0 * t.messages_s / t.steps_s
+            );
+        }
     }
 }
 

@@ -89,7 +89,7 @@ pub enum RankError {
     #[error(transparent)]
     Comm(#[from] CommError),
     /// The fluid cannot be split among the ranks.
-    #[error("the fluid cannot be split among the ranks: {0}")]
+    #[error("the fluid cannot be split among the ranks")]
     Decomp(#[from] DecompError),
     /// An option the decomposition does not carry yet.
     #[error("{key} = \"{value}\" is not supported on ranks yet: {why}")]
@@ -175,6 +175,20 @@ pub struct RankFluid<const D: usize, C: Comm> {
     structure_scale: Vec<Real>,
     /// The state at a coupled window's start ([`RankFluid::save_snapshot`]).
     snapshot: Option<Box<Snapshot<D>>>,
+    /// Where the steps' time went.
+    timing: RankTiming,
+}
+
+/// Seconds of a rank's steps spent on the decomposition, for the log at the end of a run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RankTiming {
+    /// The whole of each step (exchange, step, reduction).
+    pub steps_s: f64,
+    /// The exchange before each step: packing, the message, unpacking and the sort into rank order.
+    pub exchange_s: f64,
+    /// The exchange's message and the statistics' reduction alone (waiting for the other ranks
+    /// included): what overlapping them with the interior's work could hide at most.
+    pub messages_s: f64,
 }
 
 /// What a coupled window changes on a rank, for an implicit scheme's repetition of it.
@@ -362,6 +376,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             n_structure,
             structure_scale,
             snapshot: None,
+            timing: RankTiming::default(),
         };
         me.last = me.reduce_stats()?;
         Ok(me)
@@ -447,6 +462,13 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     }
 
     fn step_with(&mut self, dt: Real, tau: Option<Real>) -> Result<StepStats, RankError> {
+        let t0 = std::time::Instant::now();
+        let r = self.step_timed(dt, tau);
+        self.timing.steps_s += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn step_timed(&mut self, dt: Real, tau: Option<Real>) -> Result<StepStats, RankError> {
         let limit = MAX_MOVE * self.inner.params.kernel.support();
         let moved = (self.last.u_max + 0.5 * dt * self.last.a_max) * dt;
         if moved.is_nan() || moved > limit {
@@ -573,9 +595,16 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
     /// Sends this rank's particles to the ranks whose halo they lie in and takes the others' in place
     /// of the old halo.
     fn exchange(&mut self) -> Result<(), RankError> {
+        let t0 = std::time::Instant::now();
         let local = self.moved(None)?;
         self.inner.fluid = local;
+        self.timing.exchange_s += t0.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// Where this rank's steps' time went so far.
+    pub fn timing(&self) -> RankTiming {
+        self.timing
     }
 
     /// This rank's particles and halo after an exchange: each rank's own particles (under the
@@ -626,7 +655,10 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             );
         let mut local = std::mem::take(&mut self.inner.fluid);
         local.permute(&keep);
-        for (r, buf) in self.comm.all_to_all(send)?.iter().enumerate() {
+        let t0 = std::time::Instant::now();
+        let got = self.comm.all_to_all(send)?;
+        self.timing.messages_s += t0.elapsed().as_secs_f64();
+        for (r, buf) in got.iter().enumerate() {
             if r != me {
                 read_particles(&mut local, buf, r)?;
             }
@@ -837,7 +869,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             })
             .reduce(|| (0.0, 0.0), |x, y| (nan_max(x.0, y.0), nan_max(x.1, y.1)));
         let mut m = [u2, a2];
+        let t0 = std::time::Instant::now();
         self.comm.all_reduce_max(&mut m)?;
+        self.timing.messages_s += t0.elapsed().as_secs_f64();
         Ok(StepStats {
             u_max: (m[0] as Real).sqrt(),
             a_max: (m[1] as Real).sqrt(),
