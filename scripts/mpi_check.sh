@@ -74,7 +74,7 @@ grep -q '"backend": "cpu on 2 ranks' "$tmp/gate2/fluid/summary.json" || {
   exit 1
 }
 # each particle output in one piece per rank, the PVD listing the .pvtu files
-n=$(grep -c '\.pvtu"' "$tmp/gate2/fluid/fluid.pvd")
+n=$(grep -c '\.pvtu"' "$tmp/gate2/fluid/fluid.pvd" || true)
 [ "$n" = 3 ] && [ -f "$tmp/gate2/fluid/fluid/fluid_00002_r1.vtu" ] || {
   echo "FAILED: $n .pvtu outputs in the coupled fluid's PVD, expected 3"
   exit 1
@@ -85,7 +85,7 @@ done
 
 # A rank killed mid-run: the coupler ends the run, naming the fluid; nothing is left running and no
 # shared memory (iceoryx2's or Open MPI's) is left behind.
-shm() { ls /dev/shm /tmp/iceoryx2/services /tmp/iceoryx2/nodes 2>/dev/null | sort; }
+shm() { { ls /dev/shm /tmp/iceoryx2/services /tmp/iceoryx2/nodes 2>/dev/null || true; } | sort; }
 before=$(shm)
 "$coupler" run "${gate[@]}" --out "$tmp/killed" --end-time 1 --set "$launcher" >"$tmp/killed.log" 2>&1 &
 pid=$!
@@ -93,6 +93,11 @@ for _ in $(seq 600); do
   grep -q 'window [0-9]*/' "$tmp/killed.log" && break
   sleep 0.1
 done
+grep -q 'window [0-9]*/' "$tmp/killed.log" || {
+  cat "$tmp/killed.log"
+  echo "FAILED: the coupled run did not start within 60 s"
+  exit 1
+}
 victim=
 for p in $(pgrep -f "fluid-solver participant" || true); do
   if tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx 'OMPI_COMM_WORLD_RANK=1'; then

@@ -10,10 +10,30 @@ use fluid_solver::ranks::Comm;
 use fluid_solver::run::{on_thread_ranks, run_ranks};
 use fluid_solver::setup::{AnySetup, Setup};
 
-/// The refusal of `--pieces` without ranks.
-pub const PIECES_WITHOUT_RANKS: &str =
-    "error: --pieces writes one VTU piece per rank: give --ranks N, or \
-     run under mpirun (a build with --features mpi); without ranks each output is one file";
+/// Runs `job` on ranks if the command line or the launcher asks for them (`--ranks N`, or an MPI
+/// launcher: under one, a build with MPI runs on ranks even on one process, so that a restart on `-np
+/// 1` continues a run on ranks to the bit), returning the exit code; else gives `setup` back, having
+/// refused `--pieces` (exit code 2), which needs ranks. `None`: not on ranks.
+pub fn if_asked(
+    setup: &AnySetup,
+    backend: BackendKind,
+    case: &Path,
+    job: Job<'_>,
+    ranks: Ranks,
+) -> Option<ExitCode> {
+    let launched = mpi_launch_size();
+    if ranks.threads.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
+        return Some(run(setup, backend, case, job, ranks));
+    }
+    if ranks.pieces {
+        eprintln!(
+            "error: --pieces writes one VTU piece per rank: give --ranks N, or run under mpirun (a \
+             build with --features mpi); without ranks each output is one file"
+        );
+        return Some(ExitCode::from(2));
+    }
+    None
+}
 
 /// What the ranks run.
 pub enum Job<'a> {
@@ -61,14 +81,14 @@ pub fn mpi_launch_size() -> Option<usize> {
 /// job. A case or command line the ranks cannot run is refused (exit code 2) before anything is
 /// written.
 pub fn run(
-    setup: AnySetup,
+    setup: &AnySetup,
     backend: BackendKind,
     case: &Path,
     job: Job<'_>,
     ranks: Ranks,
 ) -> ExitCode {
     let threads = ranks.threads;
-    let refused = match &setup {
+    let refused = match setup {
         AnySetup::D2(s) => refusal(s, backend, threads),
         AnySetup::D3(s) => refusal(s, backend, threads),
     };
@@ -77,8 +97,8 @@ pub fn run(
         return ExitCode::from(2);
     }
     let result = match setup {
-        AnySetup::D2(s) => on_ranks(&s, case, job, ranks),
-        AnySetup::D3(s) => on_ranks(&s, case, job, ranks),
+        AnySetup::D2(s) => on_ranks(s, case, job, ranks),
+        AnySetup::D3(s) => on_ranks(s, case, job, ranks),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -134,23 +134,16 @@ fn dispatch(cli: Cli) -> ExitCode {
                 }
             };
             let backend = case_backend(&setup);
-            let launched = launch::mpi_launch_size();
-            // Under a launcher, a build with MPI runs on ranks even on one process (a restart on
-            // `-np 1` then continues a run on ranks to the bit).
-            if ranks.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
-                let job = launch::Job::Run {
-                    out: &out,
-                    restart: restart.as_deref(),
-                };
-                let ranks = launch::Ranks {
-                    threads: ranks,
-                    pieces,
-                };
-                return launch::run(setup, backend, &case, job, ranks);
-            }
-            if pieces {
-                eprintln!("{}", launch::PIECES_WITHOUT_RANKS);
-                return ExitCode::from(2);
+            let job = launch::Job::Run {
+                out: &out,
+                restart: restart.as_deref(),
+            };
+            let ranks = launch::Ranks {
+                threads: ranks,
+                pieces,
+            };
+            if let Some(code) = launch::if_asked(&setup, backend, &case, job, ranks) {
+                return code;
             }
             if let Some(arg) = restart {
                 let gpu = match open_gpu(backend) {
@@ -244,25 +237,20 @@ fn dispatch(cli: Cli) -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
-            let launched = launch::mpi_launch_size();
-            if ranks.is_some() || launched.is_some_and(|n| n > 1 || cfg!(feature = "mpi")) {
-                let backend = case_backend(&setup);
-                let job = launch::Job::Participant {
-                    run_id: &run_id,
-                    out: &out,
-                    restart: restart.as_deref(),
-                };
-                let ranks = launch::Ranks {
-                    threads: ranks,
-                    pieces,
-                };
-                return launch::run(setup, backend, &case, job, ranks);
+            let job = launch::Job::Participant {
+                run_id: &run_id,
+                out: &out,
+                restart: restart.as_deref(),
+            };
+            let ranks = launch::Ranks {
+                threads: ranks,
+                pieces,
+            };
+            let backend = case_backend(&setup);
+            if let Some(code) = launch::if_asked(&setup, backend, &case, job, ranks) {
+                return code;
             }
-            if pieces {
-                eprintln!("{}", launch::PIECES_WITHOUT_RANKS);
-                return ExitCode::from(2);
-            }
-            let gpu = match open_gpu(case_backend(&setup)) {
+            let gpu = match open_gpu(backend) {
                 Ok(g) => g,
                 Err(e) => {
                     eprintln!("error: {e:#}");

@@ -129,7 +129,6 @@ impl Outputs {
     }
 }
 
-/// Writes `dir/case.toml`: the resolved case with a provenance comment.
 /// The file of rank `rank`'s piece of output `stem` (`fluid_00003_r2.vtu`).
 pub fn piece_name(stem: &str, rank: usize) -> String {
     format!("{stem}_r{rank}.vtu")
@@ -186,6 +185,7 @@ pub fn write_piece<const D: usize>(
     write_vtu(path, &a.pts, &fields(&a))
 }
 
+/// Writes `dir/case.toml`: the resolved case with a provenance comment.
 fn write_case(dir: &Path, case: &FluidCase, source: &Path) -> anyhow::Result<()> {
     let toml = toml::to_string_pretty(case).context("serialising the resolved case")?;
     let header = format!(

@@ -191,11 +191,12 @@ pub fn run_participant_ranks<const D: usize, C: crate::ranks::Comm>(
     use crate::ranks::coupled;
     let (rank, ranks) = (comm.rank(), comm.size());
     if rank != 0 {
+        crate::run::ignore_stop_signals()?;
         coupled::follow_start(setup, comm).with_context(|| format!("rank {rank} of {ranks}"))?;
         return Ok(None);
     }
-    // `comm` moves into the closure: dropped unused if the coupler never plans the run, which ends
-    // the others' wait for the start
+    // taken by the backend's start; dropped unused on return if the coupler never plans the run,
+    // which ends the others' wait for the start (ranks as threads; under MPI the job is aborted)
     let mut comm = Some(comm);
     Participant::take_part(run_id, hello(setup), OPEN_TIMEOUT, |iface, plan| {
         drive(setup, source, out, iface, plan, restart, |start| {

@@ -333,9 +333,13 @@ impl<const D: usize> Footprint<D> {
     /// of the run's walls).
     pub fn of(probes: &[Probe<D>], t: f64, walls: &[Vect<D>], params: &FluidParams<D>) -> Self {
         let s = params.kernel.support();
+        // every box 1% of a support wider than the reach: a particle the probe counts (its distance
+        // compared in f32) is then inside whatever the rounding of the box's corners; an extra
+        // particle beyond the reach adds nothing
+        let pad = 0.01 * s;
         let around = |x: &Vect<D>, r: Real| Aabb {
-            min: x.map(|c| c - r),
-            max: x.map(|c| c + r),
+            min: x.map(|c| c - r - pad),
+            max: x.map(|c| c + r + pad),
         };
         let mut fp = Self::default();
         for p in probes {
@@ -372,8 +376,8 @@ impl<const D: usize> Footprint<D> {
                     };
                     if let Some(b) = b {
                         let grown = Aabb {
-                            min: b.min.map(|c| c - reach),
-                            max: b.max.map(|c| c + reach),
+                            min: b.min.map(|c| c - reach - pad),
+                            max: b.max.map(|c| c + reach + pad),
                         };
                         fp.fluid.push(grown);
                         fp.walls.push(grown);

@@ -565,17 +565,23 @@ pub fn run_ranks<const D: usize, C: crate::ranks::Comm>(
         )
         .map(Some)
     } else {
-        // A launcher's SIGINT or SIGTERM reaches every process: rank 0 ends the run cleanly (a
-        // last output and checkpoint, which need the others), so the others let it.
-        let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, ignored.clone())
-                .context("installing the signal handler")?;
-        }
+        ignore_stop_signals()?;
         f.follow(&Probe::of_case(setup))
             .with_context(|| format!("rank {rank} of {ranks}"))?;
         Ok(None)
     }
+}
+
+/// On a rank other than 0: SIGINT and SIGTERM (a launcher's, which reach every process; the coupler
+/// stopping a participant that is an MPI job) leave this rank running, so that rank 0 can end the run
+/// cleanly: a last output and checkpoint, which need the others.
+pub(crate) fn ignore_stop_signals() -> anyhow::Result<()> {
+    let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, ignored.clone())
+            .context("installing the signal handler")?;
+    }
+    Ok(())
 }
 
 /// Runs `rank(comm)` on `ranks` threads joined by a [`crate::ranks::threads::ThreadComm`], rank 0 on

@@ -270,13 +270,16 @@ fn plain_agrees(s: &Setup<2>, one: &[Vec<f64>], end: f64) {
 
 /// Moving walls on ranks (the flap wave maker, `cases/flap_2d.toml`, its walls turning about the foot):
 /// the fluid's force on every flap particle after each of 15 steps is the same on 1 and 3 ranks, and
-/// the same as the plain backend's, to the bit, the cuts recomputed every 7 steps. The plain backend's
+/// the same as the plain backend's, to the bit, the cuts recomputed every 5 steps. The plain backend's
 /// first cell sort puts its particles in (cell, id) order, the ranks' order, and its later sorts are
 /// stable: the two orders part only once particles have changed cells twice (measured: still the same
 /// bits after 30 steps here; on the dam break to 0.1 s they part, see above). The flap particles
 /// carry mass scales other than 1 (a structure at its own spacing, as in a coupled run), and the
 /// ranks repeat steps 9 and 10 from a snapshot after first stepping them with the flap elsewhere (an
-/// implicit scheme's repeated window): the repetition must give the bits of the plain run.
+/// implicit scheme's repeated window; the cuts, recomputed every 5 steps here, change inside it): the
+/// repetition must give the bits of the plain run. After every step the case's probes (the load on
+/// the flap group, a pressure point moving with it) from what they read equal them from every
+/// particle, to the bit.
 #[test]
 fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
     use fluid_solver::backend::MovingWalls;
@@ -321,6 +324,7 @@ fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
                     s.domain,
                     scale.clone(),
                 );
+                let probes = Probe::of_case(&s);
                 let motion: Vec<_> = (0..=steps)
                     .map(|k| moving::state_at(&s.moving, k as f64 * dt as f64))
                     .collect();
@@ -332,12 +336,12 @@ fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
                     let all = FluidState::at_rest(fluid, p.rho0);
                     let mut f = RankFluid::with_structure(
                         comm,
-                        p,
+                        p.clone(),
                         all,
                         walls,
                         (&motion[0], &scale),
                         domain,
-                        7,
+                        5,
                     )
                     .unwrap();
                     let mut out = Vec::new();
@@ -353,6 +357,19 @@ fn moving_walls_give_the_plain_backends_forces_on_1_and_3_ranks() {
                         f.begin_structure_window(m);
                         f.step_coupled(dt, 0.0).unwrap();
                         out.push(f.structure_forces(0).unwrap());
+                        let t = k as f64 * dt as f64;
+                        let all = f.gather(0).unwrap();
+                        let read = f.gather_for_probes(&probes, t, 0).unwrap();
+                        if let (Some((fs, ws)), Some((rf, rw))) = (all, read) {
+                            let bits =
+                                |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                            assert_eq!(
+                                bits(Probe::sample_all(&probes, &rf, &rw, &p, &domain, t)),
+                                bits(Probe::sample_all(&probes, &fs, &ws, &p, &domain, t)),
+                                "step {k}: the probes from what they read"
+                            );
+                            assert!(rf.len() < fs.len());
+                        }
                     }
                     out
                 })

@@ -119,7 +119,8 @@ impl<const D: usize> CpuFluid<D> {
     }
 
     /// From a full state whose last `motion.len()` wall particles are the structure, at `motion` (the
-    /// window's start state; their mass scales 1), evaluated afresh (the fluid on ranks).
+    /// window's start state; their mass scales as `walls` holds them), evaluated afresh (the fluid on
+    /// ranks).
     pub(crate) fn from_state_with_structure(
         params: FluidParams<D>,
         fluid: FluidState<D>,

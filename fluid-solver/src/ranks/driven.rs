@@ -179,7 +179,13 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
                     self.structure_forces(0)?;
                 }
                 Command::Save => self.save_snapshot(),
-                Command::Pieces(stem) => self.write_piece(&stem)?,
+                Command::Pieces(stem) => match self.write_piece(&stem) {
+                    // every rank has learnt of it: rank 0 reports it and ends the run
+                    Err(e @ (RankError::Piece { .. } | RankError::PieceElsewhere(_))) => {
+                        tracing::error!("{e}")
+                    }
+                    other => other?,
+                },
                 Command::Probes(t) => {
                     self.gather_for_probes(probes, t, 0)?;
                 }
@@ -324,6 +330,8 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
             .and_then(|_| self.f.write_piece(stem));
         Some(match r {
             Ok(()) => Ok(self.f.ranks()),
+            // the ranks agree on it and go on following: the run ends as after any failed output
+            Err(e @ (RankError::Piece { .. } | RankError::PieceElsewhere(_))) => Err(e.into()),
             Err(e) => {
                 let text = e.to_string();
                 self.keep(e);

@@ -775,8 +775,13 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
             .fronts
             .iter()
             .filter_map(|&(axis, min)| {
+                // NaN positions skipped, as the probe's maximum skips them
                 (0..f.len())
-                    .filter(|&i| f.neighbours[i] >= min && d.owner(&f.pos[i]) == me)
+                    .filter(|&i| {
+                        f.neighbours[i] >= min
+                            && !f.pos[i][axis].is_nan()
+                            && d.owner(&f.pos[i]) == me
+                    })
                     .max_by(|&a, &b| f.pos[a][axis].total_cmp(&f.pos[b][axis]))
             })
             .collect();

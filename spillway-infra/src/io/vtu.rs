@@ -190,12 +190,13 @@ fn read_words(path: &Path, name: &str) -> std::io::Result<Vec<[u8; 4]>> {
         .next()
         .and_then(|s| s.parse().ok())
         .ok_or_else(|| bad("bad offset"))?;
+    let at = start.saturating_add(off);
     let b = bytes
-        .get(start + off..start + off + 8)
+        .get(at..at.saturating_add(8))
         .ok_or_else(|| bad("offset past the end"))?;
     let len = u64::from_le_bytes(b.try_into().unwrap()) as usize;
     let data = bytes
-        .get(start + off + 8..start + off + 8 + len)
+        .get(at + 8..(at + 8).saturating_add(len))
         .ok_or_else(|| bad("array past the end"))?;
     Ok(data
         .chunks_exact(4)
