@@ -330,8 +330,13 @@ pub struct Footprint<const D: usize> {
 
 impl<const D: usize> Footprint<D> {
     /// The footprint of `probes` at time `t`, the wall particles at `walls` (every one, in the order
-    /// of the run's walls).
-    pub fn of(probes: &[Probe<D>], t: f64, walls: &[Vect<D>], params: &FluidParams<D>) -> Self {
+    /// of the run's walls: the fixed ones, then the moving ones).
+    pub fn of(
+        probes: &[Probe<D>],
+        t: f64,
+        walls: (&[Vect<D>], &[Vect<D>]),
+        params: &FluidParams<D>,
+    ) -> Self {
         let s = params.kernel.support();
         // every box 1% of a support wider than the reach: a particle the probe counts (its distance
         // compared in f32) is then inside whatever the rounding of the box's corners; an extra
@@ -362,7 +367,14 @@ impl<const D: usize> Footprint<D> {
                     // support; with the corrected gradient, their neighbours' correction matrices
                     // (fluid and walls within a support of those)
                     let mut b: Option<Aabb<D>> = None;
-                    for x in &walls[range.clone().unwrap_or(0..walls.len())] {
+                    let probed = range.clone().unwrap_or(0..walls.0.len() + walls.1.len());
+                    for x in walls
+                        .0
+                        .iter()
+                        .chain(walls.1)
+                        .skip(probed.start)
+                        .take(probed.len())
+                    {
                         if region.as_ref().is_some_and(|r| !r.contains(x, 0.0)) {
                             continue;
                         }

@@ -766,8 +766,9 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         root: usize,
     ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
         let me = self.rank();
-        let walls = self.all_wall_positions();
-        let fp = Footprint::of(probes, t, &walls, self.inner.params());
+        let w = &self.inner.walls;
+        let moving = &w.pos[w.len() - self.n_structure..];
+        let fp = Footprint::of(probes, t, (&self.wall_pos, moving), self.inner.params());
         let f = &self.inner.fluid;
         let d = &self.decomp;
         // each front probe's particle on this rank (the furthest along the axis of those it owns)
@@ -789,7 +790,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         self.gather_where(
             root,
             |f, i| fp.reads_fluid(&f.pos[i]) || picks.binary_search(&i).is_ok(),
-            |id| fp.reads_wall(&walls[id as usize]),
+            |x| fp.reads_wall(x),
         )
     }
 
@@ -801,14 +802,14 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         pos
     }
 
-    /// The fluid particles `i` with `fluid(local fluid, i)` and the wall particles with `wall(global
-    /// index)` of every rank, each from the rank that owns it, on `root`: the fluid in id order, every
-    /// wall particle at its position with the state of those chosen. `None` on the other ranks.
+    /// The fluid particles `i` with `fluid(local fluid, i)` and the wall particles at `x` with
+    /// `wall(x)` of every rank, each from the rank that owns it, on `root`: the fluid in id order,
+    /// every wall particle at its position with the state of those chosen. `None` on the other ranks.
     fn gather_where(
         &mut self,
         root: usize,
         fluid: impl Fn(&FluidState<D>, usize) -> bool,
-        wall: impl Fn(u32) -> bool,
+        wall: impl Fn(&Vect<D>) -> bool,
     ) -> Result<Option<(FluidState<D>, WallState<D>)>, RankError> {
         let me = self.rank();
         let ranks = self.ranks();
@@ -821,7 +822,7 @@ impl<const D: usize, C: Comm> RankFluid<D, C> {
         }
         let mut mine_w = Vec::new();
         for k in 0..w.len() {
-            if d.owner(&w.pos[k]) == me && wall(self.wall_ids[k]) {
+            if d.owner(&w.pos[k]) == me && wall(&w.pos[k]) {
                 put_wall(&mut mine_w, w, k, self.wall_ids[k]);
             }
         }
@@ -1019,16 +1020,7 @@ fn read_particles<const D: usize>(
     buf: &[u8],
     rank: usize,
 ) -> Result<(), RankError> {
-    let record = particle_bytes(D);
-    if buf.len() % record != 0 {
-        return Err(RankError::Corrupt {
-            rank,
-            len: buf.len(),
-            record,
-        });
-    }
-    for rec in buf.chunks_exact(record) {
-        let mut w = Words(rec.chunks_exact(4));
+    records(buf, rank, particle_bytes(D), |w| {
         to.pos.push(w.vect());
         to.vel.push(w.vect());
         to.acc.push(w.vect());
@@ -1037,6 +1029,31 @@ fn read_particles<const D: usize>(
         to.p.push(w.real());
         to.id.push(w.u32());
         to.neighbours.push(w.u32());
+        true
+    })
+}
+
+/// Calls `read` with the words of each `record`-byte record of `buf`, from rank `rank`: a buffer
+/// that is not a whole number of records, or a record `read` refuses (`false`: an index out of
+/// range), is corrupt.
+fn records(
+    buf: &[u8],
+    rank: usize,
+    record: usize,
+    mut read: impl FnMut(&mut Words<'_>) -> bool,
+) -> Result<(), RankError> {
+    let corrupt = RankError::Corrupt {
+        rank,
+        len: buf.len(),
+        record,
+    };
+    if buf.len() % record != 0 {
+        return Err(corrupt);
+    }
+    for rec in buf.chunks_exact(record) {
+        if !read(&mut Words(rec.chunks_exact(4))) {
+            return Err(corrupt);
+        }
     }
     Ok(())
 }
@@ -1044,26 +1061,16 @@ fn read_particles<const D: usize>(
 /// Writes the `(index, vector)` records of each rank's buffer in `got` into `out` at their indices;
 /// returns how many there were.
 fn read_indexed<const D: usize>(got: &[Vec<u8>], out: &mut [Vect<D>]) -> Result<usize, RankError> {
-    let record = 4 * (1 + D);
     let mut n = 0;
     for (rank, buf) in got.iter().enumerate() {
-        let corrupt = RankError::Corrupt {
-            rank,
-            len: buf.len(),
-            record,
-        };
-        if buf.len() % record != 0 {
-            return Err(corrupt);
-        }
-        for rec in buf.chunks_exact(record) {
-            let mut w = Words(rec.chunks_exact(4));
-            let k = w.u32() as usize;
-            if k >= out.len() {
-                return Err(corrupt);
-            }
-            out[k] = w.vect();
+        records(buf, rank, 4 * (1 + D), |w| {
+            let Some(x) = out.get_mut(w.u32() as usize) else {
+                return false;
+            };
+            *x = w.vect();
             n += 1;
-        }
+            true
+        })?;
     }
     Ok(n)
 }
@@ -1086,27 +1093,17 @@ fn read_walls<const D: usize>(
     buf: &[u8],
     rank: usize,
 ) -> Result<(), RankError> {
-    let record = wall_bytes(D);
-    let corrupt = RankError::Corrupt {
-        rank,
-        len: buf.len(),
-        record,
-    };
-    if buf.len() % record != 0 {
-        return Err(corrupt);
-    }
-    for rec in buf.chunks_exact(record) {
-        let mut w = Words(rec.chunks_exact(4));
+    records(buf, rank, wall_bytes(D), |w| {
         let k = w.u32() as usize;
         if k >= walls.len() {
-            return Err(corrupt);
+            return false;
         }
         walls.rho[k] = w.real();
         walls.drho[k] = w.real();
         walls.p[k] = w.real();
         walls.vel_visc[k] = w.vect();
-    }
-    Ok(())
+        true
+    })
 }
 
 #[cfg(test)]
