@@ -242,7 +242,32 @@ impl<const D: usize, C: Comm> Driven<D, C> {
             self.failure = Some(e);
         }
     }
+
+    /// Tells the other ranks `cmd`, then does rank 0's part of it, `part`; `None` (nothing done) once
+    /// a collective has failed, or if this one fails (kept for `FluidBackend::failure`).
+    fn collective<T>(
+        &mut self,
+        cmd: Command<D>,
+        part: impl FnOnce(&mut RankFluid<D, C>) -> Result<T, RankError>,
+    ) -> Option<T> {
+        if self.failed {
+            return None;
+        }
+        match self.f.command(cmd).and_then(|_| part(&mut self.f)) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.keep(e);
+                None
+            }
+        }
+    }
 }
+
+/// A step's statistics once a rank has stopped: NaN, which ends the loop.
+const STOPPED: StepStats = StepStats {
+    u_max: Real::NAN,
+    a_max: Real::NAN,
+};
 
 impl<const D: usize, C: Comm> Drop for Driven<D, C> {
     /// Ends the others' [`RankFluid::follow`].
@@ -275,20 +300,8 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
 
     fn step(&mut self, dt: Real) -> StepStats {
         self.fresh = false;
-        if !self.failed {
-            match self
-                .f
-                .command(Command::Step(dt))
-                .and_then(|_| self.f.step(dt))
-            {
-                Ok(s) => return s,
-                Err(e) => self.keep(e),
-            }
-        }
-        StepStats {
-            u_max: Real::NAN,
-            a_max: Real::NAN,
-        }
+        self.collective(Command::Step(dt), |f| f.step(dt))
+            .unwrap_or(STOPPED)
     }
 
     fn stats(&self) -> StepStats {
@@ -300,11 +313,7 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     }
 
     fn set_gravity(&mut self, g: Vect<D>) {
-        if !self.failed {
-            if let Err(e) = self.f.command(Command::Gravity(g)) {
-                self.keep(e);
-            }
-        }
+        self.collective(Command::Gravity(g), |_| Ok(()));
         self.f.set_gravity(g);
     }
 
@@ -318,25 +327,25 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
         if !self.pieces {
             return None;
         }
-        if self.failed {
-            return Some(Err(anyhow::anyhow!(
-                "a rank has stopped: no pieces written for {}",
-                stem.display()
-            )));
-        }
-        let r = self
-            .f
-            .command(Command::Pieces(stem.to_path_buf()))
-            .and_then(|_| self.f.write_piece(stem));
-        Some(match r {
-            Ok(()) => Ok(self.f.ranks()),
-            // the ranks agree on it and go on following: the run ends as after any failed output
-            Err(e @ (RankError::Piece { .. } | RankError::PieceElsewhere(_))) => Err(e.into()),
-            Err(e) => {
-                let text = e.to_string();
-                self.keep(e);
-                Err(anyhow::anyhow!(text))
+        let was_failed = self.failed;
+        // a piece not written is no failed collective: the ranks agree on it and go on following,
+        // and the run ends as after any failed output
+        let written = self.collective(Command::Pieces(stem.to_path_buf()), |f| {
+            match f.write_piece(stem) {
+                Err(e @ (RankError::Piece { .. } | RankError::PieceElsewhere(_))) => Ok(Err(e)),
+                other => other.map(Ok),
             }
+        });
+        Some(match written {
+            Some(Ok(())) => Ok(self.f.ranks()),
+            Some(Err(e)) => Err(e.into()),
+            None => match (&self.failure, was_failed) {
+                (Some(e), false) => Err(anyhow::anyhow!(e.to_string())),
+                _ => Err(anyhow::anyhow!(
+                    "a rank has stopped: no pieces written for {}",
+                    stem.display()
+                )),
+            },
         })
     }
 
@@ -349,38 +358,26 @@ impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
         domain: &Aabb<D>,
         t: f64,
     ) -> Option<Vec<f64>> {
-        if self.fresh || self.failed {
+        if self.fresh {
             return None;
         }
-        let r = self
-            .f
-            .command(Command::Probes(t))
-            .and_then(|_| self.f.gather_for_probes(probes, t, 0));
-        match r {
-            Ok(Some((f, w))) => Some(Probe::sample_all(probes, &f, &w, params, domain, t)),
-            Ok(None) => unreachable!("rank 0 gathers"),
-            Err(e) => {
-                self.keep(e);
-                None
-            }
-        }
+        let (f, w) = self.collective(Command::Probes(t), |f| {
+            f.gather_for_probes(probes, t, 0)
+                .map(|g| g.expect("rank 0 gathers"))
+        })?;
+        Some(Probe::sample_all(probes, &f, &w, params, domain, t))
     }
 
     /// Every rank's particles in id order, and the walls (kept from the last gather if a rank has
     /// stopped; see `FluidBackend::failure`).
     fn state(&mut self) -> (&FluidState<D>, &WallState<D>) {
-        if !self.failed && !self.fresh {
-            match self
-                .f
-                .command(Command::Gather)
-                .and_then(|_| self.f.gather(0))
-            {
-                Ok(Some(g)) => {
-                    self.gathered = g;
-                    self.fresh = true;
-                }
-                Ok(None) => unreachable!("rank 0 gathers"),
-                Err(e) => self.keep(e),
+        if !self.fresh {
+            let gathered = self.collective(Command::Gather, |f| {
+                f.gather(0).map(|g| g.expect("rank 0 gathers"))
+            });
+            if let Some(g) = gathered {
+                self.gathered = g;
+                self.fresh = true;
             }
         }
         (&self.gathered.0, &self.gathered.1)
@@ -395,44 +392,22 @@ impl<const D: usize, C: Comm> MovingWalls<D> for Driven<D, C> {
     }
 
     fn begin_structure_window(&mut self, base: &StructureMotion<D>) {
-        if !self.failed {
-            if let Err(e) = self.f.command(Command::Structure(base.clone())) {
-                self.keep(e);
-            }
-        }
+        self.collective(Command::Structure(base.clone()), |_| Ok(()));
         self.f.begin_structure_window(base);
     }
 
     fn step_coupled(&mut self, dt: Real, tau: Real) -> StepStats {
         self.fresh = false;
-        if !self.failed {
-            let r = self
-                .f
-                .command(Command::StepCoupled(dt, tau))
-                .and_then(|_| self.f.step_coupled(dt, tau));
-            match r {
-                Ok(s) => return s,
-                Err(e) => self.keep(e),
-            }
-        }
-        StepStats {
-            u_max: Real::NAN,
-            a_max: Real::NAN,
-        }
+        self.collective(Command::StepCoupled(dt, tau), |f| f.step_coupled(dt, tau))
+            .unwrap_or(STOPPED)
     }
 
     fn structure_forces(&mut self, out: &mut Vec<Vect<D>>) {
         out.clear();
-        if !self.failed {
-            match self
-                .f
-                .command(Command::Forces)
-                .and_then(|_| self.f.structure_forces(0))
-            {
-                Ok(Some(f)) => *out = f,
-                Ok(None) => unreachable!("rank 0 gathers"),
-                Err(e) => self.keep(e),
-            }
+        if let Some(f) = self.collective(Command::Forces, |f| {
+            f.structure_forces(0).map(|g| g.expect("rank 0 gathers"))
+        }) {
+            *out = f;
         }
     }
 }
@@ -443,21 +418,13 @@ impl<const D: usize, C: Comm> CoupledFluid<D> for Driven<D, C> {
     type Snapshot = ();
 
     fn save_snapshot(&mut self) {
-        if !self.failed {
-            if let Err(e) = self.f.command(Command::Save) {
-                self.keep(e);
-            }
-        }
+        self.collective(Command::Save, |_| Ok(()));
         self.f.save_snapshot();
     }
 
     fn restore_snapshot(&mut self, _: &()) {
         self.fresh = false;
-        if !self.failed {
-            if let Err(e) = self.f.command(Command::Restore) {
-                self.keep(e);
-            }
-        }
+        self.collective(Command::Restore, |_| Ok(()));
         if !self.f.restore_snapshot() {
             self.keep(RankError::NoSnapshot);
         }
