@@ -12,8 +12,8 @@ use fluid_solver::setup::{AnySetup, Setup};
 
 /// Runs `job` on ranks if the command line or the launcher asks for them (`--ranks N`, or an MPI
 /// launcher: under one, a build with MPI runs on ranks even on one process, so that a restart on `-np
-/// 1` continues a run on ranks to the bit), returning the exit code; else gives `setup` back, having
-/// refused `--pieces` (exit code 2), which needs ranks. `None`: not on ranks.
+/// 1` continues a run on ranks to the bit), returning the exit code. Without ranks it refuses
+/// `--pieces`, which needs them (exit code 2), or returns `None`: the caller runs `setup` itself.
 pub fn if_asked(
     setup: &AnySetup,
     backend: BackendKind,

@@ -97,26 +97,22 @@ pub fn find_launcher(p: &Program) -> Result<(), String> {
         return Ok(());
     };
     let path = Path::new(l);
-    let found = if path.components().count() > 1 {
+    let is_path = path.components().count() > 1;
+    let found = if is_path {
         path.is_file()
     } else {
         std::env::var_os("PATH")
             .is_some_and(|dirs| std::env::split_paths(&dirs).any(|d| d.join(path).is_file()))
     };
     if found {
-        Ok(())
-    } else {
-        Err(format!(
-            "coupling.{}_launcher: the launcher `{l}` is not {} (install it, e.g. Open MPI's \
-             `mpirun`, or give its path)",
-            p.role.as_str(),
-            if path.components().count() > 1 {
-                "a file"
-            } else {
-                "on PATH"
-            }
-        ))
+        return Ok(());
     }
+    Err(format!(
+        "coupling.{}_launcher: the launcher `{l}` is not {} (install it, e.g. Open MPI's `mpirun`, \
+         or give its path)",
+        p.role.as_str(),
+        if is_path { "a file" } else { "on PATH" }
+    ))
 }
 
 /// Runs `<exe> check CASE --participant [--set ..]`, for at most `limit`; `Err` holds what it printed
