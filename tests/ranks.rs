@@ -14,8 +14,8 @@
 //!   on 3, writes the same bytes (every repeated iteration starts from each rank's snapshot).
 //! * What the ranks cannot run is refused before anything is written (exit code 2, the key or the
 //!   cause named): `mpirun` of a build without the `mpi` feature, an option the exchange does not
-//!   carry, the GPU backend, no ranks; a launcher (`coupling.fluid_launcher`) that is empty or not
-//!   found.
+//!   carry, the GPU backend, no ranks; a launcher (`coupling.fluid_launcher`) that is empty, not
+//!   found or not executable.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -63,6 +63,45 @@ fn ranks_write_the_bytes_of_one_rank_and_restart_on_another_count() {
     let pieces = tmp.path().join("pieces");
     run(&pieces, &["--end-time", "0.1", "--ranks", "3", "--pieces"]);
     same_particles_in_pieces(&one, &pieces, 3);
+    // restarted from its first checkpoint (0.05 s) on 2 ranks: the outputs after it are rewritten
+    // in 2 pieces, and the third pieces of the first run are gone with them
+    let first = std::fs::read_dir(pieces.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .min()
+        .unwrap();
+    let first = first.to_str().unwrap();
+    run(
+        &pieces,
+        &[
+            "--end-time",
+            "0.1",
+            "--ranks",
+            "2",
+            "--pieces",
+            "--restart",
+            first,
+        ],
+    );
+    let pvtus = pvd_files(&pieces.join("fluid.pvd"));
+    assert_eq!(pvtus.len(), 11);
+    for (k, p) in pvtus.iter().enumerate() {
+        let named = spillway_infra::io::vtu::read_pvtu_pieces(p).unwrap();
+        let stem = p.file_stem().unwrap().to_str().unwrap();
+        let mut on_disk: Vec<PathBuf> = std::fs::read_dir(p.parent().unwrap())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|f| {
+                let name = f.file_name().unwrap().to_str().unwrap();
+                name.starts_with(&format!("{stem}_r")) && name.ends_with(".vtu")
+            })
+            .collect();
+        on_disk.sort();
+        let mut named: Vec<PathBuf> = named.iter().map(|n| p.parent().unwrap().join(n)).collect();
+        named.sort();
+        assert_eq!(named.len(), if k <= 5 { 3 } else { 2 }, "{}", p.display());
+        assert_eq!(on_disk, named, "{}: pieces on disk", p.display());
+    }
     for other in [&three, &restarted] {
         same_outputs(&one, other);
         let s = read_summary(other);
@@ -243,9 +282,13 @@ fn what_ranks_cannot_run_is_refused() {
         "{err}"
     );
     assert!(!out.exists());
-    // a coupled run's launcher that names no program, or one that does not exist
+    // a coupled run's launcher that names no program, one that does not exist, or a file that
+    // may not be executed
     let gate = case("rubber_gate_2d.toml");
     let gate = gate.to_str().unwrap();
+    let plain = tmp.path().join("launcher.sh");
+    std::fs::write(&plain, "#!/bin/sh\nexec \"$@\"\n").unwrap();
+    let plain_list = format!("[\"{}\"]", plain.display());
     for (launcher, want) in [
         (
             "[]",
@@ -257,6 +300,10 @@ fn what_ranks_cannot_run_is_refused() {
         (
             "[\"no-such-launcher-here\", \"-np\", \"2\"]",
             vec!["no-such-launcher-here", "coupling.fluid_launcher"],
+        ),
+        (
+            plain_list.as_str(),
+            vec!["coupling.fluid_launcher", "lacks the execute permission"],
         ),
     ] {
         let set = format!("coupling.fluid_launcher={launcher}");

@@ -106,10 +106,18 @@ impl Outputs {
         let stem = format!("fluid_{:05}", self.count);
         let dir = self.dir.join("fluid");
         let Some(pieces) = backend.write_pieces(&dir.join(&stem)) else {
+            // a restart from an earlier checkpoint rewrites this output: the pieces of a run on
+            // ranks before it would otherwise stay beside the new file
+            remove_pieces(&dir, &stem, 0);
+            let _ = std::fs::remove_file(dir.join(format!("{stem}.pvtu")));
             let (f, w) = backend.state();
             return self.write_particles(t, f, w);
         };
-        let names: Vec<String> = (0..pieces?).map(|k| piece_name(&stem, k)).collect();
+        let pieces = pieces?;
+        // the same, after a run on more ranks or without pieces
+        remove_pieces(&dir, &stem, pieces);
+        let _ = std::fs::remove_file(dir.join(format!("{stem}.vtu")));
+        let names: Vec<String> = (0..pieces).map(|k| piece_name(&stem, k)).collect();
         let name = format!("{stem}.pvtu");
         write_pvtu(&dir.join(&name), &fields(&Arrays::default()), &names)?;
         self.pvd.push(t, &format!("fluid/{name}"))?;
@@ -126,6 +134,16 @@ impl Outputs {
     /// Number of particle outputs written.
     pub fn particle_outputs(&self) -> usize {
         self.count
+    }
+}
+
+/// Removes the pieces `from..` of output `stem` in `dir` that an earlier run left (a run on more
+/// ranks, restarted from an earlier checkpoint on fewer); a piece that cannot be removed stays, since
+/// no `.pvtu` names it.
+fn remove_pieces(dir: &Path, stem: &str, from: usize) {
+    let mut k = from;
+    while std::fs::remove_file(dir.join(piece_name(stem, k))).is_ok() {
+        k += 1;
     }
 }
 

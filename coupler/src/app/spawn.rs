@@ -90,7 +90,7 @@ fn sets(overrides: &[String]) -> Vec<String> {
         .collect()
 }
 
-/// Whether `p`'s launcher (if it has one) names a program that exists: a path (relative to the
+/// Whether `p`'s launcher (if it has one) names an executable program: a path (relative to the
 /// working directory), or a name found on PATH; `Err` says which key and what is missing.
 pub fn find_launcher(p: &Program) -> Result<(), String> {
     let Some(l) = p.launcher.first() else {
@@ -99,20 +99,31 @@ pub fn find_launcher(p: &Program) -> Result<(), String> {
     let path = Path::new(l);
     let is_path = path.components().count() > 1;
     let found = if is_path {
-        path.is_file()
+        executable(path)
     } else {
         std::env::var_os("PATH")
-            .is_some_and(|dirs| std::env::split_paths(&dirs).any(|d| d.join(path).is_file()))
+            .is_some_and(|dirs| std::env::split_paths(&dirs).any(|d| executable(&d.join(path))))
     };
     if found {
         return Ok(());
     }
+    let what = match (is_path, path.is_file()) {
+        (true, true) => "an executable file (it lacks the execute permission)",
+        (true, false) => "a file",
+        (false, _) => "an executable on PATH",
+    };
     Err(format!(
-        "coupling.{}_launcher: the launcher `{l}` is not {} (install it, e.g. Open MPI's `mpirun`, \
-         or give its path)",
+        "coupling.{}_launcher: the launcher `{l}` is not {what} (install it, e.g. Open MPI's \
+         `mpirun`, or give its path)",
         p.role.as_str(),
-        if is_path { "a file" } else { "on PATH" }
     ))
+}
+
+/// Whether `path` is a file the user may execute (what a shell's lookup on PATH accepts: a file
+/// without an execute bit is skipped there, and `exec` refuses it).
+fn executable(path: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
 /// Runs `<exe> check CASE --participant [--set ..]`, for at most `limit`; `Err` holds what it printed
