@@ -585,6 +585,10 @@ impl<const D: usize> Solid<D> {
     }
 
     /// One kick-drift-kick step of `dt` seconds (physics.md: the fluid's leapfrog).
+    ///
+    /// The two kicks split among the threads only from [`KICK_MIN_LEN`] particles on: below, a
+    /// fork-join costs more than the few additions it shares (a coupled gate's sub-step of 425
+    /// particles paid four fork-joins for two passes of arithmetic).
     pub fn step(&mut self, dt: f64) -> StepStats {
         let half = 0.5 * dt;
         let clamped = &self.clamped;
@@ -593,6 +597,7 @@ impl<const D: usize> Solid<D> {
             .zip(self.pos.par_iter_mut())
             .zip(self.acc.par_iter())
             .zip(clamped.par_iter())
+            .with_min_len(KICK_MIN_LEN)
             .for_each(|(((v, x), a), c)| {
                 if !*c {
                     *v += a * half;
@@ -604,6 +609,7 @@ impl<const D: usize> Solid<D> {
             .par_iter_mut()
             .zip(self.acc.par_iter())
             .zip(self.clamped.par_iter())
+            .with_min_len(KICK_MIN_LEN)
             .for_each(|((v, a), c)| {
                 if !*c {
                     *v += a * half;
@@ -614,6 +620,9 @@ impl<const D: usize> Solid<D> {
         }
     }
 }
+
+/// Particles per task of the kicks (each a few additions per particle; see [`Solid::step`]).
+const KICK_MIN_LEN: usize = 8192;
 
 /// `F_i = sum_j V (x_j - x_i) (x) gW_ij` of particle `i` with neighbours `list`, padded with the
 /// identity's z row and column in 2D (plane strain).
