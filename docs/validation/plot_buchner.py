@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Plots and measures the Buchner 2002 dam break's wall pressures (docs/validation/dam_break_buchner_2d.png):
 P1 and P2 of runs against the experiment and Marrone et al. 2011's delta-SPH (H/320), in t sqrt(g/H) and
-p / (rho g H); prints the impact peak (value, time: P1's first, in t* [2, 4]; P2's run-up, in [2, 7.2]), the RMS over the impact (t* in [2.3, 3.3]: P1's) and over
+p / (rho g H); prints the impact peak (value, time: P1's first, in t* [2, 4]; P2's run-up, in [2, 7.2]), P1's first
+contact (the first time it reads 0.3 rho g H), the RMS over the impact (t* in [2.3, 3.3]: P1's) and over
 the quasi-static phase (t* in [4, 6]) against the experiment, each in units of rho g H.
 
 Usage: plot_buchner.py OUT.png LABEL=RUN_DIR...   (RUN_DIR: a `fluid-solver run cases/dam_break_buchner_2d.toml` folder)
@@ -17,12 +18,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from series import columns, peak, rms  # noqa: E402
+from series import columns, first_above, peak, rms  # noqa: E402
 
 H, G = 0.6, 9.81
 T = math.sqrt(H / G)
 P = 1000.0 * G * H
 REF = "cases/reference"
+# P1's first contact: the first time it reads this, in rho g H (about half the experiment's plateau;
+# a single sample's peak moves by 20-70% under a perturbation of the flow, this time by 4-6%:
+# sound_speed.md)
+RISE = 0.3
 
 
 def read_csv(path, tcol, vcol):
@@ -44,7 +49,10 @@ def main():
         ax.plot(tm, vm, color="0.5", lw=1, label="Marrone et al. 2011 (delta-SPH, H/320)")
         pe, tpe = peak(te, ve, lo, hi)
         pm, tpm = peak(tm, vm, lo, hi)
-        print(f"{sensor}: experiment peak {pe:.3f} at t* {tpe:.3f}; Marrone H/320 peak {pm:.3f} at {tpm:.3f}, "
+        rise = first_above(te, ve, RISE) if sensor == "P1" else None
+        print(f"{sensor}: experiment peak {pe:.3f} at t* {tpe:.3f}"
+              + (f", first above {RISE} at t* {rise:.3f}" if rise else "")
+              + f"; Marrone H/320 peak {pm:.3f} at {tpm:.3f}, "
               f"RMS impact {rms(te, ve, tm, vm, 2.3, 3.3):.3f}, quasi-static {rms(te, ve, tm, vm, 4.0, 6.0):.3f}")
         for label, run in runs:
             with open(f"{run}/probes.csv") as f:
@@ -54,8 +62,11 @@ def main():
             vs = [float(r[i]) / P for r in rows[1:]]
             ax.plot(ts, vs, lw=1, label=label)
             ps, tps = peak(ts, vs, lo, hi)
+            first = first_above(ts, vs, RISE) if rise else None
             print(f"{sensor} {label}: peak {ps:.3f} at t* {tps:.3f} ({100 * (ps / pe - 1):+.1f}%, "
-                  f"{100 * (tps / tpe - 1):+.1f}% in time); RMS impact {rms(te, ve, ts, vs, 2.3, 3.3):.3f}, "
+                  f"{100 * (tps / tpe - 1):+.1f}% in time)"
+                  + (f", first above {RISE} at t* {first:.3f} ({100 * (first / rise - 1):+.1f}%)" if first else "")
+                  + f"; RMS impact {rms(te, ve, ts, vs, 2.3, 3.3):.3f}, "
                   f"quasi-static {rms(te, ve, ts, vs, 4.0, 6.0):.3f}")
         ax.set_ylabel(f"{sensor}: p / (rho g H)")
         ax.set_ylim(-0.2, 1.6)

@@ -46,3 +46,8 @@ def peak(t, v, lo, hi):
     """The largest value in t in [lo, hi] and its time."""
     k = max((i for i in range(len(t)) if lo <= t[i] <= hi and not math.isnan(v[i])), key=lambda i: v[i])
     return v[k], t[k]
+
+
+def first_above(t, v, level):
+    """The first time at which v exceeds `level` (None if it never does)."""
+    return next((a for a, b in zip(t, v) if b > level), None)
