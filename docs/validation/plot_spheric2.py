@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from series import columns as read, peak, rms  # noqa: E402
+from series import columns as read, first_above, peak, rms  # noqa: E402
 
 REF = "cases/reference/spheric2_kleefsman2005_exp.csv"
 IMPACT, QUASI, HEIGHTS = (0.38, 0.6), (0.6, 6.0), (0.0, 6.0)
@@ -30,7 +30,8 @@ WET = 0.02  # m: a gauge's arrival
 
 
 def arrival(t, v):
-    return next((a for a, b in zip(t, v) if not math.isnan(b) and b > WET), float("nan"))
+    first = first_above(t, v, WET)
+    return float("nan") if first is None else first
 
 
 def main():

@@ -49,5 +49,6 @@ def peak(t, v, lo, hi):
 
 
 def first_above(t, v, level):
-    """The first time at which v exceeds `level` (None if it never does)."""
+    """The first time at which v exceeds `level` (None if it never does; a NaN sample, a dry elevation
+    probe, exceeds nothing)."""
     return next((a for a, b in zip(t, v) if b > level), None)
