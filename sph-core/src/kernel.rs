@@ -84,11 +84,7 @@ impl Kernel {
     pub fn w(&self, r: Real) -> Real {
         let q = r * self.inv_h;
         match self.kind {
-            KernelKind::WendlandC2 => {
-                let t = (1.0 - 0.5 * q).max(0.0);
-                let t2 = t * t;
-                self.norm * t2 * t2 * (2.0 * q + 1.0)
-            }
+            KernelKind::WendlandC2 => self.w_wendland(r),
             KernelKind::CubicSpline => {
                 if q >= 2.0 {
                     return 0.0;
@@ -110,11 +106,7 @@ impl Kernel {
         let q = r * self.inv_h;
         let inv_h2 = self.inv_h * self.inv_h;
         match self.kind {
-            // dW/dq = -5 q (1 - q/2)^3, so W'(r)/r = -5 a_d (1 - q/2)^3 / h^2.
-            KernelKind::WendlandC2 => {
-                let t = (1.0 - 0.5 * q).max(0.0);
-                -5.0 * self.norm * t * t * t * inv_h2
-            }
+            KernelKind::WendlandC2 => self.grad_factor_wendland(r),
             KernelKind::CubicSpline => {
                 if q >= 2.0 {
                     0.0
@@ -129,6 +121,26 @@ impl Kernel {
                 }
             }
         }
+    }
+
+    /// [`Kernel::w`] of the Wendland C2 kernel, for loops that have chosen the kind already (the same
+    /// arithmetic, so the same bits).
+    #[inline(always)]
+    pub fn w_wendland(&self, r: Real) -> Real {
+        let q = r * self.inv_h;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        let t2 = t * t;
+        self.norm * t2 * t2 * (2.0 * q + 1.0)
+    }
+
+    /// [`Kernel::grad_factor`] of the Wendland C2 kernel (as [`Kernel::w_wendland`]):
+    /// `dW/dq = -5 q (1 - q/2)^3`, so `W'(r)/r = -5 a_d (1 - q/2)^3 / h^2`.
+    #[inline(always)]
+    pub fn grad_factor_wendland(&self, r: Real) -> Real {
+        let q = r * self.inv_h;
+        let inv_h2 = self.inv_h * self.inv_h;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        -5.0 * self.norm * t * t * t * inv_h2
     }
 
     /// Both `W(r)` and `W'(r)/r`, from one distance.

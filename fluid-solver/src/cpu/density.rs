@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 use sph_core::grid::CellGrid;
-use sph_core::kernel::Kernel;
+use sph_core::kernel::{Kernel, KernelKind};
 use sph_core::{Real, Vect};
 
 use super::CpuFluid;
@@ -51,6 +51,8 @@ const BUF: usize = 512;
 struct Scratch {
     j: Box<[u32; BUF]>,
     r2: Box<[Real; BUF]>,
+    w: Box<[Real; BUF]>,
+    gf: Box<[Real; BUF]>,
 }
 
 impl Scratch {
@@ -58,6 +60,31 @@ impl Scratch {
         Self {
             j: Box::new([0; BUF]),
             r2: Box::new([0.0; BUF]),
+            w: Box::new([0.0; BUF]),
+            gf: Box::new([0.0; BUF]),
+        }
+    }
+}
+
+/// `W` and `W'(r)/r` of the `n` neighbours at the squared distances `r2`, into `w` and `gf`: a loop
+/// without stores to the lists or a sum carried from one neighbour to the next, which the compiler
+/// runs four neighbours at a time (the kernel's kind chosen once, outside the loop).
+#[inline(always)]
+fn evaluate(k: &Kernel, r2: &[Real], w: &mut [Real], gf: &mut [Real]) {
+    match k.kind() {
+        KernelKind::WendlandC2 => {
+            for ((r2, w), gf) in r2.iter().zip(w.iter_mut()).zip(gf.iter_mut()) {
+                let r = r2.sqrt();
+                *w = k.w_wendland(r);
+                *gf = k.grad_factor_wendland(r);
+            }
+        }
+        KernelKind::CubicSpline => {
+            for ((r2, w), gf) in r2.iter().zip(w.iter_mut()).zip(gf.iter_mut()) {
+                let r = r2.sqrt();
+                *w = k.w(r);
+                *gf = k.grad_factor(r);
+            }
         }
     }
 }
@@ -85,13 +112,19 @@ fn gather<const D: usize>(
     let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
-    grid.for_each_candidate(xi, |j| {
-        let r2 = (xi - pos[j]).norm_squared();
-        let slot = n.min(BUF - 1);
-        bj[slot] = j as u32;
-        br[slot] = r2;
-        n += usize::from(r2 < s2 && j != skip);
-        overflow |= n >= BUF;
+    // room is checked once a row (the row's candidates all fit, accepted or not)
+    grid.for_each_row(xi, |row| {
+        if n + row.len() > BUF {
+            overflow = true;
+            return;
+        }
+        for &j in row {
+            let j = j as usize;
+            let r2 = (xi - pos[j]).norm_squared();
+            bj[n] = j as u32;
+            br[n] = r2;
+            n += usize::from(r2 < s2 && j != skip);
+        }
     });
     let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
     if overflow {
@@ -107,12 +140,19 @@ fn gather<const D: usize>(
         });
         return sum;
     }
-    for m in 0..n {
-        let r = br[m].sqrt();
-        sum += k.w(r) * weight(bj[m] as usize);
-        list.j.push(bj[m] + offset);
-        list.gf.push(k.grad_factor(r));
+    let (bw, bg) = (&mut scratch.w[..n], &mut scratch.gf[..n]);
+    evaluate(k, &br[..n], bw, bg);
+    // the sum in the neighbours' order, as before the evaluation was split off
+    match scale {
+        None => sum = bw.iter().fold(sum, |s, &w| s + w),
+        Some(s) => {
+            for (&w, &j) in bw.iter().zip(&bj[..n]) {
+                sum += w * s[j as usize];
+            }
+        }
     }
+    list.j.extend(bj[..n].iter().map(|&j| j + offset));
+    list.gf.extend_from_slice(bg);
     sum
 }
 
