@@ -162,17 +162,6 @@ impl<const D: usize> CellGrid<D> {
     /// one cell edge of `x`; the caller tests the distance).
     #[inline(always)]
     pub fn for_each_candidate(&self, x: &Vect<D>, mut f: impl FnMut(usize)) {
-        self.for_each_row(x, |row| {
-            for &j in row {
-                f(j as usize);
-            }
-        });
-    }
-
-    /// The candidates of [`CellGrid::for_each_candidate`], in the same order, a row of cells at a time
-    /// (each row's cells are contiguous in the sorted order): `f(row)` with the row's particle indices.
-    #[inline(always)]
-    pub fn for_each_row(&self, x: &Vect<D>, mut f: impl FnMut(&[u32])) {
         let c = self.cell_coords(x);
         let reach = self.reach;
         let x0 = c[0].saturating_sub(reach);
@@ -184,7 +173,9 @@ impl<const D: usize> CellGrid<D> {
             hi[0] = x1;
             let start = self.cell_start[self.linear(&lo)] as usize;
             let end = self.cell_start[self.linear(&hi) + 1] as usize;
-            f(&self.sorted[start..end]);
+            for &j in &self.sorted[start..end] {
+                f(j as usize);
+            }
         };
         let range = |d: usize| c[d].saturating_sub(reach)..=(c[d] + reach).min(self.dims[d] - 1);
         match D {

@@ -112,19 +112,13 @@ fn gather<const D: usize>(
     let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
-    // room is checked once a row (the row's candidates all fit, accepted or not)
-    grid.for_each_row(xi, |row| {
-        if n + row.len() > BUF {
-            overflow = true;
-            return;
-        }
-        for &j in row {
-            let j = j as usize;
-            let r2 = (xi - pos[j]).norm_squared();
-            bj[n] = j as u32;
-            br[n] = r2;
-            n += usize::from(r2 < s2 && j != skip);
-        }
+    grid.for_each_candidate(xi, |j| {
+        let r2 = (xi - pos[j]).norm_squared();
+        let slot = n.min(BUF - 1);
+        bj[slot] = j as u32;
+        br[slot] = r2;
+        n += usize::from(r2 < s2 && j != skip);
+        overflow |= n >= BUF;
     });
     let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
     if overflow {
