@@ -180,53 +180,60 @@ impl<const D: usize> CpuFluid<D> {
             .zip(self.lists.par_iter_mut())
             .enumerate()
             .for_each(|(c, (((rho_c, p_c), inv_c), list))| {
-                list.j.clear();
-                list.gf.clear();
-                list.offs.clear();
-                list.offs.push(0);
-                let mut scratch = Scratch::new();
-                for (kk, rho) in rho_c.iter_mut().enumerate() {
-                    let i = c * CHUNK + kk;
-                    let xi = pos[i];
-                    let sum_f = gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch);
-                    list.offs.push(list.j.len() as u32);
-                    // fixed walls, then the structure (the wall list holds both, in this order)
-                    let sum_w = gather(
-                        wg,
-                        wpos,
-                        None,
-                        0,
-                        &xi,
-                        usize::MAX,
-                        &k,
-                        s2,
-                        list,
-                        &mut scratch,
-                    );
-                    let sum_s = gather(
-                        sg,
-                        spos,
-                        sscale,
-                        start as u32,
-                        &xi,
-                        usize::MAX,
-                        &k,
-                        s2,
-                        list,
-                        &mut scratch,
-                    );
-                    list.offs.push(list.j.len() as u32);
-                    let r = m * (sum_f + (sum_w + sum_s));
-                    match method {
-                        DensityMethod::SummationCorrected => *rho = r.max(rho0),
-                        DensityMethod::Summation => *rho = r,
-                        DensityMethod::Continuity => {}
-                    }
-                    if pressure {
-                        p_c[kk] = eos.pressure(*rho);
-                        inv_c[kk] = 1.0 / *rho;
-                    }
-                }
+                // compiled for x86-64-v3 too, chosen at run time; the same bits (`sph_core::isa`)
+                sph_core::isa::fast(
+                    #[inline(always)]
+                    || {
+                        list.j.clear();
+                        list.gf.clear();
+                        list.offs.clear();
+                        list.offs.push(0);
+                        let mut scratch = Scratch::new();
+                        for (kk, rho) in rho_c.iter_mut().enumerate() {
+                            let i = c * CHUNK + kk;
+                            let xi = pos[i];
+                            let sum_f =
+                                gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch);
+                            list.offs.push(list.j.len() as u32);
+                            // fixed walls, then the structure (the wall list holds both, in this order)
+                            let sum_w = gather(
+                                wg,
+                                wpos,
+                                None,
+                                0,
+                                &xi,
+                                usize::MAX,
+                                &k,
+                                s2,
+                                list,
+                                &mut scratch,
+                            );
+                            let sum_s = gather(
+                                sg,
+                                spos,
+                                sscale,
+                                start as u32,
+                                &xi,
+                                usize::MAX,
+                                &k,
+                                s2,
+                                list,
+                                &mut scratch,
+                            );
+                            list.offs.push(list.j.len() as u32);
+                            let r = m * (sum_f + (sum_w + sum_s));
+                            match method {
+                                DensityMethod::SummationCorrected => *rho = r.max(rho0),
+                                DensityMethod::Summation => *rho = r,
+                                DensityMethod::Continuity => {}
+                            }
+                            if pressure {
+                                p_c[kk] = eos.pressure(*rho);
+                                inv_c[kk] = 1.0 / *rho;
+                            }
+                        }
+                    },
+                )
             });
     }
 

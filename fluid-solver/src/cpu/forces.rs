@@ -112,62 +112,70 @@ impl<const D: usize> CpuFluid<D> {
             .zip(self.lists.par_iter())
             .enumerate()
             .for_each(|(ci, ((acc_c, nbrs_c), list))| {
-                for kk in 0..acc_c.len() {
-                    let i = ci * CHUNK + kk;
-                    let xi = pos[i];
-                    let vi = vel[i];
-                    let rhoi = rho[i];
-                    let pi = p[i];
-                    let inv_rhoi = inv_rho[i];
-                    let bi = if CORR { Some(&corr[i]) } else { None };
-                    let mut a = Vect::<D>::zeros();
-                    let (fluid, walls) = list.ranges(kk);
-                    for (&j, &gf) in list.j[fluid.clone()].iter().zip(&list.gf[fluid.clone()]) {
-                        let j = j as usize;
-                        let r = xi - pos[j];
-                        let r2 = r.norm_squared();
-                        let grad = r * gf;
-                        let rhoj = rho[j];
-                        let inv_rhoj = inv_rho[j];
-                        let vij = vi - vel[j];
-                        let vr = vij.dot(&r);
-                        let inv_sum = 1.0 / (rhoi + rhoj);
-                        let inv_r2e = 1.0 / (r2 + c.eta2);
-                        // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
-                        // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
-                        let visc = if RIEM {
-                            // the Riemann solver's D_ij (along the plain gradient) in place of the
-                            // artificial viscosity
-                            -c.m * dissipation(c.rho0, c.c0, vr, r2) * inv_rhoi * inv_rhoj
-                        } else {
-                            c.av2mh * vr.min(0.0) * inv_r2e * inv_sum
-                        };
-                        if CORR {
-                            // p_i B_j + p_j B_i
-                            let bg = corr[j] * grad * pi + corr[i] * grad * p[j];
-                            a += bg * (-c.m * inv_rhoi * inv_rhoj);
-                            a += grad * visc;
-                        } else {
-                            let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj + visc;
-                            a += grad * scal;
+                // compiled for x86-64-v3 too, chosen at run time; the same bits (`sph_core::isa`)
+                sph_core::isa::fast(
+                    #[inline(always)]
+                    || {
+                        for kk in 0..acc_c.len() {
+                            let i = ci * CHUNK + kk;
+                            let xi = pos[i];
+                            let vi = vel[i];
+                            let rhoi = rho[i];
+                            let pi = p[i];
+                            let inv_rhoi = inv_rho[i];
+                            let bi = if CORR { Some(&corr[i]) } else { None };
+                            let mut a = Vect::<D>::zeros();
+                            let (fluid, walls) = list.ranges(kk);
+                            for (&j, &gf) in
+                                list.j[fluid.clone()].iter().zip(&list.gf[fluid.clone()])
+                            {
+                                let j = j as usize;
+                                let r = xi - pos[j];
+                                let r2 = r.norm_squared();
+                                let grad = r * gf;
+                                let rhoj = rho[j];
+                                let inv_rhoj = inv_rho[j];
+                                let vij = vi - vel[j];
+                                let vr = vij.dot(&r);
+                                let inv_sum = 1.0 / (rhoi + rhoj);
+                                let inv_r2e = 1.0 / (r2 + c.eta2);
+                                // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
+                                // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
+                                let visc = if RIEM {
+                                    // the Riemann solver's D_ij (along the plain gradient) in place of the
+                                    // artificial viscosity
+                                    -c.m * dissipation(c.rho0, c.c0, vr, r2) * inv_rhoi * inv_rhoj
+                                } else {
+                                    c.av2mh * vr.min(0.0) * inv_r2e * inv_sum
+                                };
+                                if CORR {
+                                    // p_i B_j + p_j B_i
+                                    let bg = corr[j] * grad * pi + corr[i] * grad * p[j];
+                                    a += bg * (-c.m * inv_rhoi * inv_rhoj);
+                                    a += grad * visc;
+                                } else {
+                                    let scal = -c.m * (pi + p[j]) * inv_rhoi * inv_rhoj + visc;
+                                    a += grad * scal;
+                                }
+                                a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
+                            }
+                            for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
+                                let j = j as usize;
+                                wall_pair(
+                                    &mut a,
+                                    &c,
+                                    xi - w.pos[j],
+                                    gf,
+                                    (vi, rhoi, pi, inv_rhoi),
+                                    (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j], w.scale(j)),
+                                    bi,
+                                );
+                            }
+                            acc_c[kk] = a + g;
+                            nbrs_c[kk] = fluid.len() as u32;
                         }
-                        a += vij * (c.nu4m * gf * r2 * inv_sum * inv_r2e);
-                    }
-                    for (&j, &gf) in list.j[walls.clone()].iter().zip(&list.gf[walls]) {
-                        let j = j as usize;
-                        wall_pair(
-                            &mut a,
-                            &c,
-                            xi - w.pos[j],
-                            gf,
-                            (vi, rhoi, pi, inv_rhoi),
-                            (w.vel[j], w.vel_visc[j], w.rho[j], w.p[j], w.scale(j)),
-                            bi,
-                        );
-                    }
-                    acc_c[kk] = a + g;
-                    nbrs_c[kk] = fluid.len() as u32;
-                }
+                    },
+                )
             });
     }
 }

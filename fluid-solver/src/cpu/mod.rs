@@ -519,6 +519,72 @@ mod stability_tests {
         }
     }
 
+    /// The hot passes run compiled for x86-64-v3 where the processor has it (`sph_core::isa`); the
+    /// two paths must give the same bits (Rust neither fuses nor reorders floating-point operations).
+    /// A disordered block with random velocities, 60 steps on each path from the same state, for the
+    /// standard pass and for the corrected gradient with the Riemann solver and continuity density:
+    /// positions, velocities, densities, pressures and accelerations compared bit by bit. On a
+    /// processor without x86-64-v3 both runs take the baseline path (the test says so).
+    #[test]
+    fn isa_paths_agree_to_the_bit() {
+        use crate::case::{PressureGradient, Riemann};
+        let base = crate::physics::params::testing::params_2d();
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.2, 0.2));
+        for (density, pressure_gradient, riemann) in [
+            (
+                DensityMethod::SummationCorrected,
+                PressureGradient::Standard,
+                Riemann::None,
+            ),
+            (
+                DensityMethod::Continuity,
+                PressureGradient::Corrected,
+                Riemann::LowDissipation,
+            ),
+        ] {
+            let p = FluidParams {
+                density,
+                pressure_gradient,
+                riemann,
+                ..base.clone()
+            };
+            let mut rnd = crate::physics::params::testing::uniform(23);
+            let pts: Vec<Vect<2>> = fill_box(&bx, p.dx)
+                .into_iter()
+                .map(|x| x + Vect::<2>::new(rnd(), rnd()) * (0.2 * p.dx))
+                .collect();
+            let mut state = FluidState::at_rest(pts, 1000.0);
+            for v in state.vel.iter_mut() {
+                *v = Vect::<2>::new(rnd(), rnd()) * 0.5;
+            }
+            let bits = |s: &CpuFluid<2>| -> Vec<u32> {
+                let f = &s.fluid;
+                let v = |x: &[Vect<2>]| x.iter().flat_map(|a| [a[0], a[1]]).collect::<Vec<_>>();
+                [v(&f.pos), v(&f.vel), v(&f.acc), f.rho.clone(), f.p.clone()]
+                    .concat()
+                    .iter()
+                    .map(|x| x.to_bits())
+                    .collect()
+            };
+            sph_core::isa::force_baseline(true);
+            let baseline = bits(&free_block(&p, state.clone(), bx, 60));
+            sph_core::isa::force_baseline(false);
+            let fast = bits(&free_block(&p, state, bx, 60));
+            eprintln!(
+                "{density:?}: compared the baseline with {}",
+                sph_core::isa::active()
+            );
+            let differ = baseline.iter().zip(&fast).filter(|(a, b)| a != b).count();
+            assert_eq!(baseline.len(), fast.len());
+            assert_eq!(
+                differ,
+                0,
+                "{density:?}: {differ} of {} values differ",
+                fast.len()
+            );
+        }
+    }
+
     /// Particle shifting (delta-plus) regularises a disordered block: 900 particles displaced by up to
     /// 0.1 dx at random, random velocities up to 0.05 m/s, no gravity, no walls, 300 steps. The
     /// zero-order consistency error `h |sum_j V_j gradW_ij|` (0 on a perfect lattice) of the particles
