@@ -162,6 +162,18 @@ impl<const D: usize> CellGrid<D> {
     /// one cell edge of `x`; the caller tests the distance).
     #[inline(always)]
     pub fn for_each_candidate(&self, x: &Vect<D>, mut f: impl FnMut(usize)) {
+        self.for_each_candidate_row(x, |row| {
+            for &j in row {
+                f(j as usize);
+            }
+        });
+    }
+
+    /// Calls `f(row)` for every row of cells around `x` (the cells along x of one y, or one y and z,
+    /// contiguous in [`CellGrid::sorted`]), the particles of [`CellGrid::for_each_candidate`] in the same
+    /// order; a loop over a row's slice keeps its state in registers.
+    #[inline(always)]
+    pub fn for_each_candidate_row(&self, x: &Vect<D>, mut f: impl FnMut(&[u32])) {
         let c = self.cell_coords(x);
         let reach = self.reach;
         let x0 = c[0].saturating_sub(reach);
@@ -173,9 +185,7 @@ impl<const D: usize> CellGrid<D> {
             hi[0] = x1;
             let start = self.cell_start[self.linear(&lo)] as usize;
             let end = self.cell_start[self.linear(&hi) + 1] as usize;
-            for &j in &self.sorted[start..end] {
-                f(j as usize);
-            }
+            f(&self.sorted[start..end]);
         };
         let range = |d: usize| c[d].saturating_sub(reach)..=(c[d] + reach).min(self.dims[d] - 1);
         match D {

@@ -9,7 +9,8 @@
 //!
 //! Candidates are filtered without branches (a stack buffer written at every candidate, its length
 //! advanced by the test), since about half of them lie outside the support and a mispredicted branch
-//! per candidate costs more than the arithmetic.
+//! per candidate costs more than the arithmetic; the buffer's room is checked once per row of cells
+//! (a particle whose rows could overflow it takes the plain loop, with the same result).
 
 use rayon::prelude::*;
 use sph_core::grid::CellGrid;
@@ -46,6 +47,7 @@ impl ChunkLists {
 
 /// Candidates one particle can take without the slow path.
 const BUF: usize = 512;
+const _: () = assert!(BUF.is_power_of_two());
 
 /// Scratch of [`gather`], allocated once per chunk (zeroing it per particle cost 15% of a step).
 struct Scratch {
@@ -112,13 +114,25 @@ fn gather<const D: usize>(
     let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
-    grid.for_each_candidate(xi, |j| {
-        let r2 = (xi - pos[j]).norm_squared();
-        let slot = n.min(BUF - 1);
-        bj[slot] = j as u32;
-        br[slot] = r2;
-        n += usize::from(r2 < s2 && j != skip);
-        overflow |= n >= BUF;
+    // a row of cells at a time, the loop's state in locals (a closure per candidate reloaded `xi`,
+    // `s2` and `skip` from memory at every candidate)
+    let x = *xi;
+    grid.for_each_candidate_row(xi, |row| {
+        // room for the whole row checked once: every slot below is in the buffer
+        if overflow || n + row.len() > BUF {
+            overflow = true;
+            return;
+        }
+        let (mut m, x, s2, skip) = (n, x, s2, skip);
+        for &j in row {
+            let r2 = (x - pos[j as usize]).norm_squared();
+            // `m < BUF` by the check above; the mask only tells the compiler
+            let slot = m & (BUF - 1);
+            bj[slot] = j;
+            br[slot] = r2;
+            m += usize::from(r2 < s2 && j as usize != skip);
+        }
+        n = m;
     });
     let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
     if overflow {
@@ -297,4 +311,71 @@ pub(crate) fn sums_over<const D: usize>(
             sum
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::DensityMethod;
+    use crate::physics::params::FluidParams;
+    use sph_core::lattice::{fill_box, Aabb};
+
+    /// Summation density and neighbour lists by definition (every pair, in index order) against the
+    /// pass, on a lattice with a clump of 700 particles packed within 0.4 h: the particles around the
+    /// clump have more candidates than the buffer holds and take the plain loop, the others the
+    /// branch-free filter. Both must give the neighbours within the support, self excluded, and
+    /// `rho_i = m sum_j W_ij` to f32 round-off (the sums' orders differ).
+    #[test]
+    fn both_filter_paths_give_the_defined_density_and_neighbours() {
+        let p = FluidParams {
+            density: DensityMethod::Summation,
+            ..crate::physics::params::testing::params_2d()
+        };
+        let bx = Aabb::new(Vect::<2>::new(0.0, 0.0), Vect::<2>::new(0.4, 0.4));
+        let mut pts = fill_box(&bx, p.dx);
+        let centre = Vect::<2>::new(0.2, 0.2);
+        let mut rnd = crate::physics::params::testing::uniform(41);
+        for _ in 0..700 {
+            pts.push(centre + Vect::<2>::new(rnd(), rnd()) * (0.4 * p.h()));
+        }
+        let s = CpuFluid::new(p.clone(), pts, Vec::new(), bx.grown(0.05));
+        let (k, pos) = (p.kernel, &s.fluid.pos);
+        let s2 = k.support() * k.support();
+        let mut crowded = 0;
+        for i in 0..pos.len() {
+            let mut candidates = 0;
+            s.fluid_grid
+                .for_each_candidate(&pos[i], |_| candidates += 1);
+            crowded += usize::from(candidates > BUF);
+            let mut want: Vec<u32> = Vec::new();
+            let mut sum = 0.0f64;
+            for (j, xj) in pos.iter().enumerate() {
+                let r2 = (pos[i] - xj).norm_squared();
+                if r2 < s2 {
+                    sum += k.w(r2.sqrt()) as f64;
+                    if j != i {
+                        want.push(j as u32);
+                    }
+                }
+            }
+            let list = &s.lists[i / CHUNK];
+            let (fluid, _) = list.ranges(i % CHUNK);
+            let mut got = list.j[fluid].to_vec();
+            got.sort_unstable();
+            assert_eq!(got, want, "particle {i}: neighbours");
+            let rho = (p.mass as f64) * sum;
+            let err = (s.fluid.rho[i] as f64 - rho).abs() / rho;
+            assert!(
+                err < 1e-5,
+                "particle {i}: rho {} against {rho} ({err:.1e})",
+                s.fluid.rho[i]
+            );
+        }
+        assert!(crowded > 10, "{crowded} particles take the plain loop");
+        assert!(
+            crowded < pos.len() / 2,
+            "{crowded} of {} take the plain loop",
+            pos.len()
+        );
+    }
 }
