@@ -330,7 +330,11 @@ fn nan_max(a: Real, b: Real) -> Real {
 
 impl<const D: usize> FluidBackend<D> for CpuFluid<D> {
     fn describe(&self) -> String {
-        format!("cpu (rayon, {} threads)", rayon::current_num_threads())
+        format!(
+            "cpu (rayon, {} threads, {})",
+            rayon::current_num_threads(),
+            sph_core::isa::active()
+        )
     }
 
     fn step(&mut self, dt: Real) -> StepStats {

@@ -292,9 +292,10 @@ impl<const D: usize, C: Comm> Drop for Driven<D, C> {
 impl<const D: usize, C: Comm> FluidBackend<D> for Driven<D, C> {
     fn describe(&self) -> String {
         format!(
-            "cpu on {} ranks (rayon, {} threads on rank 0)",
+            "cpu on {} ranks (rayon, {} threads on rank 0, {})",
             self.f.ranks(),
-            rayon::current_num_threads()
+            rayon::current_num_threads(),
+            sph_core::isa::active()
         )
     }
 
