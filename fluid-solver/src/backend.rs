@@ -16,7 +16,8 @@ pub struct StepStats {
 
 /// A fluid backend (CPU now; the GPU implements the same).
 pub trait FluidBackend<const D: usize> {
-    /// Name for logs and `summary.json` (`"cpu (rayon, N threads, x86-64-v3)"`: the instruction set of the hot passes, `sph_core::isa`).
+    /// Name for logs and `summary.json` (`"cpu (rayon, N threads, x86-64-v3)"`, the last the
+    /// instruction set of the hot passes, `sph_core::isa`).
     fn describe(&self) -> String;
     /// One kick-drift-kick step of `dt` seconds.
     fn step(&mut self, dt: Real) -> StepStats;

@@ -169,9 +169,9 @@ impl<const D: usize> CellGrid<D> {
         });
     }
 
-    /// Calls `f(row)` for every row of cells around `x` (the cells along x of one y, or one y and z,
-    /// contiguous in [`CellGrid::sorted`]), the particles of [`CellGrid::for_each_candidate`] in the same
-    /// order; a loop over a row's slice keeps its state in registers.
+    /// Calls `f(row)` for every row of cells around `x` (the cells along x of one y, or of one y and
+    /// z, contiguous in [`CellGrid::sorted`]): the particles of [`CellGrid::for_each_candidate`], in
+    /// the same order; a loop over a row's slice keeps its state in registers.
     #[inline(always)]
     pub fn for_each_candidate_row(&self, x: &Vect<D>, mut f: impl FnMut(&[u32])) {
         let c = self.cell_coords(x);

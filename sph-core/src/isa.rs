@@ -1,17 +1,17 @@
 //! The instruction set the hot loops run on, chosen at run time.
 //!
 //! A release build targets the baseline x86-64 (SSE2), so that it runs on every x86-64 machine. The
-//! particle loops of the CPU fluid and the SPH solid run faster with the x86-64-v3 level (AVX2, FMA,
-//! BMI1/2, LZCNT, POPCNT: 256-bit vectors, three-operand instructions), which nearly every machine
-//! made since 2015 has. [`fast`] runs a closure compiled for that level where the processor has it,
-//! and the baseline code elsewhere (pulp's `V3`, which checks the processor once and holds the only
-//! `unsafe` of the call).
+//! CPU fluid's density and force passes run faster with the x86-64-v3 level (AVX2, FMA, BMI1/2,
+//! LZCNT, POPCNT: 256-bit vectors, three-operand instructions), which nearly every machine made since
+//! 2015 has; the SPH solid's f64 2x2 arithmetic gains nothing from it and does not use it. [`fast`]
+//! runs a closure compiled for that level where the processor has it, and the baseline code elsewhere
+//! (pulp's `V3`, which checks the processor once and holds the only `unsafe` of the call).
 //!
 //! **The two paths give the same bits.** Rust never fuses a multiply and an add on its own and never
 //! reorders a floating-point sum, so a wider instruction set changes how the arithmetic is scheduled,
 //! not its result: vectorised loops compute the same operations lane by lane, square roots are
 //! correctly rounded either way. The fluid's tests check it on a whole evaluation
-//! (`cpu::tests::isa_paths_agree_to_the_bit`).
+//! (`cpu::stability_tests::isa_paths_agree_to_the_bit`).
 //!
 //! `SPILLWAY_ISA=baseline` in the environment forces the baseline path (to compare the two, or on a
 //! machine where the detection is wrong); any other value, or none, lets the processor decide.
@@ -40,37 +40,36 @@ pub fn force_baseline(forced: bool) {
     CHOICE.store(if forced { 2 } else { 1 }, Ordering::Relaxed);
 }
 
-/// The instruction set [`fast`] runs on at this moment: `"x86-64-v3"` or `"baseline"`.
-pub fn active() -> &'static str {
-    if v3_available() {
-        "x86-64-v3"
+/// The x86-64-v3 token where the processor has the level and the baseline is not forced: the one
+/// choice [`fast`] and [`active`] both read.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn v3() -> Option<pulp::x86::V3> {
+    if baseline_forced() {
+        None
     } else {
-        "baseline"
+        pulp::x86::V3::try_new()
     }
 }
 
-fn v3_available() -> bool {
+/// The instruction set [`fast`] runs on at this moment: `"x86-64-v3"` or `"baseline"`.
+pub fn active() -> &'static str {
     #[cfg(target_arch = "x86_64")]
-    {
-        !baseline_forced() && pulp::x86::V3::try_new().is_some()
+    if v3().is_some() {
+        return "x86-64-v3";
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    "baseline"
 }
 
 /// Runs `f` compiled for x86-64-v3 where the processor has it (and the baseline is not forced),
 /// otherwise as built. Everything `f` inlines is compiled for the level; a call `f` does not inline
-/// runs as built. Wrap the body of a parallel loop's closure (one call per chunk), not the loop: rayon's
-/// workers run the closures, and a closure is compiled where it is written.
+/// runs as built. Wrap the body of a parallel loop's closure (one call per chunk), not the loop:
+/// rayon's workers run the closures, and a closure is compiled where it is written.
 #[inline(always)]
 pub fn fast<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    if !baseline_forced() {
-        if let Some(v3) = pulp::x86::V3::try_new() {
-            return v3.vectorize(f);
-        }
+    if let Some(v3) = v3() {
+        return v3.vectorize(f);
     }
     f()
 }

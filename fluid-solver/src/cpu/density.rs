@@ -209,7 +209,8 @@ impl<const D: usize> CpuFluid<D> {
                             let sum_f =
                                 gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch);
                             list.offs.push(list.j.len() as u32);
-                            // fixed walls, then the structure (the wall list holds both, in this order)
+                            // fixed walls, then the structure (the wall list holds both, in
+                            // this order)
                             let sum_w = gather(
                                 wg,
                                 wpos,

@@ -140,10 +140,11 @@ impl<const D: usize> CpuFluid<D> {
                                 let inv_sum = 1.0 / (rhoi + rhoj);
                                 let inv_r2e = 1.0 / (r2 + c.eta2);
                                 // pressure, then -m Pi_ij with Pi_ij = -alpha c0 mu_ij / rho_avg,
-                                // rho_avg = (rho_i + rho_j)/2, mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
+                                // rho_avg = (rho_i + rho_j)/2,
+                                // mu_ij = h min(v_ij . r_ij, 0)/(r^2 + eta^2)
                                 let visc = if RIEM {
-                                    // the Riemann solver's D_ij (along the plain gradient) in place of the
-                                    // artificial viscosity
+                                    // the Riemann solver's D_ij (along the plain gradient) in
+                                    // place of the artificial viscosity
                                     -c.m * dissipation(c.rho0, c.c0, vr, r2) * inv_rhoi * inv_rhoj
                                 } else {
                                     c.av2mh * vr.min(0.0) * inv_r2e * inv_sum
