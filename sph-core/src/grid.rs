@@ -11,6 +11,7 @@
 
 use rayon::prelude::*;
 
+use crate::filter::LANES;
 use crate::{Real, Vect};
 
 /// A cell list over a fixed box.
@@ -23,10 +24,16 @@ pub struct CellGrid<const D: usize> {
     dims: [usize; D],
     /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c` in [`CellGrid::sorted`].
     cell_start: Vec<u32>,
-    /// Particle indices ordered by cell (stable within a cell).
-    sorted: Vec<u32>,
+    /// Particle indices ordered by cell (stable within a cell), then [`LANES`] zeros (so that the
+    /// vector filter of [`CellGrid::filter_span`] may read a whole vector past a row's end).
+    pub(crate) sorted: Vec<u32>,
     /// Cell of each particle, by particle index (scratch kept to avoid reallocating).
     cell_of: Vec<u32>,
+    /// With [`CellGrid::keep_positions`]: coordinate `d` of the particle in slot `k` of
+    /// [`CellGrid::sorted`] at `positions[d][k]`, as [`CellGrid::build`] saw it (a row's candidates
+    /// then lie contiguous in memory, which a distance loop reads without gathers).
+    /// Padded as `sorted`.
+    pub(crate) positions: Option<[Vec<Real>; D]>,
 }
 
 impl<const D: usize> CellGrid<D> {
@@ -54,7 +61,22 @@ impl<const D: usize> CellGrid<D> {
             cell_start: vec![0; ncells + 1],
             sorted: Vec::new(),
             cell_of: Vec::new(),
+            positions: None,
         }
+    }
+
+    /// From the next [`CellGrid::build`] on, keeps a copy of the positions in cell order
+    /// ([`CellGrid::sorted_positions`]).
+    pub fn keep_positions(mut self) -> Self {
+        self.positions = Some(std::array::from_fn(|_| Vec::new()));
+        self
+    }
+
+    /// With [`CellGrid::keep_positions`], coordinate `d` of the particle in slot `k` of
+    /// [`CellGrid::sorted`] at `[d][k]`, as of the last [`CellGrid::build`], then [`LANES`] zeros
+    /// (`None` without).
+    pub fn sorted_positions(&self) -> Option<&[Vec<Real>; D]> {
+        self.positions.as_ref()
     }
 
     /// Lower corner of the grid (cell `(0, .., 0)` starts here).
@@ -130,19 +152,32 @@ impl<const D: usize> CellGrid<D> {
         for c in 0..self.num_cells() {
             self.cell_start[c + 1] += self.cell_start[c];
         }
-        self.sorted.resize(n, 0);
+        self.sorted.resize(n + LANES, 0);
+        self.sorted[n..].fill(0);
         let mut next: Vec<u32> = self.cell_start[..self.num_cells()].to_vec();
         for (i, &c) in self.cell_of.iter().enumerate() {
             let slot = &mut next[c as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
         }
+        if let Some(coords) = &mut self.positions {
+            let sorted = &self.sorted;
+            for (d, c) in coords.iter_mut().enumerate() {
+                c.resize(n + LANES, 0.0);
+                c[n..].fill(0.0);
+                c[..n]
+                    .par_iter_mut()
+                    .zip(sorted[..n].par_iter())
+                    .with_min_len(4096)
+                    .for_each(|(c, &i)| *c = positions[i as usize][d]);
+            }
+        }
     }
 
     /// Particle indices in cell order: applying this permutation to the particle arrays makes every
     /// cell's particles contiguous in memory (see [`permute`]).
     pub fn sorted(&self) -> &[u32] {
-        &self.sorted
+        &self.sorted[..self.cell_of.len()]
     }
 
     /// Slots `cell_start[c]..cell_start[c+1]` of each cell in [`CellGrid::sorted`].
@@ -151,9 +186,10 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Marks the particle arrays as already in cell order (after [`permute`] was applied to all of
-    /// them): `sorted` becomes the identity, cell ranges are unchanged.
+    /// them): `sorted` becomes the identity, cell ranges and the kept positions are unchanged.
     pub fn mark_reordered(&mut self) {
-        for (k, s) in self.sorted.iter_mut().enumerate() {
+        let n = self.cell_of.len();
+        for (k, s) in self.sorted[..n].iter_mut().enumerate() {
             *s = k as u32;
         }
     }
@@ -174,27 +210,33 @@ impl<const D: usize> CellGrid<D> {
     /// the same order; a loop over a row's slice keeps its state in registers.
     #[inline(always)]
     pub fn for_each_candidate_row(&self, x: &Vect<D>, mut f: impl FnMut(&[u32])) {
+        self.for_each_candidate_span(
+            x,
+            #[inline(always)]
+            |start, end| f(&self.sorted[start..end]),
+        );
+    }
+
+    /// Calls `f(start, end)` for every row of [`CellGrid::for_each_candidate_row`], in the same order:
+    /// the row's slots `start..end` in [`CellGrid::sorted`] (and [`CellGrid::sorted_positions`]).
+    #[inline(always)]
+    pub fn for_each_candidate_span(&self, x: &Vect<D>, mut f: impl FnMut(usize, usize)) {
         let c = self.cell_coords(x);
         let reach = self.reach;
         let x0 = c[0].saturating_sub(reach);
         let x1 = (c[0] + reach).min(self.dims[0] - 1);
-        let mut visit_row = |row: &[usize; D]| {
-            let mut lo = *row;
-            lo[0] = x0;
-            let mut hi = *row;
-            hi[0] = x1;
-            let start = self.cell_start[self.linear(&lo)] as usize;
-            let end = self.cell_start[self.linear(&hi) + 1] as usize;
-            f(&self.sorted[start..end]);
-        };
         let range = |d: usize| c[d].saturating_sub(reach)..=(c[d] + reach).min(self.dims[d] - 1);
         match D {
-            1 => visit_row(&c),
+            1 => {
+                let (start, end) = self.row_span(c, x0, x1);
+                f(start, end);
+            }
             2 => {
                 for y in range(1) {
                     let mut row = c;
                     row[1] = y;
-                    visit_row(&row);
+                    let (start, end) = self.row_span(row, x0, x1);
+                    f(start, end);
                 }
             }
             _ => {
@@ -203,11 +245,25 @@ impl<const D: usize> CellGrid<D> {
                         let mut row = c;
                         row[1] = y;
                         row[2] = z;
-                        visit_row(&row);
+                        let (start, end) = self.row_span(row, x0, x1);
+                        f(start, end);
                     }
                 }
             }
         }
+    }
+
+    /// Slots of the cells `x0..=x1` of the row through cell `row`.
+    #[inline(always)]
+    fn row_span(&self, row: [usize; D], x0: usize, x1: usize) -> (usize, usize) {
+        let mut lo = row;
+        lo[0] = x0;
+        let mut hi = row;
+        hi[0] = x1;
+        (
+            self.cell_start[self.linear(&lo)] as usize,
+            self.cell_start[self.linear(&hi) + 1] as usize,
+        )
     }
 }
 

@@ -67,11 +67,41 @@ pub fn active() -> &'static str {
 /// rayon's workers run the closures, and a closure is compiled where it is written.
 #[inline(always)]
 pub fn fast<R>(f: impl FnOnce() -> R) -> R {
+    fast_with(
+        #[inline(always)]
+        |_| f(),
+    )
+}
+
+/// The instruction set a [`fast_with`] closure runs on, for the loops written out for it (the
+/// neighbour filter of [`crate::grid::CellGrid::filter_span`]); `Copy`, pass it down.
+#[derive(Clone, Copy, Debug)]
+pub struct Simd {
+    #[cfg(target_arch = "x86_64")]
+    pub(crate) v3: Option<pulp::x86::V3>,
+}
+
+impl Simd {
+    /// The baseline: every loop written for the level takes its scalar form.
+    pub fn baseline() -> Self {
+        Self {
+            #[cfg(target_arch = "x86_64")]
+            v3: None,
+        }
+    }
+}
+
+/// [`fast`], handing `f` the level it runs on.
+#[inline(always)]
+pub fn fast_with<R>(f: impl FnOnce(Simd) -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     if let Some(v3) = v3() {
-        return v3.vectorize(f);
+        return v3.vectorize(
+            #[inline(always)]
+            move || f(Simd { v3: Some(v3) }),
+        );
     }
-    f()
+    f(Simd::baseline())
 }
 
 #[cfg(test)]

@@ -1,10 +1,12 @@
 //! Shared SPH primitives of Spillway: smoothing kernels ([`kernel`]), the neighbour grid ([`grid`]),
-//! lattice generation for boxes ([`lattice`]), the domain decomposition for ranks ([`decomp`]) and the
-//! hot loops' instruction set, chosen at run time ([`isa`]).
+//! the neighbour filter ([`filter`]), lattice generation for boxes ([`lattice`]), the domain
+//! decomposition for ranks ([`decomp`]) and the hot loops' instruction set, chosen at run time
+//! ([`isa`]).
 //! Nothing here knows about GPUs or inter-process communication; case files, outputs, checkpoints and
 //! the command line are `spillway-infra`'s.
 
 pub mod decomp;
+pub mod filter;
 pub mod grid;
 pub mod isa;
 pub mod kernel;

@@ -7,13 +7,15 @@
 //! particles, whose kernel is truncated, are not left in tension; SPHinXsys's free-surface
 //! re-initialisation). With `continuity` the lists are built and the density left alone.
 //!
-//! Candidates are filtered without branches (a stack buffer written at every candidate, its length
-//! advanced by the test), since about half of them lie outside the support and a mispredicted branch
-//! per candidate costs more than the arithmetic; the buffer's room is checked once per row of cells
-//! (a particle whose rows could overflow it takes the plain loop, with the same result).
+//! Candidates are filtered a row of cells at a time by [`sph_core::filter`], without branches, from
+//! the grid's copy of the positions in cell order (eight candidates at a time on x86-64-v3), since
+//! about half of them lie outside the support; the buffer's room is checked once per row (a particle
+//! whose rows could overflow it takes the plain loop, with the same result).
 
 use rayon::prelude::*;
+use sph_core::filter::LANES;
 use sph_core::grid::CellGrid;
+use sph_core::isa::Simd;
 use sph_core::kernel::{Kernel, KernelKind};
 use sph_core::{Real, Vect};
 
@@ -51,8 +53,8 @@ const _: () = assert!(BUF.is_power_of_two());
 
 /// Scratch of [`gather`], allocated once per chunk (zeroing it per particle cost 15% of a step).
 struct Scratch {
-    j: Box<[u32; BUF]>,
-    r2: Box<[Real; BUF]>,
+    j: Box<[u32; BUF + LANES]>,
+    r2: Box<[Real; BUF + LANES]>,
     w: Box<[Real; BUF]>,
     gf: Box<[Real; BUF]>,
 }
@@ -60,8 +62,8 @@ struct Scratch {
 impl Scratch {
     fn new() -> Self {
         Self {
-            j: Box::new([0; BUF]),
-            r2: Box::new([0.0; BUF]),
+            j: Box::new([0; BUF + LANES]),
+            r2: Box::new([0.0; BUF + LANES]),
             w: Box::new([0.0; BUF]),
             gf: Box::new([0.0; BUF]),
         }
@@ -108,32 +110,49 @@ fn gather<const D: usize>(
     s2: Real,
     list: &mut ChunkLists,
     scratch: &mut Scratch,
+    simd: Simd,
 ) -> Real {
     let weight = |j: usize| scale.map_or(1.0, |s| s[j]);
     let bj = &mut *scratch.j;
     let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
-    // a row of cells at a time, the loop's state in locals (a closure per candidate reloaded `xi`,
-    // `s2` and `skip` from memory at every candidate)
     let x = *xi;
-    grid.for_each_candidate_row(xi, |row| {
-        // room for the whole row checked once: every slot below is in the buffer
-        if overflow || n + row.len() > BUF {
-            overflow = true;
-            return;
-        }
-        let (mut m, x, s2, skip) = (n, x, s2, skip);
-        for &j in row {
-            let r2 = (x - pos[j as usize]).norm_squared();
-            // `m < BUF` by the check above; the mask only tells the compiler
-            let slot = m & (BUF - 1);
-            bj[slot] = j;
-            br[slot] = r2;
-            m += usize::from(r2 < s2 && j as usize != skip);
-        }
-        n = m;
-    });
+    if let Some(view) = grid.sorted_view() {
+        // the grid's copy of the positions in cell order, eight candidates at a time where the
+        // processor can (`sph_core::filter`: the same neighbours in the same order, the same bits)
+        grid.for_each_candidate_span(
+            xi,
+            #[inline(always)]
+            |lo, hi| {
+                if overflow || n + (hi - lo) > BUF {
+                    overflow = true;
+                    return;
+                }
+                n = view.filter(simd, xi, (lo, hi), s2, skip, bj, br, n);
+            },
+        );
+    } else {
+        // a grid without the copy: a row of cells at a time, the loop's state in locals (a closure
+        // per candidate reloaded `xi`, `s2` and `skip` from memory at every candidate)
+        grid.for_each_candidate_row(xi, |row| {
+            // room for the whole row checked once: every slot below is in the buffer
+            if overflow || n + row.len() > BUF {
+                overflow = true;
+                return;
+            }
+            let (mut m, x, s2, skip) = (n, x, s2, skip);
+            for &j in row {
+                let r2 = (x - pos[j as usize]).norm_squared();
+                // `m < BUF` by the check above; the mask only tells the compiler
+                let slot = m & (BUF - 1);
+                bj[slot] = j;
+                br[slot] = r2;
+                m += usize::from(r2 < s2 && j as usize != skip);
+            }
+            n = m;
+        });
+    }
     let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
     if overflow {
         // Rare (heavily clumped particles): the plain loop.
@@ -195,9 +214,9 @@ impl<const D: usize> CpuFluid<D> {
             .enumerate()
             .for_each(|(c, (((rho_c, p_c), inv_c), list))| {
                 // compiled for x86-64-v3 too, chosen at run time; the same bits (`sph_core::isa`)
-                sph_core::isa::fast(
+                sph_core::isa::fast_with(
                     #[inline(always)]
-                    || {
+                    |simd| {
                         list.j.clear();
                         list.gf.clear();
                         list.offs.clear();
@@ -207,7 +226,7 @@ impl<const D: usize> CpuFluid<D> {
                             let i = c * CHUNK + kk;
                             let xi = pos[i];
                             let sum_f =
-                                gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch);
+                                gather(fg, pos, None, 0, &xi, i, &k, s2, list, &mut scratch, simd);
                             list.offs.push(list.j.len() as u32);
                             // fixed walls, then the structure (the wall list holds both, in
                             // this order)
@@ -222,6 +241,7 @@ impl<const D: usize> CpuFluid<D> {
                                 s2,
                                 list,
                                 &mut scratch,
+                                simd,
                             );
                             let sum_s = gather(
                                 sg,
@@ -234,6 +254,7 @@ impl<const D: usize> CpuFluid<D> {
                                 s2,
                                 list,
                                 &mut scratch,
+                                simd,
                             );
                             list.offs.push(list.j.len() as u32);
                             let r = m * (sum_f + (sum_w + sum_s));

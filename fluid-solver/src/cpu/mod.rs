@@ -168,7 +168,9 @@ impl<const D: usize> CpuFluid<D> {
         let eos = Tait::new(params.rho0, params.c0, params.gamma);
         let cell = params.kernel.support();
         let start = walls.len() - n_structure;
-        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH);
+        // each grid with its copy of the positions in cell order, which the density pass reads
+        let mut wall_grid =
+            CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH).keep_positions();
         wall_grid.build(&walls.pos[..start]);
         let fixed_sums = density::sums_over(
             &params.kernel,
@@ -178,9 +180,10 @@ impl<const D: usize> CpuFluid<D> {
             &walls.pos[..start],
         );
         let mut s = Self {
-            fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH),
+            fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH)
+                .keep_positions(),
             wall_grid,
-            structure_grid: structure::structure_grid(&params, &domain),
+            structure_grid: structure::structure_grid(&params, &domain).keep_positions(),
             near_walls: structure::near_fixed_walls(&params, &walls.pos[..start]),
             fixed_sums,
             structure_base: StructureMotion::default(),
