@@ -34,6 +34,9 @@ pub struct CellGrid<const D: usize> {
     /// then lie contiguous in memory, which a distance loop reads without gathers).
     /// Padded as `sorted`.
     pub(crate) positions: Option<[Vec<Real>; D]>,
+    /// With [`CellGrid::track_occupied`]: whether cell `c` has any particle within `reach` cells of
+    /// it, i.e. whether a query from cell `c` has candidates at all.
+    occupied: Option<Vec<bool>>,
 }
 
 impl<const D: usize> CellGrid<D> {
@@ -62,6 +65,25 @@ impl<const D: usize> CellGrid<D> {
             sorted: Vec::new(),
             cell_of: Vec::new(),
             positions: None,
+            occupied: None,
+        }
+    }
+
+    /// From the next [`CellGrid::build`] on, marks the cells whose queries have candidates
+    /// ([`CellGrid::has_candidates`]); the build then costs `(2 reach + 1)^d` per particle, so for
+    /// grids of few particles (walls, a structure) queried from many.
+    pub fn track_occupied(mut self) -> Self {
+        self.occupied = Some(Vec::new());
+        self
+    }
+
+    /// Whether [`CellGrid::for_each_candidate`] from `x` would find any particle (always `true`
+    /// without [`CellGrid::track_occupied`]).
+    #[inline(always)]
+    pub fn has_candidates(&self, x: &Vect<D>) -> bool {
+        match &self.occupied {
+            Some(o) => o.get(self.cell_index(x)).copied().unwrap_or(true),
+            None => true,
         }
     }
 
@@ -159,6 +181,31 @@ impl<const D: usize> CellGrid<D> {
             let slot = &mut next[c as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
+        }
+        if let Some(mut occupied) = self.occupied.take() {
+            occupied.clear();
+            occupied.resize(self.num_cells(), false);
+            let r = self.reach;
+            for x in positions {
+                let c = self.cell_coords(x);
+                let lo: [usize; D] = std::array::from_fn(|d| c[d].saturating_sub(r));
+                let hi: [usize; D] = std::array::from_fn(|d| (c[d] + r).min(self.dims[d] - 1));
+                // every cell of the block lo..=hi, x fastest
+                let mut at = lo;
+                loop {
+                    occupied[self.linear(&at)] = true;
+                    let mut d = 0;
+                    while d < D && at[d] == hi[d] {
+                        at[d] = lo[d];
+                        d += 1;
+                    }
+                    if d == D {
+                        break;
+                    }
+                    at[d] += 1;
+                }
+            }
+            self.occupied = Some(occupied);
         }
         if let Some(coords) = &mut self.positions {
             let sorted = &self.sorted;
@@ -319,6 +366,37 @@ mod tests {
             check_against_brute_force::<2>(1, reach);
             check_against_brute_force::<3>(2, reach);
         }
+    }
+
+    /// The occupied-cell marks say exactly whether a query has candidates, in 2D and 3D, for queries
+    /// inside and outside the grid, from a grid whose few particles leave most cells without any.
+    #[test]
+    fn occupied_cells_tell_which_queries_have_candidates() {
+        fn check<const D: usize>(seed: u64) {
+            let pts = random_points::<D>(40, seed, -0.1, 1.1);
+            let queries = random_points::<D>(4000, seed + 1, -0.2, 1.2);
+            let mut grid =
+                CellGrid::<D>::with_reach(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), 0.07, 2)
+                    .track_occupied();
+            grid.build(&pts);
+            let (mut with, mut without) = (0, 0);
+            for q in &queries {
+                let mut any = false;
+                grid.for_each_candidate(q, |_| any = true);
+                assert_eq!(grid.has_candidates(q), any, "query {q:?}");
+                if any {
+                    with += 1;
+                } else {
+                    without += 1;
+                }
+            }
+            assert!(
+                with > 100 && without > 100,
+                "{with} with, {without} without"
+            );
+        }
+        check::<2>(11);
+        check::<3>(12);
     }
 
     /// After a reorder the sorted order is the identity and queries give the same sets.

@@ -112,6 +112,11 @@ fn gather<const D: usize>(
     scratch: &mut Scratch,
     simd: Simd,
 ) -> Real {
+    if !grid.has_candidates(xi) {
+        // no particle of this grid within reach (the walls or the structure, for most fluid
+        // particles): the sum and the lists as the loops below would leave them
+        return if skip < pos.len() { k.w(0.0) } else { 0.0 };
+    }
     let weight = |j: usize| scale.map_or(1.0, |s| s[j]);
     let bj = &mut *scratch.j;
     let br = &mut *scratch.r2;

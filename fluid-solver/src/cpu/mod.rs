@@ -168,9 +168,12 @@ impl<const D: usize> CpuFluid<D> {
         let eos = Tait::new(params.rho0, params.c0, params.gamma);
         let cell = params.kernel.support();
         let start = walls.len() - n_structure;
-        // each grid with its copy of the positions in cell order, which the density pass reads
-        let mut wall_grid =
-            CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH).keep_positions();
+        // each grid with its copy of the positions in cell order, which the density pass reads; the
+        // walls' and the structure's with their occupied cells (most fluid particles have none
+        // of theirs within reach)
+        let mut wall_grid = CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH)
+            .keep_positions()
+            .track_occupied();
         wall_grid.build(&walls.pos[..start]);
         let fixed_sums = density::sums_over(
             &params.kernel,
@@ -183,7 +186,9 @@ impl<const D: usize> CpuFluid<D> {
             fluid_grid: CellGrid::with_reach(domain.min, domain.max, cell, GRID_REACH)
                 .keep_positions(),
             wall_grid,
-            structure_grid: structure::structure_grid(&params, &domain).keep_positions(),
+            structure_grid: structure::structure_grid(&params, &domain)
+                .keep_positions()
+                .track_occupied(),
             near_walls: structure::near_fixed_walls(&params, &walls.pos[..start]),
             fixed_sums,
             structure_base: StructureMotion::default(),
