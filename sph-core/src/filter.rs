@@ -179,16 +179,7 @@ mod tests {
     #[test]
     fn filter_gives_the_row_candidates_within_the_radius_on_both_paths() {
         fn check<const D: usize>(seed: u64) {
-            let mut s = seed;
-            let mut rnd = move || {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 40) as f32 / (1u64 << 24) as f32
-            };
-            let pts: Vec<Vect<D>> = (0..3000)
-                .map(|_| Vect::<D>::from_fn(|_, _| 1.1 * rnd() - 0.05))
-                .collect();
+            let pts = crate::grid::tests::random_points::<D>(3000, seed, -0.05, 1.05);
             let radius = 0.08;
             let mut grid =
                 CellGrid::<D>::with_reach(Vect::<D>::zeros(), Vect::<D>::repeat(1.0), radius, 2)

@@ -321,10 +321,16 @@ pub fn permute<T: Copy + Send + Sync>(values: &mut Vec<T>, order: &[u32]) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn random_points<const D: usize>(n: usize, seed: u64, lo: f32, hi: f32) -> Vec<Vect<D>> {
+    /// `n` points uniform in `[lo, hi)^D`, reproducible from `seed`.
+    pub(crate) fn random_points<const D: usize>(
+        n: usize,
+        seed: u64,
+        lo: f32,
+        hi: f32,
+    ) -> Vec<Vect<D>> {
         let mut s = seed;
         let mut rnd = move || {
             s = s
