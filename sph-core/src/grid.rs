@@ -29,6 +29,8 @@ pub struct CellGrid<const D: usize> {
     pub(crate) sorted: Vec<u32>,
     /// Cell of each particle, by particle index (scratch kept to avoid reallocating).
     cell_of: Vec<u32>,
+    /// The next free slot of each cell during a build (scratch, as `cell_of`).
+    next: Vec<u32>,
     /// With [`CellGrid::keep_positions`]: coordinate `d` of the particle in slot `k` of
     /// [`CellGrid::sorted`] at `positions[d][k]`, as [`CellGrid::build`] saw it (a row's candidates
     /// then lie contiguous in memory, which a distance loop reads without gathers).
@@ -64,6 +66,7 @@ impl<const D: usize> CellGrid<D> {
             cell_start: vec![0; ncells + 1],
             sorted: Vec::new(),
             cell_of: Vec::new(),
+            next: Vec::new(),
             positions: None,
             occupied: None,
         }
@@ -157,28 +160,34 @@ impl<const D: usize> CellGrid<D> {
     /// Rebuilds the lists for `positions` (counting sort, stable).
     pub fn build(&mut self, positions: &[Vect<D>]) {
         let n = positions.len();
-        self.cell_of.resize(n, 0);
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.resize(n, 0);
         {
             let this = &*self;
-            let cells: Vec<u32> = positions
-                .par_iter()
+            cell_of
+                .par_iter_mut()
+                .zip(positions.par_iter())
                 .with_min_len(4096)
-                .map(|x| this.cell_index(x) as u32)
-                .collect();
-            self.cell_of = cells;
+                .for_each(|(c, x)| *c = this.cell_index(x) as u32);
         }
-        self.cell_start.iter_mut().for_each(|c| *c = 0);
+        self.cell_of = cell_of;
+        self.cell_start.fill(0);
         for &c in &self.cell_of {
             self.cell_start[c as usize + 1] += 1;
         }
-        for c in 0..self.num_cells() {
-            self.cell_start[c + 1] += self.cell_start[c];
+        // the running sum in a register (a sum carried through memory waited on each store)
+        let mut run = 0u32;
+        for s in self.cell_start.iter_mut() {
+            run += *s;
+            *s = run;
         }
         self.sorted.resize(n + LANES, 0);
         self.sorted[n..].fill(0);
-        let mut next: Vec<u32> = self.cell_start[..self.num_cells()].to_vec();
+        let cells = self.num_cells();
+        self.next.clear();
+        self.next.extend_from_slice(&self.cell_start[..cells]);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut next[c as usize];
+            let slot = &mut self.next[c as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
         }
