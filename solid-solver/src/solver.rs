@@ -477,43 +477,53 @@ impl<const D: usize> Solid<D> {
         let p = &self.params;
         let (mu2, lambda) = (2.0 * p.material.shear_modulus, p.material.lambda());
         let v = self.volume;
-        let keep_f = p.hourglass > 0.0;
         let (pos, start, nbrs, b_ref) = (&self.pos, &self.start, &self.nbrs, &self.b_ref);
-        self.fdef = self
-            .corot
-            .par_iter_mut()
-            .zip(self.pr.par_iter_mut())
-            .enumerate()
-            .filter_map(|(i, (c, pr))| {
-                let fd = deformation_block::<D>(
-                    pos,
-                    &nbrs[start[i] as usize..start[i + 1] as usize],
-                    i,
-                    v,
-                );
-                if D == 2 {
-                    // the same rotation as the iteration's limit, in closed form, and the stress on
-                    // the in-plane blocks
-                    let f2 = Matrix2::from_fn(|a, b| fd[(a, b)]);
-                    if extract.is_some() {
-                        if let Some(q) = planar_rotation(&f2) {
-                            c.q = q;
-                        }
-                        c.iterations = 0;
+        // the particle's F (padded to 3x3), its rotation and stress written into `c` and `pr`
+        let eval = |i: usize, c: &mut Corotated, pr: &mut SMatrix<f64, D, D>| -> Matrix3<f64> {
+            let fd =
+                deformation_block::<D>(pos, &nbrs[start[i] as usize..start[i + 1] as usize], i, v);
+            if D == 2 {
+                // the same rotation as the iteration's limit, in closed form, and the stress on the
+                // in-plane blocks
+                let f2 = Matrix2::from_fn(|a, b| fd[(a, b)]);
+                if extract.is_some() {
+                    if let Some(q) = planar_rotation(&f2) {
+                        c.q = q;
                     }
-                    let pr2;
-                    (c.stress, pr2) = corotated_stress_2d(&f2, &c.q, &b_ref[i], mu2, lambda);
-                    *pr = SMatrix::<f64, D, D>::from_fn(|a, b| pr2[(a, b)]);
-                    return keep_f.then(|| pad_identity::<D>(&fd));
+                    c.iterations = 0;
                 }
-                let f = pad_identity::<D>(&fd);
-                if let Some(max_iter) = extract {
-                    c.iterations = extract_rotation(&f, &mut c.q, max_iter);
-                }
-                (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
-                keep_f.then_some(f)
-            })
-            .collect();
+                let pr2;
+                (c.stress, pr2) = corotated_stress_2d(&f2, &c.q, &b_ref[i], mu2, lambda);
+                *pr = SMatrix::<f64, D, D>::from_fn(|a, b| pr2[(a, b)]);
+                return pad_identity::<D>(&fd);
+            }
+            let f = pad_identity::<D>(&fd);
+            if let Some(max_iter) = extract {
+                c.iterations = extract_rotation(&f, &mut c.q, max_iter);
+            }
+            (c.stress, *pr) = corotated_stress::<D>(&f, &c.q, &b_ref[i], mu2, lambda);
+            f
+        };
+        let n = self.corot.len();
+        let (corot, pr) = (self.corot.par_iter_mut(), self.pr.par_iter_mut());
+        if p.hourglass > 0.0 {
+            // F kept for the hourglass control
+            self.fdef.resize(n, Matrix3::identity());
+            corot
+                .zip(pr)
+                .zip(self.fdef.par_iter_mut())
+                .enumerate()
+                .with_min_len(PASS_MIN_LEN)
+                .for_each(|(i, ((c, pr), f))| *f = eval(i, c, pr));
+        } else {
+            corot
+                .zip(pr)
+                .enumerate()
+                .with_min_len(PASS_MIN_LEN)
+                .for_each(|(i, (c, pr))| {
+                    eval(i, c, pr);
+                });
+        }
     }
 
     /// Elastic force on particle `i` from the current stresses (K-12), N; with `visc > 0` also the
@@ -611,6 +621,7 @@ impl<const D: usize> Solid<D> {
         self.update_stress();
         (0..self.len())
             .into_par_iter()
+            .with_min_len(PASS_MIN_LEN)
             .map(|i| self.pair_sums(i, 0.0, 0.0).0)
             .collect()
     }
@@ -625,18 +636,21 @@ impl<const D: usize> Solid<D> {
         let visc = p.alpha * p.material.sound_speed() * h / p.material.density * self.mass;
         let inv_m = 1.0 / self.mass;
         let (g, damping) = (p.gravity, p.damping);
+        // written in place (taken out, so that the pass reads the rest of the solid meanwhile)
+        let mut acc = std::mem::take(&mut self.acc);
         let this = &*self;
-        let acc: Vec<Vector3<f64>> = (0..self.len())
-            .into_par_iter()
-            .map(|i| {
-                if this.clamped[i] {
-                    return Vector3::zeros();
-                }
-                let (f, av) = this.pair_sums(i, visc, eta2);
-                let a = f * inv_m + av;
-                a + this.external[i] * inv_m + g - this.vel[i] * damping
-            })
-            .collect();
+        acc.par_iter_mut()
+            .enumerate()
+            .with_min_len(PASS_MIN_LEN)
+            .for_each(|(i, acc)| {
+                *acc = if this.clamped[i] {
+                    Vector3::zeros()
+                } else {
+                    let (f, av) = this.pair_sums(i, visc, eta2);
+                    let a = f * inv_m + av;
+                    a + this.external[i] * inv_m + g - this.vel[i] * damping
+                };
+            });
         self.acc = acc;
     }
 
@@ -676,6 +690,13 @@ impl<const D: usize> Solid<D> {
         }
     }
 }
+
+/// Particles per task of the stress and force passes: some 5 us of work on the CI machine's kind
+/// (about 12 neighbours a particle in 2D, 80-100 ns a particle and pass on one thread), well above
+/// what handing a task to the other thread costs. Left to itself, rayon splits a pass into smaller tasks again
+/// each time a thread steals from the other; with tasks of at least 64 the coupled
+/// gate's solid computed 8% faster relative to its fluid (`docs/benchmarks.md`).
+const PASS_MIN_LEN: usize = 64;
 
 /// Particles per task of the kicks (each a few additions per particle; see [`Solid::step`]).
 const KICK_MIN_LEN: usize = 8192;
