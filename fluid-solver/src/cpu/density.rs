@@ -49,7 +49,6 @@ impl ChunkLists {
 
 /// Candidates one particle can take without the slow path.
 const BUF: usize = 512;
-const _: () = assert!(BUF.is_power_of_two());
 
 /// Scratch of [`gather`], allocated once per chunk (zeroing it per particle cost 15% of a step).
 struct Scratch {
@@ -122,42 +121,24 @@ fn gather<const D: usize>(
     let br = &mut *scratch.r2;
     let mut n = 0usize;
     let mut overflow = false;
-    let x = *xi;
-    if let Some(view) = grid.sorted_view() {
-        // the grid's copy of the positions in cell order, eight candidates at a time where the
-        // processor can (`sph_core::filter`: the same neighbours in the same order, the same bits)
-        grid.for_each_candidate_span(
-            xi,
-            #[inline(always)]
-            |lo, hi| {
-                if overflow || n + (hi - lo) > BUF {
-                    overflow = true;
-                    return;
-                }
-                n = view.filter(simd, xi, (lo, hi), s2, skip, bj, br, n);
-            },
-        );
-    } else {
-        // a grid without the copy: a row of cells at a time, the loop's state in locals (a closure
-        // per candidate reloaded `xi`, `s2` and `skip` from memory at every candidate)
-        grid.for_each_candidate_row(xi, |row| {
-            // room for the whole row checked once: every slot below is in the buffer
-            if overflow || n + row.len() > BUF {
+    // the grid's copy of the positions in cell order (every grid of `CpuFluid::new` keeps one),
+    // eight candidates at a time where the processor can (`sph_core::filter`: the same neighbours
+    // in the same order, the same bits)
+    let view = grid
+        .sorted_view()
+        .expect("the CPU fluid's grids keep their positions (CpuFluid::new)");
+    grid.for_each_candidate_span(
+        xi,
+        #[inline(always)]
+        |lo, hi| {
+            // room for the whole row checked once: every slot the filter writes is in the buffer
+            if overflow || n + (hi - lo) > BUF {
                 overflow = true;
                 return;
             }
-            let (mut m, x, s2, skip) = (n, x, s2, skip);
-            for &j in row {
-                let r2 = (x - pos[j as usize]).norm_squared();
-                // `m < BUF` by the check above; the mask only tells the compiler
-                let slot = m & (BUF - 1);
-                bj[slot] = j;
-                br[slot] = r2;
-                m += usize::from(r2 < s2 && j as usize != skip);
-            }
-            n = m;
-        });
-    }
+            n = view.filter(simd, xi, (lo, hi), s2, skip, bj, br, n);
+        },
+    );
     let mut sum = if skip < pos.len() { k.w(0.0) } else { 0.0 };
     if overflow {
         // Rare (heavily clumped particles): the plain loop.
