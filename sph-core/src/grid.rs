@@ -25,7 +25,7 @@ pub struct CellGrid<const D: usize> {
     /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c` in [`CellGrid::sorted`].
     cell_start: Vec<u32>,
     /// Particle indices ordered by cell (stable within a cell), then [`LANES`] zeros (so that the
-    /// vector filter of [`CellGrid::filter_span`] may read a whole vector past a row's end).
+    /// vector filter of [`crate::filter::SortedView::filter`] may read a whole vector past a row's end).
     pub(crate) sorted: Vec<u32>,
     /// Cell of each particle, by particle index (scratch kept to avoid reallocating).
     cell_of: Vec<u32>,
@@ -91,17 +91,10 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// From the next [`CellGrid::build`] on, keeps a copy of the positions in cell order
-    /// ([`CellGrid::sorted_positions`]).
+    /// ([`CellGrid::sorted_view`]).
     pub fn keep_positions(mut self) -> Self {
         self.positions = Some(std::array::from_fn(|_| Vec::new()));
         self
-    }
-
-    /// With [`CellGrid::keep_positions`], coordinate `d` of the particle in slot `k` of
-    /// [`CellGrid::sorted`] at `[d][k]`, as of the last [`CellGrid::build`], then [`LANES`] zeros
-    /// (`None` without).
-    pub fn sorted_positions(&self) -> Option<&[Vec<Real>; D]> {
-        self.positions.as_ref()
     }
 
     /// Lower corner of the grid (cell `(0, .., 0)` starts here).
@@ -194,25 +187,11 @@ impl<const D: usize> CellGrid<D> {
         if let Some(mut occupied) = self.occupied.take() {
             occupied.clear();
             occupied.resize(self.num_cells(), false);
-            let r = self.reach;
             for x in positions {
-                let c = self.cell_coords(x);
-                let lo: [usize; D] = std::array::from_fn(|d| c[d].saturating_sub(r));
-                let hi: [usize; D] = std::array::from_fn(|d| (c[d] + r).min(self.dims[d] - 1));
-                // every cell of the block lo..=hi, x fastest
-                let mut at = lo;
-                loop {
-                    occupied[self.linear(&at)] = true;
-                    let mut d = 0;
-                    while d < D && at[d] == hi[d] {
-                        at[d] = lo[d];
-                        d += 1;
-                    }
-                    if d == D {
-                        break;
-                    }
-                    at[d] += 1;
-                }
+                // every cell whose block reaches this particle's: those of the block around it
+                self.for_each_row_around(self.cell_coords(x), |first, last| {
+                    occupied[first..=last].fill(true)
+                });
             }
             self.occupied = Some(occupied);
         }
@@ -274,25 +253,41 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Calls `f(start, end)` for every row of [`CellGrid::for_each_candidate_row`], in the same order:
-    /// the row's slots `start..end` in [`CellGrid::sorted`] (and [`CellGrid::sorted_positions`]).
+    /// the row's slots `start..end` in [`CellGrid::sorted`] (and [`CellGrid::sorted_view`]).
     #[inline(always)]
     pub fn for_each_candidate_span(&self, x: &Vect<D>, mut f: impl FnMut(usize, usize)) {
-        let c = self.cell_coords(x);
+        self.for_each_row_around(
+            self.cell_coords(x),
+            #[inline(always)]
+            |first, last| {
+                f(
+                    self.cell_start[first] as usize,
+                    self.cell_start[last + 1] as usize,
+                )
+            },
+        );
+    }
+
+    /// Calls `f(first, last)` for every row of the block of cells within `reach` of cell `c` (the
+    /// cells along x of one y, or of one y and z), y then z ascending: the linear indices of the row's
+    /// first and last cell, x being the fastest, so the row is the cells `first..=last`.
+    #[inline(always)]
+    fn for_each_row_around(&self, c: [usize; D], mut f: impl FnMut(usize, usize)) {
         let reach = self.reach;
         let x0 = c[0].saturating_sub(reach);
         let x1 = (c[0] + reach).min(self.dims[0] - 1);
         let range = |d: usize| c[d].saturating_sub(reach)..=(c[d] + reach).min(self.dims[d] - 1);
         match D {
             1 => {
-                let (start, end) = self.row_span(c, x0, x1);
-                f(start, end);
+                let (first, last) = self.row_cells(c, x0, x1);
+                f(first, last);
             }
             2 => {
                 for y in range(1) {
                     let mut row = c;
                     row[1] = y;
-                    let (start, end) = self.row_span(row, x0, x1);
-                    f(start, end);
+                    let (first, last) = self.row_cells(row, x0, x1);
+                    f(first, last);
                 }
             }
             _ => {
@@ -301,25 +296,23 @@ impl<const D: usize> CellGrid<D> {
                         let mut row = c;
                         row[1] = y;
                         row[2] = z;
-                        let (start, end) = self.row_span(row, x0, x1);
-                        f(start, end);
+                        let (first, last) = self.row_cells(row, x0, x1);
+                        f(first, last);
                     }
                 }
             }
         }
     }
 
-    /// Slots of the cells `x0..=x1` of the row through cell `row`.
+    /// Linear indices of the cells `x0` and `x1` of the row through cell `row` (a function, not a
+    /// closure, so that it inlines into callers compiled for another instruction set).
     #[inline(always)]
-    fn row_span(&self, row: [usize; D], x0: usize, x1: usize) -> (usize, usize) {
+    fn row_cells(&self, row: [usize; D], x0: usize, x1: usize) -> (usize, usize) {
         let mut lo = row;
         lo[0] = x0;
         let mut hi = row;
         hi[0] = x1;
-        (
-            self.cell_start[self.linear(&lo)] as usize,
-            self.cell_start[self.linear(&hi) + 1] as usize,
-        )
+        (self.linear(&lo), self.linear(&hi))
     }
 }
 

@@ -74,7 +74,7 @@ pub fn fast<R>(f: impl FnOnce() -> R) -> R {
 }
 
 /// The instruction set a [`fast_with`] closure runs on, for the loops written out for it (the
-/// neighbour filter of [`crate::grid::CellGrid::filter_span`]); `Copy`, pass it down.
+/// neighbour filter of [`crate::filter::SortedView::filter`]); `Copy`, pass it down.
 #[derive(Clone, Copy, Debug)]
 pub struct Simd {
     #[cfg(target_arch = "x86_64")]
